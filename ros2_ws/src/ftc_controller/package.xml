@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ftc_controller</name>
+  <version>0.1.0</version>
+  <description>Sliding mode fault-tolerant controller node: PFTC-SMC, AFTC-SMC and AFTC-SSMC (paper Eq. 25, 46-48).</description>
+  <maintainer email="eng@example.com">FTC maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>ftc_interfaces</exec_depend>
+  <exec_depend>ftc_core</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

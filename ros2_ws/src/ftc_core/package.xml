@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ftc_core</name>
+  <version>0.1.0</version>
+  <description>rclpy-free core of the FARA-AT2 fault-tolerant control graph: dynamics, encoder, fault models, extended state observer, sliding mode control laws, trajectories, metrics and the offline simulator.</description>
+  <maintainer email="eng@example.com">FTC maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>fara_description</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

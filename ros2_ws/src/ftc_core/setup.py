@@ -1,0 +1,20 @@
+from setuptools import find_packages, setup
+
+package_name = 'ftc_core'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['presets/*.yaml', 'scenarios/*.yaml']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools', 'numpy', 'pyyaml'],
+    zip_safe=True,
+    maintainer='FTC maintainers',
+    maintainer_email='eng@example.com',
+    description='rclpy-free core of the FARA-AT2 fault-tolerant control graph.',
+    license='Apache-2.0',
+)

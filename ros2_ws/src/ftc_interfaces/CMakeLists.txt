@@ -1,0 +1,21 @@
+cmake_minimum_required(VERSION 3.8)
+project(ftc_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/FaultSpec.msg"
+  "msg/ActiveFaults.msg"
+  "msg/FaultEstimate.msg"
+  "msg/ControllerState.msg"
+  "srv/InjectFault.srv"
+  "srv/ClearFaults.srv"
+  "srv/ListFaults.srv"
+  "srv/SetController.srv"
+  DEPENDENCIES std_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,14 @@
+# Internal state of the sliding mode controller for one control step (paper Eq. 18-25, 46-48).
+std_msgs/Header header          # stamp: time of the joint state the command answers
+uint64 step                     # control step index k
+string[] joint_names
+string law                      # pftc_smc | aftc_smc | aftc_ssmc
+bool estimate_used              # false while the controller runs without compensation
+float64[] error                 # e = q_d - q, rad
+float64[] error_rate            # de/dt, rad/s
+float64[] sync_error            # synchronisation error epsilon (Eq. 18), rad
+float64[] cross_coupling_error  # xi (Eq. 20), rad
+float64[] xi_integral           # integral of xi kept by the law, rad s
+float64[] sliding_surface       # s (Eq. 24 or 47), rad/s
+float64[] torque                # commanded torque tau, N m
+float64[] torque_compensation   # tau_ob = -M(q) phi_hat, N m

@@ -1,0 +1,12 @@
+# Output of the extended state observer for one control step (paper Eq. 10 and 54).
+std_msgs/Header header          # stamp: time of the joint state this estimate belongs to
+uint64 step                     # control step index k of that joint state
+string[] joint_names
+float64[] phi_hat               # raw ESO estimate of phi, rad/s^2 (Eq. 10)
+float64[] phi_hat_filtered      # after the low-pass filter of Eq. 54, rad/s^2
+float64[] torque_estimate       # -M(q) phi_hat_filtered, N m: the estimate of zeta (Eq. 8)
+float64[] threshold_lower       # detection band on torque_estimate, N m
+float64[] threshold_upper       # N m
+bool[] detected                 # per-joint detection flags, latched
+float64[] detection_time        # s of graph time, NaN while not detected
+int32 isolated_joint            # 0-based index of the first joint detected, -1 if none
