@@ -21,4 +21,4 @@ float64 frequency    # Hz (sine)
 float64 phase        # rad (sine)
 float64 rise_time    # s (step, ramp)
 float64 start        # s of graph time at which the fault window opens
-float64 duration     # s; .inf keeps the fault until it is cleared
+float64 duration     # s; 0 or .inf keeps the fault until it is cleared

@@ -1,0 +1,350 @@
+"""Actuator fault models of the paper's Eq. 4-6 and the paper's fault schedules.
+
+The actuator turns the (saturated) command tau into the joint torque (Eq. 6)
+
+    tau_t = (I - rho(t)) tau + f(t)
+
+with the bias fault f(t) of Eq. 4 and the loss of effectiveness rho(t) = diag(rho_i(t)) of Eq. 5.
+A fault is one `FaultSpec`: a kind on one joint, a time window [start, start + duration) and,
+for `bias` and `loss_of_effectiveness`, a profile giving its value inside the window:
+
+    constant  B + A
+    step      B for start <= t < start + T, then B + A
+    ramp      B + A min(1, (t - start) / T)          (incipient fault, T > 0)
+    sine      B + A sin(2 pi F t + P)                (absolute time t, as the paper writes faults)
+
+with A = amplitude, B = offset, F = frequency [Hz], P = phase [rad], T = rise_time [s].
+`lock_in_place` and `total_failure` have no profile. On one joint the biases add and the
+effectiveness multiplies, (1 - rho_total) = prod_j (1 - rho_j); `total_failure` is rho = 1 and
+`lock_in_place` is only reported (the plant holds the joint). Full definitions:
+docs/core_models.md, "faults".
+"""
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+KINDS = ('bias', 'loss_of_effectiveness', 'lock_in_place', 'total_failure')
+PROFILED_KINDS = ('bias', 'loss_of_effectiveness')
+PROFILES = ('constant', 'step', 'ramp', 'sine')
+# Parameters a profile reads besides amplitude and offset; the others must keep their default 0.
+_PROFILE_PARAMS = {'constant': (), 'step': ('rise_time',), 'ramp': ('rise_time',),
+                   'sine': ('frequency', 'phase')}
+_NUMBERS = ('start', 'duration', 'amplitude', 'offset', 'frequency', 'phase', 'rise_time')
+_SHAPE_PARAMS = ('amplitude', 'offset', 'frequency', 'phase', 'rise_time')
+_FIELDS = ('kind', 'joint', 'profile') + _NUMBERS
+
+# How a compiled fault acts on its joint.
+_ADD, _SCALE, _FAIL, _LOCK = range(4)
+_MODE = {'bias': _ADD, 'loss_of_effectiveness': _SCALE, 'total_failure': _FAIL,
+         'lock_in_place': _LOCK}
+
+
+class FaultSpecError(ValueError):
+    """A fault specification that cannot be accepted; the message says why."""
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One actuator fault on joint index `joint` (0-based), active in [start, start + duration).
+
+    Values are in N m for `bias` (f_i of Eq. 4) and dimensionless for `loss_of_effectiveness`
+    (rho_i of Eq. 5, range [-1, 1]: rho < 0 is a gain increase, rho = 1 a total loss).
+    `profile` is None (or '', the ROS message's form) for lock_in_place and total_failure.
+    """
+    kind: str
+    joint: int
+    start: float = 0.0
+    duration: float = math.inf
+    profile: str | None = None
+    amplitude: float = 0.0
+    offset: float = 0.0
+    frequency: float = 0.0
+    phase: float = 0.0
+    rise_time: float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise FaultSpecError(f'unknown fault kind {self.kind!r}; '
+                                 f'valid kinds: {", ".join(KINDS)}')
+        if isinstance(self.joint, bool) or not isinstance(self.joint, (int, np.integer)) \
+                or self.joint < 0:
+            raise FaultSpecError(f'joint must be a 0-based integer index, got {self.joint!r}')
+        object.__setattr__(self, 'joint', int(self.joint))
+        if self.profile == '':  # the ROS message's form of "no profile"
+            object.__setattr__(self, 'profile', None)
+        for name in _NUMBERS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise FaultSpecError(f'{name} must be a number, got {value!r}')
+            value = float(value)
+            if math.isnan(value) or (math.isinf(value) and name != 'duration'):
+                raise FaultSpecError(f'{name} must be finite, got {value}')
+            object.__setattr__(self, name, value)
+        if self.start < 0:
+            raise FaultSpecError(f'start must be >= 0 s, got {self.start}')
+        if self.duration < 0:
+            raise FaultSpecError(f'duration must be >= 0 s (inf = permanent), got {self.duration}')
+        if self.kind in PROFILED_KINDS:
+            self._check_profile()
+        else:
+            given = [name for name in ('profile',) + _SHAPE_PARAMS
+                     if getattr(self, name) not in (None, 0.0)]
+            if given:
+                raise FaultSpecError(f'{self.kind} takes no profile parameters, got '
+                                     f'{", ".join(given)}')
+
+    def _check_profile(self):
+        if self.profile is None:
+            raise FaultSpecError(f'{self.kind} needs a profile; valid profiles: '
+                                 f'{", ".join(PROFILES)}')
+        if self.profile not in PROFILES:
+            raise FaultSpecError(f'unknown profile {self.profile!r} for {self.kind}; '
+                                 f'valid profiles: {", ".join(PROFILES)}')
+        used = _PROFILE_PARAMS[self.profile]
+        unused = [name for name in ('frequency', 'phase', 'rise_time')
+                  if name not in used and getattr(self, name) != 0.0]
+        if unused:
+            raise FaultSpecError(f'profile {self.profile!r} does not use {", ".join(unused)}')
+        if self.frequency < 0:
+            raise FaultSpecError(f'frequency must be >= 0 Hz, got {self.frequency}')
+        if self.rise_time < 0 or (self.profile == 'ramp' and self.rise_time == 0):
+            raise FaultSpecError(f'rise_time must be {"> 0" if self.profile == "ramp" else ">= 0"}'
+                                 f' s for profile {self.profile!r}, got {self.rise_time}')
+        if self.kind == 'loss_of_effectiveness':
+            low, high = self.value_range()
+            if low < -1.0 or high > 1.0:
+                raise FaultSpecError(f'loss_of_effectiveness must stay in [-1, 1]; profile '
+                                     f'{self.profile!r} ranges over [{low:g}, {high:g}]')
+
+    @property
+    def end(self):
+        """End of the window, start + duration (exclusive)."""
+        return self.start + self.duration
+
+    def value_range(self):
+        """(min, max) the profile can take inside the window (the sine's full range B -+ |A|)."""
+        a, b = self.amplitude, self.offset
+        if self.profile == 'sine':
+            return b - abs(a), b + abs(a)
+        if self.profile == 'constant':
+            return b + a, b + a
+        return min(b, b + a), max(b, b + a)
+
+    @classmethod
+    def from_dict(cls, d, joint_names):
+        """Build a spec from a scenario-file / service mapping.
+
+        `joint` is a joint name from `joint_names` ('joint_2') or its 1-based number (2).
+        Unknown keys, strings for numbers and bools are refused; absent fields take the
+        defaults (duration absent = permanent).
+        """
+        if not isinstance(d, Mapping):
+            raise FaultSpecError(f'a fault must be a mapping, got {type(d).__name__}')
+        unknown = sorted(set(d) - set(_FIELDS))
+        if unknown:
+            raise FaultSpecError(f'unknown fault field(s) {", ".join(map(str, unknown))}; '
+                                 f'valid fields: {", ".join(_FIELDS)}')
+        for name in ('kind', 'joint'):
+            if name not in d:
+                raise FaultSpecError(f'fault field {name!r} is required')
+        joint = d['joint']
+        names = list(joint_names)
+        if isinstance(joint, str) and joint in names:
+            index = names.index(joint)
+        elif isinstance(joint, int) and not isinstance(joint, bool) and 1 <= joint <= len(names):
+            index = joint - 1
+        else:
+            raise FaultSpecError(f'unknown joint {joint!r}; valid joints: {", ".join(names)} '
+                                 f'or their numbers 1..{len(names)}')
+        fields = {k: v for k, v in d.items() if k != 'joint'}
+        return cls(joint=index, **fields)
+
+    def to_dict(self, joint_names=None):
+        """Inverse of `from_dict`: joint by name if `joint_names` is given, else 1-based number;
+        defaulted fields are left out (no duration = permanent)."""
+        d = {'kind': self.kind,
+             'joint': joint_names[self.joint] if joint_names is not None else self.joint + 1,
+             'start': self.start}
+        if math.isfinite(self.duration):
+            d['duration'] = self.duration
+        if self.profile is not None:
+            d['profile'] = self.profile
+            for name in ('amplitude', 'offset') + _PROFILE_PARAMS[self.profile]:
+                d[name] = getattr(self, name)
+        return d
+
+
+def _profile_function(spec):
+    """The value of `spec`'s profile as a function of absolute time t inside the window."""
+    a, b, start = spec.amplitude, spec.offset, spec.start
+    if spec.profile == 'constant':
+        value = a + b
+        return lambda t: value
+    if spec.profile == 'step':
+        switch = start + spec.rise_time
+        return lambda t: b if t < switch else b + a
+    if spec.profile == 'ramp':
+        rate = a / spec.rise_time
+        full = start + spec.rise_time
+        return lambda t: b + rate * (t - start) if t < full else b + a
+    w, p, sin = 2.0 * math.pi * spec.frequency, spec.phase, math.sin
+    return lambda t: b + a * sin(w * t + p)
+
+
+class FaultSet:
+    """The faults acting on the n actuators, several at once and several per joint.
+
+    Every change builds a new immutable compiled table, so `evaluate`/`apply` (called by the
+    plant at every integration sub-step) see either the old or the new set, never half of one;
+    their result for the latest time t is cached. For n = 3 the per-joint arithmetic runs on
+    Python floats, which is faster than numpy calls on 3-element arrays.
+    """
+
+    def __init__(self, joint_names):
+        self.joint_names = tuple(joint_names)
+        self.n = len(self.joint_names)
+        self._specs = {}
+        self._next_id = 1  # ids start at 1: 0 means "no id" in ftc_interfaces/InjectFault
+        self._nominal = ([1.0] * self.n, [0.0] * self.n, [False] * self.n)
+        self._compile()
+
+    def _compile(self):
+        self._table = tuple((s.start, s.end, s.joint, _MODE[s.kind],
+                             _profile_function(s) if s.profile else None)
+                            for s in self._specs.values())
+        self._cache = (math.nan, self._table, self._nominal)
+
+    def add(self, spec):
+        """Add a validated `FaultSpec`; returns its integer id (1, 2, ...; never reused).
+        A refused spec changes nothing."""
+        if not isinstance(spec, FaultSpec):
+            raise FaultSpecError(f'expected a FaultSpec, got {type(spec).__name__}')
+        if spec.joint >= self.n:
+            valid = ', '.join(f'{i} ({name})' for i, name in enumerate(self.joint_names))
+            raise FaultSpecError(f'unknown joint index {spec.joint}; valid joints: {valid}')
+        fault_id = self._next_id
+        self._next_id += 1
+        self._specs[fault_id] = spec
+        self._compile()
+        return fault_id
+
+    def remove(self, fault_id):
+        """Remove the fault with id `fault_id` (KeyError if there is none)."""
+        if fault_id not in self._specs:
+            raise KeyError(f'no fault with id {fault_id}; ids: {sorted(self._specs)}')
+        del self._specs[fault_id]
+        self._compile()
+
+    def clear(self):
+        """Remove all faults (ids are not reused)."""
+        self._specs = {}
+        self._compile()
+
+    @property
+    def specs(self):
+        """{id: FaultSpec} of all faults, active or not."""
+        return dict(self._specs)
+
+    def active(self, t):
+        """{id: FaultSpec} of the faults whose window contains t."""
+        return {i: s for i, s in self._specs.items() if s.start <= t < s.end}
+
+    @property
+    def onset(self):
+        """Start of the earliest fault [s], or None without faults."""
+        return min((s.start for s in self._specs.values()), default=None)
+
+    def _gain_bias_locked(self, t):
+        """(1 - rho_total, f, locked) at t as lists; cached, never handed out."""
+        cached_t, table, result = self._cache
+        if cached_t == t and table is self._table:
+            return result
+        table = self._table
+        gain, bias, locked = [1.0] * self.n, [0.0] * self.n, [False] * self.n
+        active = False
+        for start, end, joint, mode, value in table:
+            if start <= t < end:
+                active = True
+                if mode == _ADD:
+                    bias[joint] += value(t)
+                elif mode == _SCALE:
+                    gain[joint] *= 1.0 - value(t)
+                elif mode == _FAIL:
+                    gain[joint] = 0.0
+                else:
+                    locked[joint] = True
+        result = (gain, bias, locked) if active else self._nominal
+        self._cache = (t, table, result)
+        return result
+
+    def evaluate(self, t):
+        """(rho, f, locked) at time t: rho_total (n,), bias f (n,) [N m], locked (n,) bool."""
+        gain, bias, locked = self._gain_bias_locked(t)
+        return np.array([1.0 - g for g in gain]), np.array(bias), np.array(locked)
+
+    def apply(self, tau, t):
+        """Eq. 6: the torque (I - rho(t)) tau + f(t) the actuators give for the command tau (n,)."""
+        gain, bias, _ = self._gain_bias_locked(t)
+        if gain is self._nominal[0]:
+            return np.array(tau, dtype=float)
+        out = tau.tolist()
+        for j, x in enumerate(out):
+            out[j] = gain[j] * x + bias[j]
+        return np.array(out)
+
+
+# The paper's fault schedules. Simulation faults (Sec. 5) act for t > 5 s; experiment faults
+# (Sec. 6.3) are written in the 500 Hz sample index k and act for k > 5000, i.e. t > 10 s,
+# with sin(pi k / 2400) = sin(2 pi F t) for F = 500 / 4800 Hz.
+_SAMPLE_RATE = 500.0
+_SIM_START = 5.0
+_EXP_START = 5000 / _SAMPLE_RATE
+_EXP_F = _SAMPLE_RATE / 4800.0
+
+
+def _rho2_sim():
+    return FaultSpec('loss_of_effectiveness', 1, _SIM_START, profile='sine', amplitude=0.4,
+                     frequency=0.5)
+
+
+def _f2_sim():
+    return FaultSpec('bias', 1, _SIM_START, profile='sine', amplitude=60.0, frequency=0.25)
+
+
+def _eq51(rho):
+    return [_f2_sim(), FaultSpec('loss_of_effectiveness', 1, _SIM_START, profile='constant',
+                                 amplitude=rho)]
+
+
+def _eq55():
+    return [FaultSpec('loss_of_effectiveness', 1, _EXP_START, profile='sine', amplitude=0.4,
+                      frequency=_EXP_F),
+            FaultSpec('bias', 1, _EXP_START, profile='sine', amplitude=-60.0, frequency=_EXP_F)]
+
+
+_PRESETS = {
+    'eq45': lambda: [_rho2_sim(), _f2_sim()],
+    'eq50': lambda: [_rho2_sim(), _f2_sim()],
+    'eq51_c1': lambda: _eq51(0.1),
+    'eq51_c2': lambda: _eq51(0.5),
+    'eq51_c3': lambda: _eq51(0.9),
+    'eq52': lambda: [FaultSpec('bias', 0, _SIM_START, profile='constant', amplitude=60.0),
+                     _rho2_sim(), _f2_sim(),
+                     FaultSpec('loss_of_effectiveness', 2, _SIM_START, profile='sine',
+                               amplitude=0.7, frequency=0.5)],
+    'eq55': _eq55,
+    'eq56': lambda: [FaultSpec('bias', 0, _EXP_START, profile='constant', amplitude=30.0),
+                     *_eq55(),
+                     FaultSpec('loss_of_effectiveness', 2, _EXP_START, profile='constant',
+                               amplitude=-0.7)],
+}
+PAPER_FAULT_PRESETS = tuple(_PRESETS)
+
+
+def paper_faults(name):
+    """The paper's fault schedule `name` (one of PAPER_FAULT_PRESETS) as a list of FaultSpec."""
+    if name not in _PRESETS:
+        raise KeyError(f'unknown fault preset {name!r}; valid: {", ".join(PAPER_FAULT_PRESETS)}')
+    return _PRESETS[name]()

@@ -1,0 +1,114 @@
+"""Tracking, synchronisation, estimation, detection and torque metrics of a `RunRecord`.
+
+Windows (t = record.t, t_f = record.fault_onset, t_s = settle):
+  kept    t >= t_s                 (skips the start-up transient: initial error, ESO peaking)
+  before  kept and t < t_f         (the whole kept run when there is no fault)
+  after   kept and t >= t_f        (None without a fault)
+Per joint i, with e = q_d - q and the synchronisation error eps_i = e_i - e_{i+1} (Eq. 19,
+cyclic: eps_n = e_n - e_1):
+  e_rms_*, e_max_*        RMS and max |e_i| over the window                     [rad]
+  sync_max_*              max |eps_i| over the window                           [rad]
+  est_err_rms, est_err_max RMS and max |torque_estimate_i - true_fault_torque_i|, after  [N m]
+  fault_torque_rms        RMS of true_fault_torque_i, after                     [N m]
+  est_err_rel             est_err_rms / fault_torque_rms (None if that is 0)    [-]
+  detection_delay         first t >= t_f with detected_i, minus t_f (None if never)  [s]
+  false_alarm             detected_i somewhere in the kept window before t_f    (bool)
+  tau_rms, tau_peak       RMS and max |tau_cmd_i| over the kept window          [N m]
+isolated_joint is the joint detected first after t_f (ties: lower index), or None.
+RMS is over samples (uniform dt). Every value is a plain float, bool, str or None.
+"""
+import numpy as np
+
+DEFAULT_SETTLE = 1.0  # s; longer than the ESO peaking of the paper's gains and before any onset
+
+# (key, label, unit) of the per-joint rows of `format_table`, in order
+_ROWS = (
+    ('e_rms_before', 'RMS |e| before onset', 'rad'),
+    ('e_max_before', 'max |e| before onset', 'rad'),
+    ('e_rms_after', 'RMS |e| after onset', 'rad'),
+    ('e_max_after', 'max |e| after onset', 'rad'),
+    ('sync_max_before', 'max |eps| before onset', 'rad'),
+    ('sync_max_after', 'max |eps| after onset', 'rad'),
+    ('est_err_rms', 'RMS estimation error', 'N m'),
+    ('est_err_max', 'max estimation error', 'N m'),
+    ('fault_torque_rms', 'RMS true fault torque', 'N m'),
+    ('est_err_rel', 'relative estimation error', '-'),
+    ('detection_delay', 'detection delay', 's'),
+    ('false_alarm', 'false alarm before onset', '-'),
+    ('tau_rms', 'RMS tau_cmd', 'N m'),
+    ('tau_peak', 'peak |tau_cmd|', 'N m'),
+)
+
+
+def _column_stats(x, mask):
+    """Per-column (RMS, max |x|) of the rows in `mask`, as lists; Nones when `mask` is empty."""
+    if mask is None or not mask.any():
+        return [None] * x.shape[1], [None] * x.shape[1]
+    rows = x[mask]
+    return (np.sqrt(np.mean(rows ** 2, axis=0)).tolist(), np.max(np.abs(rows), axis=0).tolist())
+
+
+def compute(record, settle=DEFAULT_SETTLE):
+    """Metrics of `record` as a JSON-able dict: run data plus {'joints': {name: {key: value}}}."""
+    t, onset = record.t, record.fault_onset
+    kept = t >= settle
+    before = kept if onset is None else kept & (t < onset)
+    after = None if onset is None else kept & (t >= onset)
+    e = record.qd - record.q
+    eps = e - np.roll(e, -1, axis=1)
+    values = {}
+    values['e_rms_before'], values['e_max_before'] = _column_stats(e, before)
+    values['e_rms_after'], values['e_max_after'] = _column_stats(e, after)
+    values['sync_max_before'] = _column_stats(eps, before)[1]
+    values['sync_max_after'] = _column_stats(eps, after)[1]
+    values['est_err_rms'], values['est_err_max'] = _column_stats(
+        record.torque_estimate - record.true_fault_torque, after)
+    values['fault_torque_rms'] = _column_stats(record.true_fault_torque, after)[0]
+    values['est_err_rel'] = [err / ref if err is not None and ref else None
+                             for err, ref in zip(values['est_err_rms'],
+                                                 values['fault_torque_rms'])]
+    values['tau_rms'], values['tau_peak'] = _column_stats(record.tau_cmd, kept)
+    values['false_alarm'] = np.any(record.detected & before[:, None], axis=0).tolist()
+    delays = []
+    for j in range(len(record.joint_names)):
+        hits = [] if onset is None else np.flatnonzero(record.detected[:, j] & (t >= onset))
+        delays.append(float(t[hits[0]] - onset) if len(hits) else None)
+    values['detection_delay'] = delays
+    detected = [(d, j) for j, d in enumerate(delays) if d is not None]
+    return {
+        'controller': record.controller,
+        'dt': record.dt,
+        'steps': int(t.size),
+        'settle': float(settle),
+        'fault_onset': onset,
+        'isolated_joint': record.joint_names[min(detected)[1]] if detected else None,
+        'joints': {name: {key: values[key][j] for key, _, _ in _ROWS}
+                   for j, name in enumerate(record.joint_names)},
+    }
+
+
+def _cell(value):
+    if value is None:
+        return '-'
+    if isinstance(value, bool):
+        return 'yes' if value else 'no'
+    return f'{value:.4g}'
+
+
+def format_table(metrics):
+    """The metrics of `compute` as a plain-text table, one column per joint."""
+    names = list(metrics['joints'])
+    onset = metrics['fault_onset']
+    header = (f"controller: {metrics['controller'] or '-'}   "
+              f"fault onset: {'none' if onset is None else f'{onset:g} s'}   "
+              f"settle: {metrics['settle']:g} s   "
+              f"isolated joint: {metrics['isolated_joint'] or '-'}")
+    rows = [['metric', 'unit', *names]]
+    rows += [[label, unit, *(_cell(metrics['joints'][name][key]) for name in names)]
+             for key, label, unit in _ROWS]
+    widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]
+    lines = ['  '.join(cell.ljust(w) if c < 2 else cell.rjust(w)
+                       for c, (cell, w) in enumerate(zip(row, widths))).rstrip()
+             for row in rows]
+    lines.insert(1, '-' * len(lines[0]))
+    return '\n'.join([header] + lines)
