@@ -1,0 +1,103 @@
+"""Sliding mode control laws: PFTC-SMC (Eq. 48), AFTC-SMC (Eq. 46-47), AFTC-SSMC (Eq. 18-25).
+
+All three are one law with e = q_d - q,
+    eps_i = psi_i e_i - psi_{i+1} e_{i+1}            (Eq. 18, eps_n = psi_n e_n - psi_1 e_1)
+    xi_i  = gamma_i eps_i - gamma_{i-1} eps_{i-1}    (Eq. 20, xi_1 = gamma_1 eps_1 - gamma_n eps_n)
+    s     = de + c e + alpha xi + kappa int(xi) dt   (Eq. 24)
+    tau   = M qdd_d + H + M (c de + alpha dxi) + k1 sat(s) + k2 s + k3 xi - M phi_hat  (Eq. 25)
+with sgn replaced by sat (Eq. 49). AFTC-SMC is the case alpha = kappa = k3 = 0 (Eq. 46-47) and
+PFTC-SMC is AFTC-SMC without tau_ob = -M phi_hat (Eq. 48). xi is linear in e (xi = X e), so
+dxi = X de exactly, without differencing.
+
+With exact model cancellation and the plant of Eq. 8 (qdd = M^-1(tau - H) + phi),
+    ds/dt = -M^-1 (k1 sat(s) + k2 s) - (M^-1 k3 - kappa) xi - (phi - phi_hat),
+which is where Theorem 2's condition k3 > kappa comes from (Eq. 30 has the sign of the kappa term
+slipped; Eq. 31 is right up to writing M^-1 (k3 - kappa) for M^-1 k3 - kappa).
+
+The law owns one state, the integral of xi (forward Euler at the sample time: s_k uses
+int_k and then int_{k+1} = int_k + dt xi_k), so call compute() exactly once per sample.
+Bumpless switching: the laws differ in the memoryless terms M alpha dxi + k3 xi and in s, so
+switching between them makes a torque step even with the integral carried over. The node should
+keep int(xi) of the SSMC law running (or reset() it to 0 when switching to SSMC) and add a
+decaying torque offset tau_old - tau_new, taken at the switching sample, to the new law's
+output; the xi_integral attribute is public (read, write, reset) for that.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+LAWS = ('pftc_smc', 'aftc_smc', 'aftc_ssmc')
+
+
+def sat(s, lam):
+    """Eq. 49: sgn(s) where |s| >= lam, s / lam otherwise (lam scalar or per joint, > 0)."""
+    return np.minimum(np.maximum(np.divide(s, lam), -1.0), 1.0)
+
+
+def sync_matrices(psi, gamma):
+    """(S, X) with eps = S e (Eq. 18) and xi = X e (Eq. 20), cyclic in the joint index."""
+    psi = np.asarray(psi, dtype=float)
+    n = psi.size
+    shift = np.roll(np.eye(n), 1, axis=1)      # (shift @ v)_i = v_{i+1}
+    s_mat = np.diag(psi) - shift @ np.diag(psi)
+    g_eps = np.diag(np.asarray(gamma, dtype=float)) @ s_mat
+    return s_mat, g_eps - shift.T @ g_eps        # (shift.T @ v)_i = v_{i-1}
+
+
+class LawState(NamedTuple):
+    """What one compute() used and produced (all (n,) arrays)."""
+
+    e: np.ndarray
+    de: np.ndarray
+    eps: np.ndarray
+    xi: np.ndarray
+    xi_integral: np.ndarray
+    s: np.ndarray
+    tau_ob: np.ndarray
+    estimate_used: bool
+
+
+class SlidingModeLaw:
+    """One of LAWS with per-joint diagonal gains given as (n,) vectors or scalars.
+
+    gains: an object with law, c, alpha, kappa, k1, k2, k3, lam, psi, gamma (e.g.
+    ftc_core.gains.ControllerGains); for the SMC laws alpha, kappa and k3 are ignored (taken 0).
+    All the terms linear in (e, de, int xi) come from one precomputed matrix product.
+    """
+
+    def __init__(self, gains, dt, n):
+        if gains.law not in LAWS:
+            raise ValueError(f'unknown law {gains.law!r}; expected one of {LAWS}')
+        self.law, self.dt, self.n = gains.law, float(dt), n
+        vec = lambda x: np.array(np.broadcast_to(np.asarray(x, dtype=float), (n,)))  # noqa: E731
+        ssmc = gains.law == 'aftc_ssmc'
+        c, k2 = vec(gains.c), vec(gains.k2)
+        alpha, kappa, k3 = (vec(g if ssmc else 0.0) for g in (gains.alpha, gains.kappa, gains.k3))
+        self.k1, self.lam = vec(gains.k1), vec(gains.lam)
+        self.use_estimate = gains.law != 'pftc_smc'
+        sync, cross = sync_matrices(vec(gains.psi), vec(gains.gamma))
+        surf = np.diag(c) + alpha[:, None] * cross            # s = de + surf e + kappa int(xi)
+        eye, zero = np.eye(n), np.zeros((n, n))
+        s_row = np.hstack([surf, eye, np.diag(kappa)])
+        # rows: s; xi; k2 s + k3 xi; c de + alpha dxi; eps   columns: e, de, int(xi)
+        self._lin = np.vstack([s_row, np.hstack([cross, zero, zero]),
+                               k2[:, None] * s_row + np.hstack([k3[:, None] * cross, zero, zero]),
+                               np.hstack([zero, surf, zero]), np.hstack([sync, zero, zero])])
+        self.reset()
+
+    def reset(self, xi_integral=None):
+        """Set the integral of xi (default 0)."""
+        self.xi_integral = np.zeros(self.n) if xi_integral is None else np.array(xi_integral, dtype=float)
+
+    def compute(self, q, dq, qd, dqd, qdd, phi_hat, model):
+        """Torque tau_k [N m] and its LawState from the measured and desired state at t_k."""
+        n = self.n
+        x = np.concatenate((qd - q, dqd - dq, self.xi_integral))
+        s, xi, lin, cacc, eps = self._lin.dot(x).reshape(5, n)
+        m = model.mass_matrix(q)
+        tau_ob = -m.dot(phi_hat) if self.use_estimate else np.zeros(n)
+        tau = (m.dot(qdd + cacc) + model.bias(q, dq) + lin + tau_ob
+               + self.k1 * sat(s, self.lam))
+        integral, self.xi_integral = self.xi_integral, self.xi_integral + self.dt * xi
+        return tau, LawState(x[:n], x[n:2 * n], eps, xi, integral, s, tau_ob, self.use_estimate)

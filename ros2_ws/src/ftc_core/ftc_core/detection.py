@@ -1,0 +1,48 @@
+"""Threshold fault detection and isolation for monitoring (Figs. 10 and 13).
+
+The paper monitors the filtered torque-equivalent fault estimate (tau_ob = -M phi_hat, Eq. 25,
+filtered by Eq. 54) against per-joint lower/upper thresholds. Here a joint is detected when its
+estimate lies outside [lower_i, upper_i] for `persistence` consecutive samples (default 5, i.e.
+10 ms at 500 Hz: long enough to reject single-sample spikes of the estimate, short next to the
+40 ms filter time constant). The flag is latched until reset(); the detection time is the time of
+the sample that completes the run; a NaN estimate counts as outside. The isolated joint is the first joint detected (lowest index
+on a tie), -1 while none is.
+"""
+
+import numpy as np
+
+DEFAULT_PERSISTENCE = 5
+
+
+class FaultDetector:
+    """Per-joint band detector on a torque-equivalent estimate [N m]."""
+
+    def __init__(self, lower, upper, persistence=DEFAULT_PERSISTENCE):
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.broadcast_to(np.asarray(upper, dtype=float), self.lower.shape).copy()
+        if self.lower.ndim != 1 or np.any(~(self.lower < self.upper)):
+            raise ValueError(f'need per-joint lower < upper, got {self.lower} and {self.upper}')
+        if int(persistence) != persistence or persistence < 1:
+            raise ValueError(f'persistence must be an integer >= 1, got {persistence}')
+        self.persistence = int(persistence)
+        self.reset()
+
+    def reset(self):
+        n = self.lower.size
+        self.run = np.zeros(n, dtype=int)
+        self.detected = np.zeros(n, dtype=bool)
+        self.detection_time = np.full(n, np.nan)
+        self.isolated = -1
+
+    def update(self, t, estimate):
+        """Feed the estimate of the sample at time t [s]; return the latched flags (n,) bool."""
+        estimate = np.asarray(estimate, dtype=float)
+        outside = ~((estimate >= self.lower) & (estimate <= self.upper))  # NaN counts as outside
+        self.run = np.where(outside, self.run + 1, 0)
+        new = (self.run >= self.persistence) & ~self.detected
+        if new.any():
+            self.detection_time[new] = t
+            self.detected |= new
+            if self.isolated < 0:
+                self.isolated = int(np.flatnonzero(new)[0])
+        return self.detected.copy()

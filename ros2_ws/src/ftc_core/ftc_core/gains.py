@@ -1,0 +1,244 @@
+"""Gain sets, the presets of presets/gains.yaml and their validation.
+
+Static checks (on creation): the ESO polynomial s^3 + a1 s^2 + a2 s + a3 is Hurwitz (Routh: all
+a_i > 0 and a1 a2 > a3, Eq. 10), 0 < eps < 1 (Eq. 10), 0 < v <= 1 (Eq. 54), controller gains
+finite, of length n and of the right sign, and Theorem 2's k3 > kappa for AFTC-SSMC.
+
+Dynamic check (closed_loop_stability / validate_closed_loop): the sampled closed loop linearised
+at a set of mass matrices M(q) (e.g. a grid over the joint range and the trajectory's start):
+exact model cancellation, sat (Eq. 49) in its linear region (effective gain k2 + k1/lam), the
+plant a double integrator per joint driven through M^-1 by a zero-order hold over dt, the ESO of
+eso.py, the Eq. 54 filter and the one-step delay of the estimate (docs/architecture.md), an
+optional first-order velocity-measurement filter dq_f,k = p dq_f,k-1 + (1 - p) dq_k (p = 0: none)
+and the SSMC xi-integral state. The loop matrix is obtained by running the real observer, filter
+and law classes once per state direction on a linear model, so it is exactly what they compute.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+import yaml
+
+from ftc_core.control_laws import LAWS, SlidingModeLaw
+from ftc_core.eso import ExtendedStateObserver, LowPassFilter
+
+PRESETS_FILE = Path(__file__).parent / 'presets' / 'gains.yaml'
+
+
+class GainError(ValueError):
+    """A gain set violates a condition; the message names where, the joint and the condition."""
+
+
+def _vector(value, n, where):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise GainError(f'{where} = {value!r}: not a number or list of numbers') from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise GainError(f'{where} = {value!r}: need a scalar or {n} values (one per joint)')
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise GainError(f'{where}[joint {bad[0] + 1}] = {arr[bad[0]]}: not finite')
+    return tuple(float(x) for x in arr)
+
+
+def _require(values, ok, where, condition):
+    bad = np.flatnonzero(~ok(np.asarray(values)))
+    if bad.size:
+        j = bad[0]
+        raise GainError(f'{where}[joint {j + 1}] = {values[j]}: violates {condition}')
+
+
+@dataclass(frozen=True)
+class EsoGains:
+    """ESO (Eq. 10) and filter (Eq. 54) parameters; eps is one value per joint."""
+
+    alpha: tuple
+    eps: tuple
+    v: float
+
+    @classmethod
+    def create(cls, n, alpha, eps, v, where='eso'):
+        if np.ndim(alpha) != 1 or len(alpha) != 3:
+            raise GainError(f'{where}.alpha = {alpha!r}: need three coefficients (a1, a2, a3)')
+        a = _vector(alpha, 3, f'{where}.alpha')
+        if not (min(a) > 0 and a[0] * a[1] > a[2]):
+            raise GainError(f'{where}.alpha = {a}: s^3 + a1 s^2 + a2 s + a3 is not Hurwitz '
+                            '(Routh: need a1, a2, a3 > 0 and a1 a2 > a3)')
+        e = _vector(eps, n, f'{where}.eps')
+        _require(e, lambda x: (x > 0) & (x < 1), f'{where}.eps', '0 < eps < 1')
+        vv = _vector(v, 1, f'{where}.v')[0]
+        if not 0 < vv <= 1:
+            raise GainError(f'{where}.v = {vv}: violates 0 < v <= 1')
+        return cls(a, e, vv)
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Per-joint diagonal gains of one law (Eq. 24-25, 46-49), each a tuple of n floats."""
+
+    law: str
+    c: tuple
+    alpha: tuple
+    kappa: tuple
+    k1: tuple
+    k2: tuple
+    k3: tuple
+    lam: tuple
+    psi: tuple
+    gamma: tuple
+
+    @classmethod
+    def create(cls, n, law, c, k1, k2, lam, alpha=0.0, kappa=0.0, k3=0.0, psi=1.0, gamma=1.0,
+               where=None):
+        where = where or law
+        if law not in LAWS:
+            raise GainError(f'{where}: unknown law {law!r}, expected one of {LAWS}')
+        raw = dict(c=c, alpha=alpha, kappa=kappa, k1=k1, k2=k2, k3=k3, lam=lam, psi=psi, gamma=gamma)
+        v = {k: _vector(x, n, f'{where}.{k}') for k, x in raw.items()}
+        for k in ('c', 'lam', 'psi', 'gamma'):
+            _require(v[k], lambda x: x > 0, f'{where}.{k}', f'{k} > 0')
+        for k in ('k1', 'k2', 'alpha', 'kappa', 'k3'):
+            _require(v[k], lambda x: x >= 0, f'{where}.{k}', f'{k} >= 0')
+        if law == 'aftc_ssmc':
+            _require(v['k3'], lambda x: x > np.asarray(v['kappa']), f'{where}.k3',
+                     f'Theorem 2: k3 > kappa (kappa = {v["kappa"]})')
+        else:
+            for k in ('alpha', 'kappa', 'k3'):
+                _require(v[k], lambda x: x == 0, f'{where}.{k}', f'{k} = 0 ({k} is not used by {law})')
+        return cls(law, **v)
+
+
+@dataclass(frozen=True)
+class GainPreset:
+    name: str
+    eso: EsoGains
+    controllers: MappingProxyType  # law -> ControllerGains
+
+
+def load_preset(name, n=3, path=PRESETS_FILE):
+    """Load and statically validate preset `name` from the YAML file (schema at its top)."""
+    with open(path, encoding='utf-8') as fh:
+        presets = yaml.safe_load(fh)
+    if name not in presets:
+        raise GainError(f'no preset {name!r} in {path}; have {sorted(presets)}')
+    entry = presets[name]
+    try:
+        eso = EsoGains.create(n, where=f'{name}.eso', **entry['eso'])
+        laws = {law: ControllerGains.create(n, law, where=f'{name}.controllers.{law}', **g)
+                for law, g in entry['controllers'].items()}
+    except TypeError as err:  # missing or unknown field
+        raise GainError(f'{name}: {err}') from None
+    return GainPreset(name, eso, MappingProxyType(laws))
+
+
+class _LinearModel:
+    """Constant M, H = 0: the loop after exact model cancellation, linearised at one M(q)."""
+
+    def __init__(self, m):
+        self.m = np.asarray(m, dtype=float)
+        self.n = self.m.shape[0]
+        self.m_inv = np.linalg.inv(self.m)
+
+    def mass_matrix(self, q):
+        return self.m
+
+    def bias(self, q, dq):
+        return np.zeros(self.n)
+
+    def forward_dynamics(self, q, dq, tau):
+        return self.m_inv @ tau
+
+
+_BLOCKS = ('q', 'dq', 'dq_f', 'x1_hat', 'x2_hat', 'phi_hat', 'q_prev', 'tau_prev', 'phi_f', 'xi_int')
+
+
+def closed_loop_matrix(eso_gains, ctrl_gains, m, dt, velocity_pole=0.0):
+    """Transition matrix of the sampled loop at mass matrix m (state blocks as in _BLOCKS)."""
+    model = _LinearModel(m)
+    n = model.n
+    eso = ExtendedStateObserver(eso_gains.alpha, eso_gains.eps, dt, n)
+    filt = LowPassFilter(eso_gains.v, n)
+    law = SlidingModeLaw(ctrl_gains, dt, n)
+    zero = np.zeros(n)
+    # scale so that |s| stays far inside the linear region of sat; the map is homogeneous
+    scale = 1e-6 * min(ctrl_gains.lam) / (1.0 + max(map(max, (ctrl_gains.c, ctrl_gains.alpha,
+                                                                ctrl_gains.kappa))))
+
+    def step(x):
+        q, dq, dqf, x1h, x2h, ph, qp, taup, phf, xint = x.reshape(len(_BLOCKS), n)
+        eso.state, eso.q_prev = np.vstack([x1h, x2h, ph]), qp
+        filt.y, law.xi_integral = phf, xint
+        dqf = velocity_pole * dqf + (1.0 - velocity_pole) * dq
+        tau, _ = law.compute(q, dqf, zero, zero, zero, phf, model)
+        phf_new = filt.update(eso.update(q, taup, model))
+        acc = model.m_inv @ tau
+        return np.concatenate([q + dt * dq + 0.5 * dt * dt * acc, dq + dt * acc, dqf,
+                               eso.x1_hat, eso.x2_hat, eso.phi_hat, eso.q_prev, tau, phf_new,
+                               law.xi_integral])
+
+    # The xi integral moves only inside sum-free directions: xi = X e and every column of X sums
+    # to 0 (Eq. 20 is cyclic), so from its reset value 0 it stays orthogonal to (1, ..., 1); along
+    # (1, ..., 1) it is a pure integrator that nothing drives. Keep only the reachable directions
+    # (none for the SMC laws, where kappa = 0 and the integral feeds nothing back).
+    ones = np.ones((n, 1)) / np.sqrt(n)
+    basis = np.linalg.svd(np.eye(n) - ones @ ones.T)[0][:, :n - 1] if ctrl_gains.law == 'aftc_ssmc' \
+        else np.zeros((n, 0))
+    fixed = (len(_BLOCKS) - 1) * n
+    coords = np.zeros((fixed + n, fixed + basis.shape[1]))
+    coords[:fixed, :fixed] = np.eye(fixed)
+    coords[fixed:, fixed:] = basis
+    return coords.T @ np.column_stack([step(scale * col) / scale for col in coords.T])
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    spectral_radius: float        # max over the configurations
+    margin: float                 # 1 - spectral_radius (> 0 when stable)
+    worst_configuration: int      # index into the mass matrices given
+    worst_joint: int              # 0-based index of the joint dominating the worst eigenvector (q, dq blocks)
+    worst_eigenvalue: complex
+    radii: tuple                  # spectral radius per configuration
+
+
+def closed_loop_stability(eso_gains, ctrl_gains, mass_matrices, dt, velocity_pole=0.0):
+    """Spectral radius of the sampled loop over mass matrices M(q_j) (see module docstring)."""
+    radii, worst = [], None
+    for j, m in enumerate(mass_matrices):
+        eig, vec = np.linalg.eig(closed_loop_matrix(eso_gains, ctrl_gains, m, dt, velocity_pole))
+        i = int(np.argmax(np.abs(eig)))
+        radii.append(float(abs(eig[i])))
+        if worst is None or radii[-1] > radii[worst[0]]:
+            worst = (j, eig[i], vec[:, i])
+    j, lam, v = worst
+    n = np.asarray(mass_matrices[j]).shape[0]
+    joint = int(np.argmax(np.abs(v[:n]) + np.abs(v[n:2 * n])))
+    rho = max(radii)
+    return StabilityReport(rho, 1.0 - rho, j, joint, complex(lam), tuple(radii))
+
+
+def validate_closed_loop(eso_gains, ctrl_gains, mass_matrices, dt, velocity_pole=0.0, where=''):
+    """Raise GainError if the sampled loop is not stable (spectral radius >= 1); else report."""
+    rep = closed_loop_stability(eso_gains, ctrl_gains, mass_matrices, dt, velocity_pole)
+    if rep.spectral_radius >= 1.0:
+        raise GainError(
+            f'{where or ctrl_gains.law}: sampled closed loop unstable at dt = {dt} s: spectral '
+            f'radius {rep.spectral_radius:.4f} >= 1 (worst configuration {rep.worst_configuration}, '
+            f'joint {rep.worst_joint + 1}, eigenvalue {rep.worst_eigenvalue:.4f})')
+    return rep
+
+
+def mass_matrices_at(model, configurations):
+    """M(q) of the model at each configuration (e.g. configuration_grid(...) plus q(0))."""
+    return [model.mass_matrix(np.asarray(q, dtype=float)) for q in configurations]
+
+
+def configuration_grid(lower, upper, points=3):
+    """All combinations of `points` evenly spaced values per joint in [lower_i, upper_i]."""
+    axes = [np.linspace(lo, hi, points) for lo, hi in zip(lower, upper)]
+    return [np.array(c) for c in np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, len(axes))]
+
