@@ -117,3 +117,17 @@ def test_a_locked_joint_reports_the_torque_that_holds_it(robot):
     applied = plant.step(tau)
     np.testing.assert_allclose(applied, robot.gravity(q0), atol=1e-9)
     assert plant.q[1] == q0[1] and plant.dq[1] == 0.0
+
+
+def test_brakes_hold_every_joint_and_release(robot):
+    plant = Plant(robot, FaultSet(robot.joint_names), DT)
+    plant.reset(np.zeros(robot.n), dq0=np.array([0.5, -0.5, 0.5]))
+    plant.brakes = True
+    q_held = plant.q.copy()
+    for _ in range(10):
+        applied = plant.step(np.zeros(robot.n))
+    np.testing.assert_array_equal(plant.q, q_held)
+    np.testing.assert_allclose(applied, robot.gravity(q_held), atol=1e-9)
+    plant.brakes = False
+    plant.step(np.zeros(robot.n))
+    assert not np.array_equal(plant.q, q_held)  # unpowered, the arm sags once released

@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActiveFaults.msg"
   "msg/FaultEstimate.msg"
   "msg/ControllerState.msg"
+  "msg/DriverStatus.msg"
   "srv/InjectFault.srv"
   "srv/ClearFaults.srv"
   "srv/ListFaults.srv"

@@ -21,6 +21,8 @@ of the loop is the controller, which acts only at the sample instants.
 Lock-in-place (docs/core_models.md): a joint whose lock fault is active at t_k is held at the
 position it had when the lock began, with zero velocity; the other joints follow the constrained
 dynamics M_ff ddq_f = tau_f - H_f(q, dq) with dq_l = 0. Locks are evaluated once per period.
+The holding brakes of the drive (`brakes = True`, engaged by the driver's watchdog) hold every
+joint the same way.
 """
 import numpy as np
 
@@ -42,6 +44,7 @@ class Plant:
         self.substeps = int(substeps)
         self.torque_limit = np.asarray(dynamics.torque_limit, dtype=float)
         self.saturation_count = np.zeros(dynamics.n, dtype=np.int64)
+        self.brakes = False
         self.reset(np.zeros(dynamics.n))
 
     def reset(self, q0, dq0=None, t0=0.0):
@@ -94,6 +97,7 @@ class Plant:
 
     def _update_locks(self):
         _, _, locked = self.faults.evaluate(self.t)
+        locked = locked | self.brakes
         newly = locked & ~self._locked
         if newly.any():
             self._lock_position[newly] = self.q[newly]
