@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from ftc_core.eso import ExtendedStateObserver, torque_equivalent
-from ftc_core.gains import (ControllerGains, EsoGains, GainError, closed_loop_matrix,
+from ftc_core.gains import (ControllerGains, DetectionSettings, EsoGains, GainError, closed_loop_matrix,
                             closed_loop_stability, configuration_grid, load_preset,
                             mass_matrices_at, validate_closed_loop)
 
@@ -63,11 +63,24 @@ def test_bad_controller_sets_rejected(law, kw, message):
 def test_bad_preset_file_names_preset(tmp_path):
     path = tmp_path / 'g.yaml'
     path.write_text('bad:\n  eso: {alpha: [8, 28, 7], eps: 0.01, v: 1.0}\n'
+                    '  detection: {lower: -1, upper: 1}\n'
                     '  controllers:\n    aftc_ssmc: {c: 7, alpha: 20, kappa: 40, k1: 1, k2: 1, k3: 30, lam: 1}\n')
     with pytest.raises(GainError, match=r'bad\.controllers\.aftc_ssmc\.k3\[joint 1\] = 30\.0.*Theorem 2'):
         load_preset('bad', path=path)
     with pytest.raises(GainError, match='no preset'):
         load_preset('missing', path=path)
+
+
+def test_preset_without_a_section_is_refused_by_name(tmp_path):
+    path = tmp_path / 'g.yaml'
+    path.write_text('p:\n  eso: {alpha: [8, 28, 7], eps: 0.01, v: 1.0}\n  controllers: {}\n')
+    with pytest.raises(GainError, match=r'p: missing section\(s\) detection'):
+        load_preset('p', path=path)
+
+
+def test_detection_band_must_be_ordered():
+    with pytest.raises(GainError, match=r'detection\.upper\[joint 2\] = -3\.0: violates upper > lower'):
+        DetectionSettings.create(3, lower=-2.0, upper=[1.0, -3.0, 1.0])
 
 
 def test_closed_loop_matrix_matches_hand_built_smc_loop():

@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from ftc_core.control_laws import LAWS, SlidingModeLaw
+from ftc_core.detection import DEFAULT_PERSISTENCE
 from ftc_core.eso import ExtendedStateObserver, LowPassFilter
 
 PRESETS_FILE = Path(__file__).parent / 'presets' / 'gains.yaml'
@@ -114,9 +115,29 @@ class ControllerGains:
 
 
 @dataclass(frozen=True)
+class DetectionSettings:
+    """Per-joint band [lower, upper] on the torque estimate [N m] and the persistence [samples]
+    of the fault detection for monitoring (Figs. 10, 13; detection.py)."""
+
+    lower: tuple
+    upper: tuple
+    persistence: int
+
+    @classmethod
+    def create(cls, n, lower, upper, persistence=DEFAULT_PERSISTENCE, where='detection'):
+        lo = _vector(lower, n, f'{where}.lower')
+        hi = _vector(upper, n, f'{where}.upper')
+        _require(hi, lambda x: x > np.asarray(lo), f'{where}.upper', f'upper > lower ({lo})')
+        if isinstance(persistence, bool) or int(persistence) != persistence or persistence < 1:
+            raise GainError(f'{where}.persistence = {persistence!r}: need an integer >= 1')
+        return cls(lo, hi, int(persistence))
+
+
+@dataclass(frozen=True)
 class GainPreset:
     name: str
     eso: EsoGains
+    detection: DetectionSettings
     controllers: MappingProxyType  # law -> ControllerGains
 
 
@@ -127,13 +148,17 @@ def load_preset(name, n=3, path=PRESETS_FILE):
     if name not in presets:
         raise GainError(f'no preset {name!r} in {path}; have {sorted(presets)}')
     entry = presets[name]
+    missing = [key for key in ('eso', 'detection', 'controllers') if key not in entry]
+    if missing:
+        raise GainError(f'{name}: missing section(s) {", ".join(missing)} in {path}')
     try:
         eso = EsoGains.create(n, where=f'{name}.eso', **entry['eso'])
+        detection = DetectionSettings.create(n, where=f'{name}.detection', **entry['detection'])
         laws = {law: ControllerGains.create(n, law, where=f'{name}.controllers.{law}', **g)
                 for law, g in entry['controllers'].items()}
     except TypeError as err:  # missing or unknown field
         raise GainError(f'{name}: {err}') from None
-    return GainPreset(name, eso, MappingProxyType(laws))
+    return GainPreset(name, eso, detection, MappingProxyType(laws))
 
 
 class _LinearModel:

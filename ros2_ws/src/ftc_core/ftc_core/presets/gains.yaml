@@ -7,6 +7,9 @@
 #       alpha: [a1, a2, a3]      # s^3 + a1 s^2 + a2 s + a3 must be Hurwitz
 #       eps: e                   # scalar or one per joint, 0 < eps < 1
 #       v: v                     # low-pass filter coefficient, 0 < v <= 1 (1 = no filter)
+#     detection:                 # monitoring thresholds on the torque estimate (Figs. 10, 13)
+#       lower, upper:            # [N m], scalar or one per joint, lower < upper
+#       persistence: p           # samples outside the band before a joint is detected
 #     controllers:               # one entry per law: pftc_smc, aftc_smc, aftc_ssmc
 #       <law>:
 #         c, k1, k2, lam:        # required; scalar or one per joint (diagonal gains)
@@ -17,6 +20,7 @@
 paper_simulation:
   description: Le & Kang, Sec. 5.1 (ESO, eps = 0.01 chosen) and Sec. 5.2 (laws, lambda of Eq. 49); no filter
   eso: {alpha: [8.0, 28.0, 7.0], eps: 0.01, v: 1.0}
+  detection: {lower: -5.0, upper: 5.0, persistence: 5}
   controllers:
     pftc_smc: {c: 7.0, k1: 220.0, k2: 250.0, lam: 1.7}
     aftc_smc: {c: 7.0, k1: 220.0, k2: 250.0, lam: 1.7}
@@ -28,6 +32,7 @@ paper_experiment:
     gives no PFTC-SMC gains for the experiment (Remark 2); pftc_smc here is an assumption: the
     AFTC-SMC gains, as Sec. 5.2 uses equal gains for the two SMC laws.
   eso: {alpha: [2.0, 3.0, 0.3], eps: 0.01, v: 0.05}
+  detection: {lower: -10.0, upper: 10.0, persistence: 5}
   controllers:
     pftc_smc: {c: 3.0, k1: [50.0, 110.0, 90.0], k2: [50.0, 100.0, 90.0], lam: 1.6}
     aftc_smc: {c: 3.0, k1: [50.0, 110.0, 90.0], k2: [50.0, 100.0, 90.0], lam: 1.6}

@@ -1,0 +1,1 @@
+"""ROS-side helpers shared by the FARA-AT2 FTC nodes (QoS, stamps, fault messages, diagnostics, start-up)."""

@@ -1,0 +1,60 @@
+"""The process entry point every node of the graph shares: start-up, spin, clean shutdown.
+
+- A malformed `--ros-args` or parameter file (rcl cannot parse it) and a parameter set the node
+  refuses (`ConfigurationError`, rclpy's parameter exceptions) end the process with one clear
+  line on stderr and exit code 2, not a traceback.
+- The node spins on `rclpy.experimental.EventsExecutor`, which costs a third of the CPU of the
+  default executor per wake-up (docs/performance.md). Its `spin()` does not return when rclpy's
+  signal handlers shut the context down on SIGINT or SIGTERM (the process then spins at 100 % CPU
+  for ever, seen with rclpy 7.1.6), so the loop is `spin_once` with a timeout while rclpy.ok().
+- After set-up, `gc.collect(); gc.freeze()` moves every object made so far out of the garbage
+  collector's reach, which removes the 10-20 ms full-collection pauses seen in 500 Hz nodes.
+- SIGINT and SIGTERM end the process with exit code 0 after the node is destroyed.
+"""
+import gc
+import sys
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+
+EXIT_CONFIGURATION = 2
+
+
+class ConfigurationError(Exception):
+    """A parameter or parameter file the node cannot run with; the message says which and why."""
+
+
+def _first_line(err):
+    return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+
+
+def run(node_class, args=None, name=None):
+    """Run `node_class()` in this process until SIGINT/SIGTERM; exit 2 on a configuration error."""
+    prog = name or node_class.__name__
+    try:
+        rclpy.init(args=args)
+    except rclpy._rclpy_pybind11.RCLError as err:
+        print(f'{prog}: invalid ROS arguments or parameter file: {_first_line(err)}',
+              file=sys.stderr)
+        sys.exit(EXIT_CONFIGURATION)
+    try:
+        node = node_class()
+    except (ConfigurationError, ParameterException, ValueError) as err:
+        rclpy.try_shutdown()
+        print(f'{prog}: configuration error: {_first_line(err)}', file=sys.stderr)
+        sys.exit(EXIT_CONFIGURATION)
+    executor = EventsExecutor()
+    executor.add_node(node)
+    gc.collect()
+    gc.freeze()
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
