@@ -9,6 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', ['config/ftc_fault_injector.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -16,5 +17,7 @@ setup(
     maintainer_email='eng@example.com',
     description='Fault-injector node: typed services to inject, clear and list actuator faults (paper Eq. 4-6).',
     license='Apache-2.0',
-    entry_points={'console_scripts': []},
+    entry_points={'console_scripts': [
+        'ftc_fault_injector = ftc_fault_injector.injector_node:main',
+    ]},
 )

@@ -19,11 +19,14 @@ effectiveness multiplies, (1 - rho_total) = prod_j (1 - rho_j); `total_failure` 
 `lock_in_place` is only reported (the plant holds the joint). Full definitions:
 docs/core_models.md, "faults".
 """
+import dataclasses
 import math
+import pathlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import yaml
 
 KINDS = ('bias', 'loss_of_effectiveness', 'lock_in_place', 'total_failure')
 PROFILED_KINDS = ('bias', 'loss_of_effectiveness')
@@ -31,9 +34,32 @@ PROFILES = ('constant', 'step', 'ramp', 'sine')
 # Parameters a profile reads besides amplitude and offset; the others must keep their default 0.
 _PROFILE_PARAMS = {'constant': (), 'step': ('rise_time',), 'ramp': ('rise_time',),
                    'sine': ('frequency', 'phase')}
+# Every parameter a profile reads (the value's A and B, then its shape).
+PROFILE_PARAMETERS = {profile: ('amplitude', 'offset') + extra
+                      for profile, extra in _PROFILE_PARAMS.items()}
 _NUMBERS = ('start', 'duration', 'amplitude', 'offset', 'frequency', 'phase', 'rise_time')
 _SHAPE_PARAMS = ('amplitude', 'offset', 'frequency', 'phase', 'rise_time')
 _FIELDS = ('kind', 'joint', 'profile') + _NUMBERS
+
+# One line per kind and profile, with units, for help texts and summaries (keys: KINDS, PROFILES).
+KIND_DESCRIPTIONS = {
+    'bias': 'additive torque f_i(t) (Eq. 4); amplitude and offset in N m; needs a profile',
+    'loss_of_effectiveness': 'gain fault rho_i(t) (Eq. 5), dimensionless, within [-1, 1]: '
+                             'rho > 0 a loss, 1 a total loss, < 0 a gain increase; '
+                             'needs a profile',
+    'lock_in_place': 'the joint is held at the position it had at the onset (the plant holds '
+                     'it); no profile',
+    'total_failure': 'rho_i = 1: the actuator gives no torque from the command; no profile',
+}
+PROFILE_DESCRIPTIONS = {
+    'constant': 'B + A (reads amplitude A, offset B)',
+    'step': 'B for start <= t < start + T, then B + A (reads A, B, rise_time T [s] >= 0)',
+    'ramp': 'B + A min(1, (t - start) / T), incipient fault (reads A, B, rise_time T [s] > 0)',
+    'sine': 'B + A sin(2 pi F t + P), absolute time t (reads A, B, frequency F [Hz] >= 0, '
+            'phase P [rad])',
+}
+_VALUE_UNIT = {'bias': ' N m', 'loss_of_effectiveness': ''}
+_PARAM_TEXT = {'rise_time': ('T', ' s'), 'frequency': ('F', ' Hz'), 'phase': ('P', ' rad')}
 
 # How a compiled fault acts on its joint.
 _ADD, _SCALE, _FAIL, _LOCK = range(4)
@@ -122,6 +148,30 @@ class FaultSpec:
     def end(self):
         """End of the window, start + duration (exclusive)."""
         return self.start + self.duration
+
+    def starting_from(self, now):
+        """This fault with its window opened no earlier than `now` [s].
+
+        A start before `now` becomes `now` and the duration is kept, so a fault requested in the
+        past acts from now on for its whole duration (a ramp or step starts its rise now).
+        """
+        now = float(now)
+        return self if self.start >= now else dataclasses.replace(self, start=now)
+
+    def describe(self, joint_names=None):
+        """One-line summary with units, e.g. 'bias on joint_2: sine A=60 N m, B=0 N m,
+        F=0.25 Hz, P=0 rad; from 5 s until cleared'."""
+        joint = joint_names[self.joint] if joint_names is not None else f'joint {self.joint + 1}'
+        text = f'{self.kind} on {joint}'
+        if self.profile is not None:
+            unit = _VALUE_UNIT[self.kind]
+            values = [f'A={self.amplitude:g}{unit}', f'B={self.offset:g}{unit}']
+            values += [f'{_PARAM_TEXT[name][0]}={getattr(self, name):g}{_PARAM_TEXT[name][1]}'
+                       for name in _PROFILE_PARAMS[self.profile]]
+            text += f': {self.profile} {", ".join(values)}'
+        if math.isinf(self.duration):
+            return f'{text}; from {self.start:g} s until cleared'
+        return f'{text}; from {self.start:g} s for {self.duration:g} s (until {self.end:g} s)'
 
     def value_range(self):
         """(min, max) the profile can take inside the window (the sine's full range B -+ |A|)."""
@@ -215,6 +265,13 @@ class FaultSet:
                              _profile_function(s) if s.profile else None)
                             for s in self._specs.values())
         self._cache = (math.nan, self._table, self._nominal)
+        self._has_locks = any(s.kind == 'lock_in_place' for s in self._specs.values())
+
+    @property
+    def has_lock_faults(self):
+        """True if some fault of the set (active or not) is a lock_in_place (the plant's fast
+        path for unlocked periods relies on this)."""
+        return self._has_locks
 
     def add(self, spec):
         """Add a validated `FaultSpec`; returns its integer id (1, 2, ...; never reused).
@@ -348,3 +405,42 @@ def paper_faults(name):
     if name not in _PRESETS:
         raise KeyError(f'unknown fault preset {name!r}; valid: {", ".join(PAPER_FAULT_PRESETS)}')
     return _PRESETS[name]()
+
+
+def load_fault_schedule(source, joint_names):
+    """The faults of a schedule as a list of FaultSpec: '' (none), a name of
+    PAPER_FAULT_PRESETS, or the path of a YAML file holding a list of fault mappings in the
+    `FaultSpec.from_dict` form (joint by name or 1-based number).
+
+    Raises FaultSpecError naming the problem (unknown preset and no such file, unreadable or
+    malformed YAML, not a list, the index and reason of an invalid fault).
+    """
+    if not isinstance(source, str):
+        raise FaultSpecError(f'a fault schedule must be a preset name or a path, got {source!r}')
+    if source == '':
+        return []
+    if source in _PRESETS:
+        specs = paper_faults(source)
+        n = len(tuple(joint_names))
+        if any(spec.joint >= n for spec in specs):
+            raise FaultSpecError(f'fault preset {source!r} needs more than {n} joints')
+        return specs
+    path = pathlib.Path(source)
+    if not path.is_file():
+        raise FaultSpecError(f'fault schedule {source!r} is neither a preset '
+                             f'({", ".join(PAPER_FAULT_PRESETS)}) nor a file')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise FaultSpecError(f'fault schedule {source}: cannot be read: {reason}') from None
+    if not isinstance(data, list):
+        raise FaultSpecError(f'fault schedule {source}: expected a YAML list of fault mappings, '
+                             f'got {type(data).__name__}')
+    specs = []
+    for number, item in enumerate(data, start=1):
+        try:
+            specs.append(FaultSpec.from_dict(item, joint_names))
+        except FaultSpecError as err:
+            raise FaultSpecError(f'fault schedule {source}: fault {number}: {err}') from None
+    return specs
