@@ -9,6 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', ['config/fara_sim_driver.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -16,5 +17,7 @@ setup(
     maintainer_email='eng@example.com',
     description='Simulated 500 Hz FARA-AT2 joint driver: plant, friction, encoders, actuator faults and drive safety.',
     license='Apache-2.0',
-    entry_points={'console_scripts': []},
+    entry_points={'console_scripts': [
+        'fara_sim_driver = fara_sim_driver.driver_node:main',
+    ]},
 )

@@ -13,8 +13,14 @@ Safety, as a real drive has it:
 - a command watchdog (`CommandWatchdog`): after `limit` cycles without a valid command the holding
   brakes engage and every joint is held; the first valid command releases them;
 - invalid commands (wrong length, NaN or Inf, a stamp that does not answer the current state) are
-  rejected by `check_command` and counted by the caller; the previous command stays applied.
+  rejected by `check_command` and counted by the caller; the previous command stays applied;
+  `command_order` maps a command's joint names onto the drive's joint order.
+
+`LoopTiming` keeps the wall-clock statistics of a driver's run (tick periods, command latencies)
+for its summary; it never feeds back into the arithmetic.
 """
+import math
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +55,9 @@ class SimulatedDrive:
         self.dt = float(dt)
         self.lower = np.asarray(dynamics.position_lower, dtype=float)
         self.upper = np.asarray(dynamics.position_upper, dtype=float)
+        self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
+        self._no_joint = np.zeros(dynamics.n, dtype=bool)
+        self._no_joint.setflags(write=False)
         self.reset(np.zeros(dynamics.n))
 
     def reset(self, q0, dq0=None):
@@ -59,12 +68,31 @@ class SimulatedDrive:
         n = self.plant.q.size
         self.effort = np.zeros(n)
         self.tau_applied = np.zeros(n)
-        self.position_limit_hit = np.zeros(n, dtype=bool)
+        self.position_limit_hit = np.zeros(n, dtype=bool)   # latched since reset
+        self.saturated = np.zeros(n, dtype=bool)            # last period: command clipped
+        self.at_limit = np.zeros(n, dtype=bool)             # last period: end stop acted
         self._measured = self.encoder.measure(self.plant.q, self.plant.dq)
 
     @property
     def t(self):
         return self.plant.t
+
+    @property
+    def faults(self):
+        """The FaultSet the plant applies."""
+        return self.plant.faults
+
+    @faults.setter
+    def faults(self, faults):
+        """Replace the FaultSet (between periods: the plant reads it throughout `apply`)."""
+        if faults.n != self.plant.q.size:
+            raise ValueError(f'fault set for {faults.n} joints, the drive has {self.plant.q.size}')
+        self.plant.faults = faults
+
+    @property
+    def saturation_count(self):
+        """Per joint, periods since reset with the command clipped to the torque limit (n,)."""
+        return self.plant.saturation_count.copy()
 
     @property
     def brakes(self):
@@ -83,14 +111,19 @@ class SimulatedDrive:
     def apply(self, tau_cmd):
         """Integrate the current period with tau_cmd held; then sample the encoders at t_{k+1}."""
         self.tau_applied = self.plant.step(tau_cmd)
-        self.effort = np.clip(tau_cmd, -self.plant.torque_limit, self.plant.torque_limit)
+        self.effort = self.plant.tau_saturated.copy()   # = clip(tau_cmd, -limit, limit)
+        self.saturated = self.effort != tau_cmd
         self._end_stops()
         self.step_index += 1
         self._measured = self.encoder.measure(self.plant.q, self.plant.dq)
 
     def _end_stops(self):
         q, dq = self.plant.q, self.plant.dq
+        if all(lo <= x <= hi for x, lo, hi in zip(q.tolist(), self._lower, self._upper)):
+            self.at_limit = self._no_joint   # the common case, on Python floats (NaN falls through)
+            return
         below, above = q < self.lower, q > self.upper
+        self.at_limit = below | above
         if below.any() or above.any():
             q[below], q[above] = self.lower[below], self.upper[above]
             dq[below] = np.maximum(dq[below], 0.0)
@@ -98,14 +131,45 @@ class SimulatedDrive:
             self.position_limit_hit |= below | above
 
 
-def check_command(tau, n):
-    """None if tau is a valid torque command for n joints, else the reason it is rejected."""
+def check_command(tau, n, step=None, current_step=None):
+    """None if tau is a valid torque command for n joints, else the reason it is rejected.
+
+    With `current_step` given, the command must also answer the state of that step: `step` is the
+    step of its stamp (None for a stamp off the control grid); an older step is stale, a later
+    one is from the future.
+    """
     tau = np.asarray(tau, dtype=float)
     if tau.shape != (n,):
         return f'expected {n} efforts, got {tau.size}'
     if not np.all(np.isfinite(tau)):
         return f'non-finite effort {tau.tolist()}'
+    if current_step is not None:
+        if step is None:
+            return 'stamp is not on the control grid'
+        if step < current_step:
+            return f'stale stamp: answers step {step}, the current step is {current_step}'
+        if step > current_step:
+            return f'stamp from the future: step {step}, the current step is {current_step}'
     return None
+
+
+def command_order(names, joint_names):
+    """(order, reason) for a command naming its efforts `names`, for a drive with `joint_names`.
+
+    order: None if the efforts are already in the drive's order (names equal joint_names, or no
+    names at all), else the index list with tau[i] = effort[order[i]] (names a permutation).
+    reason: None, or why the names are refused (unknown, repeated or missing joints); order is
+    then None too.
+    """
+    names, joint_names = list(names), list(joint_names)
+    if not names or names == joint_names:
+        return None, None
+    unknown = [x for x in names if x not in joint_names]
+    if unknown:
+        return None, f'unknown joint name(s) {unknown}; valid: {joint_names}'
+    if len(set(names)) != len(names) or len(names) != len(joint_names):
+        return None, f'joint names {names} are not a permutation of {joint_names}'
+    return [names.index(x) for x in joint_names], None
 
 
 class CommandWatchdog:
@@ -121,3 +185,49 @@ class CommandWatchdog:
         """Record one cycle; returns True while the brakes must be engaged."""
         self.missed_in_a_row = 0 if got_valid_command else self.missed_in_a_row + 1
         return self.missed_in_a_row >= self.limit
+
+
+def _percentile(values, q):
+    return float(np.percentile(np.frombuffer(values, dtype=float), q)) if values else math.nan
+
+
+class LoopTiming:
+    """Wall-clock statistics of one driver run: tick periods, in-time share, command latencies.
+
+    `tick(period, in_time)` once per step the driver takes (period None for the first tick or
+    when not measured); `latency(seconds)` for each command answering a published state.
+    Values are kept in compact float arrays (8 bytes each, 14 MB per hour at 500 Hz).
+    """
+
+    def __init__(self, dt):
+        self.dt = float(dt)
+        self.ticks = 0
+        self.in_time = 0
+        self._periods = array('d')
+        self._latencies = array('d')
+
+    def tick(self, period, in_time):
+        self.ticks += 1
+        self.in_time += bool(in_time)
+        if period is not None:
+            self._periods.append(period)
+
+    def latency(self, seconds):
+        self._latencies.append(seconds)
+
+    def summary(self):
+        """Dict: ticks, in_time_share, period p50/p99/max, jitter p99 (|period - dt|), latency
+        p50/p99/max [s]; NaN where nothing was recorded."""
+        periods = np.frombuffer(self._periods, dtype=float) if self._periods else np.array([])
+        jitter = np.abs(periods - self.dt)
+        return {
+            'ticks': self.ticks,
+            'in_time_share': self.in_time / self.ticks if self.ticks else math.nan,
+            'period_p50': _percentile(self._periods, 50),
+            'period_p99': _percentile(self._periods, 99),
+            'period_max': float(periods.max()) if periods.size else math.nan,
+            'jitter_p99': float(np.percentile(jitter, 99)) if jitter.size else math.nan,
+            'latency_p50': _percentile(self._latencies, 50),
+            'latency_p99': _percentile(self._latencies, 99),
+            'latency_max': max(self._latencies) if self._latencies else math.nan,
+        }

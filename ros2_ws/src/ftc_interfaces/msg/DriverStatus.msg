@@ -1,13 +1,26 @@
 # Per-step status of the simulated joint driver (fara_sim_driver).
+#
+# The period of step k-1 is [t_{k-1}, t_k); this message is published with state k, at its end.
+# late: the period was integrated WITHOUT the command answering state k-1 (it had not arrived
+#   by tick k in realtime; in lockstep, a step the driver took on the wall clock with the brakes
+#   on); the previous valid command was held (zero-order hold) instead.
+# missed: a late period in which the watchdog had already counted `watchdog_cycles` or more
+#   consecutive periods without a valid command, so the brakes were engaged for it. Every missed
+#   period is also late; in lockstep every late period is missed (the driver waits instead of
+#   holding, until the watchdog trips).
 std_msgs/Header header          # stamp: t_k of the joint state published at this step
 uint64 step                     # control step index k
 string clock_mode               # realtime | lockstep
 float64 period                  # s, wall time since the previous tick (realtime), 0 in lockstep
-float64 command_latency         # s, wall time from publishing state k-1 to its command's arrival
-bool command_late               # the command answering state k-1 did not arrive in time
-uint64 late_cycles              # cycles so far whose command was late (previous command held)
-uint64 missed_cycles            # cycles so far with no valid command at all since the last one
-uint64 rejected_commands        # invalid commands so far (length, NaN/Inf, stale stamp)
+float64 command_latency         # s, wall time from publishing state k-1 (its latest copy) to the
+                                # arrival of the command applied over [t_{k-1}, t_k); NaN if late
+bool command_late               # the command answering state k-1 did not arrive in time (late)
+uint64 late_cycles              # late periods so far (see above; the previous command was held)
+uint64 missed_cycles            # missed periods so far (see above; brakes engaged by the watchdog)
+uint64 rejected_commands        # invalid commands so far: wrong length, NaN/Inf, unknown joint
+                                # names, stamp off the grid, stale (an earlier step, e.g. an answer
+                                # that arrived after its tick) or from the future
 uint64[] saturation_count       # per joint, periods with the command clipped to the torque limit
-bool[] position_limit_hit       # per joint, the joint reached a position limit and was stopped
+bool[] position_limit_hit       # per joint, latched: the joint reached a position limit and was
+                                # stopped there (inelastic end stop) at some step of this run
 bool brakes_engaged             # watchdog: no valid command for too long, the joints are held

@@ -1,0 +1,582 @@
+"""fara_sim_driver: the simulated 500 Hz FARA-AT2 joint driver (docs/architecture.md).
+
+A thin shell around `ftc_core.drive.SimulatedDrive` (plant with its model error, encoders, end
+stops), `check_command`, `command_order` and `CommandWatchdog`: the node declares parameters,
+converts messages and calls `SimulatedDrive.apply` once per step. Per step k it publishes, stamped
+t_k = k dt, /clock, /joint_states (encoder reading, effort = the command applied over the period
+just ended), /sim/true_joint_states (true q, dq, torque truly applied) and /sim/driver_status.
+
+Clock modes (parameter `clock_mode`):
+
+- lockstep: no thread of its own. The subscription callback applies the valid command answering
+  state k, integrates [t_k, t_{k+1}) and publishes state k+1 at once. While it waits, a steady
+  timer republishes state k every `resend_period`; after the first command a steady watchdog
+  timer of period dt (restarted at every step) counts wall periods of waiting; after
+  `watchdog_cycles` of them the brakes engage and the same timer steps the plant every dt of
+  wall time with the brakes on, until a valid command for the current step releases them.
+- realtime: a loop thread ticks on absolute CLOCK_MONOTONIC deadlines every dt (clock_nanosleep
+  with TIMER_ABSTIME through ctypes: Python 3.11 has no time.clock_nanosleep). The subscription
+  callback only stores the newest valid command answering the current state, under a lock. At
+  tick k+1 that command is applied if it arrived, else the previous one is held (a late cycle).
+
+Both modes hold step 0 (resending it) until the first valid command answering it arrives. The
+arithmetic never depends on wall time: the plant sees only the commands and t_k = k dt.
+Late and missed cycles are defined in ftc_interfaces/msg/DriverStatus.msg.
+"""
+import ctypes
+import ctypes.util
+import math
+import os
+import threading
+import time
+
+import numpy as np
+import rclpy
+import rclpy.logging
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from ftc_interfaces.msg import ActiveFaults, DriverStatus
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from ftc_core.drive import (CommandWatchdog, LoopTiming, SimulatedDrive, check_command,
+                            command_order)
+from ftc_core.encoder import Encoder
+from ftc_core.faults import FaultSet, FaultSpecError
+from ftc_core.robot_model import ModelError, load_robot
+from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common.fault_msgs import spec_from_msg
+from ftc_ros_common.node_main import ConfigurationError, run
+
+NODE_NAME = 'fara_sim_driver'
+CLOCK_MODES = ('realtime', 'lockstep')
+FIFO_PRIORITY = 50            # SCHED_FIFO priority of the realtime loop thread
+_PUB_RING = 256               # publish times kept for the latency of late answers [steps]
+
+# (name, default or type, description with unit)
+_PARAMETERS = (
+    ('clock_mode', 'realtime', "realtime (absolute-deadline loop at dt on the wall clock) or "
+     "lockstep (advance when the command answering the current state arrives)"),
+    ('dt', 0.002, 'control period [s], a whole number of nanoseconds (0.002 = 500 Hz)'),
+    ('plant_substeps', 1, 'RK4 integration steps per control period [-], >= 1'),
+    ('initial_positions', [0.0, 0.0, 0.0], 'start pose [rad] in URDF joint order, inside the '
+     'position limits; the arm starts at rest and the encoders are homed there'),
+    ('model_error.payload_mass', 0.0, 'plant model error: payload point mass on link_3 [kg], >= 0'),
+    ('model_error.payload_com', Parameter.Type.DOUBLE_ARRAY, 'plant model error: payload '
+     'position (x, y, z) in the link_3 frame [m]; unset = the tool-flange origin'),
+    ('model_error.mass_scale', 1.0, 'plant model error: factor on every link mass and inertia '
+     '[-], > 0'),
+    ('model_error.friction_scale', 1.0, 'plant model error: factor on the Coulomb and viscous '
+     'friction of Eq. 44 [-], >= 0'),
+    ('encoder.ideal', False, 'true: report the true q and dq instead of the encoder reading '
+     '[bool]'),
+    ('encoder.velocity_cutoff_hz', 0.0, 'cut-off of the low-pass on the count-difference '
+     'velocity [Hz], 0 = unfiltered'),
+    ('watchdog_cycles', 25, 'control periods without a valid command before the brakes engage '
+     '[periods], >= 1 (25 = 50 ms at 500 Hz)'),
+    ('resend_period', 0.1, 'wall time between republications of a state the driver waits on '
+     '[s], > 0'),
+    ('realtime_priority', False, 'try SCHED_FIFO for the realtime loop thread (warns if not '
+     'permitted) [bool]'),
+)
+
+
+# -- absolute-deadline sleep ---------------------------------------------------------------------
+
+class _Timespec(ctypes.Structure):
+    _fields_ = [('tv_sec', ctypes.c_long), ('tv_nsec', ctypes.c_long)]
+
+
+def _make_sleep_until():
+    """sleep_until(deadline_ns) on CLOCK_MONOTONIC (time.monotonic_ns's clock)."""
+    if hasattr(time, 'clock_nanosleep'):   # not in Python 3.11
+        def sleep_until(deadline_ns):
+            time.clock_nanosleep(time.CLOCK_MONOTONIC, time.TIMER_ABSTIME, deadline_ns)
+        return sleep_until
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+        nanosleep = libc.clock_nanosleep
+        nanosleep.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(_Timespec),
+                              ctypes.c_void_p]
+        nanosleep.restype = ctypes.c_int
+    except (OSError, AttributeError):
+        def sleep_until(deadline_ns):
+            delay = deadline_ns - time.monotonic_ns()
+            if delay > 0:
+                time.sleep(delay / 1e9)
+        return sleep_until
+    timer_abstime = 1   # TIMER_ABSTIME on Linux
+
+    def sleep_until(deadline_ns):
+        ts = _Timespec(*divmod(deadline_ns, stamps.NS_PER_S))
+        while nanosleep(time.CLOCK_MONOTONIC, timer_abstime, ctypes.byref(ts), None) == 4:
+            pass     # EINTR: a signal woke us; sleep on to the same deadline
+    return sleep_until
+
+
+sleep_until = _make_sleep_until()
+
+
+class DriverNode(Node):
+    """The simulated joint driver; see the module docstring."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        for name, default, description in _PARAMETERS:
+            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        if self.get_parameter('use_sim_time').value:
+            # The driver is the clock source: it must not wait on its own /clock.
+            self.set_parameters([Parameter('use_sim_time', value=False)])
+            self.get_logger().info('use_sim_time ignored: this node publishes /clock')
+        self._configure()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._start = threading.Event()
+        self._init_state()
+        self._init_messages()
+        self._init_ros()
+        self._publish_state()
+        self.get_logger().info(
+            f'{self._mode} at {1.0 / self._dt:g} Hz, {self._n} joints, start pose '
+            f'{self._q0.tolist()} rad, plant model error {self._model_error}; holding step 0 '
+            'until the first command')
+
+    # -- configuration ---------------------------------------------------------------------------
+
+    def _param(self, name):
+        try:
+            return self.get_parameter(name).value
+        except ParameterUninitializedException:   # declared by type, without a default
+            return None
+
+    def _configure(self):
+        self._mode = self._param('clock_mode')
+        if self._mode not in CLOCK_MODES:
+            raise ConfigurationError(f'clock_mode: must be one of {", ".join(CLOCK_MODES)}, '
+                                     f'got {self._mode!r}')
+        self._dt = self._param('dt')
+        try:
+            self._dt_ns = stamps.period_ns(self._dt)
+        except (ValueError, OverflowError) as err:
+            raise ConfigurationError(f'dt: {err}') from None
+        com = self._param('model_error.payload_com')
+        try:
+            self._model_error = ModelError(
+                payload_mass=self._param('model_error.payload_mass'),
+                payload_com=None if com is None else tuple(com),
+                mass_scale=self._param('model_error.mass_scale'),
+                friction_scale=self._param('model_error.friction_scale'))
+        except ValueError as err:
+            raise ConfigurationError(str(err).replace('ModelError.', 'model_error.')) from None
+        robot = load_robot(self._model_error)
+        self._n, self._joint_names = robot.n, list(robot.joint_names)
+        q0 = np.array(self._param('initial_positions'), dtype=float)
+        if q0.shape != (self._n,) or not np.all(np.isfinite(q0)):
+            raise ConfigurationError(f'initial_positions: need {self._n} finite values [rad], '
+                                     f'got {q0.tolist()}')
+        outside = (q0 < robot.position_lower) | (q0 > robot.position_upper)
+        if outside.any():
+            j = int(np.argmax(outside))
+            raise ConfigurationError(
+                f'initial_positions: {self._joint_names[j]} = {q0[j]:g} rad is outside its '
+                f'limits [{robot.position_lower[j]:g}, {robot.position_upper[j]:g}] rad')
+        self._q0 = q0
+        cutoff = self._param('encoder.velocity_cutoff_hz')
+        if not (math.isfinite(cutoff) and cutoff >= 0.0):
+            raise ConfigurationError(f'encoder.velocity_cutoff_hz: must be finite and >= 0 Hz, '
+                                     f'got {cutoff}')
+        substeps = self._param('plant_substeps')
+        if substeps < 1:
+            raise ConfigurationError(f'plant_substeps: must be >= 1, got {substeps}')
+        cycles = self._param('watchdog_cycles')
+        if cycles < 1:
+            raise ConfigurationError(f'watchdog_cycles: must be >= 1 period, got {cycles}')
+        self._resend_period = self._param('resend_period')
+        if not (math.isfinite(self._resend_period) and self._resend_period > 0.0):
+            raise ConfigurationError(f'resend_period: must be finite and > 0 s, got '
+                                     f'{self._resend_period}')
+        self._realtime_priority = self._param('realtime_priority')
+        train = robot.drive_train
+        encoder = Encoder(train.encoder_lines, train.gear_ratio, self._dt, cutoff_hz=cutoff,
+                          ideal=self._param('encoder.ideal'))
+        self._drive = SimulatedDrive(robot, FaultSet(self._joint_names), encoder, self._dt,
+                                     substeps)
+        self._drive.reset(q0)
+        self._watchdog = CommandWatchdog(cycles)
+
+    def _init_state(self):
+        n = self._n
+        self._step = 0                  # the step whose state is published (the current state)
+        self._started = False           # a valid command for step 0 has arrived
+        self._failed = None             # reason the plant cannot go on (diverged), or None
+        self._held = np.zeros(n)        # the command applied (held) over the next period
+        self._applied_step = -1         # step of the command last applied
+        self._pending = None            # realtime: (tau, arrival_ns) answering the current state
+        self._pending_faults = None     # realtime: FaultSet to install at the next tick
+        self._late = self._missed = self._rejected = self._overruns = 0
+        self._braked_steps = 0
+        self._last_rejection = ''
+        self._pub_ns = np.zeros(_PUB_RING, dtype=np.int64)   # publish time of state k % ring
+        self._last_pub_ns = 0
+        self._timing = LoopTiming(self._dt)
+        self._limit_warned = np.zeros(n, dtype=bool)
+        self._steps_per_second = max(1, round(1.0 / self._dt))
+        self._diag_window = (DiagnosticStatus.OK, '')   # worst since the last publication
+        self._diag_published = None                     # level last published
+        self._last_diag_ns = 0
+
+    def _init_messages(self):
+        names = list(self._joint_names)
+        self._msg_clock = ClockMsg()
+        self._msg_state = JointState(name=names)
+        self._msg_true = JointState(name=names)
+        self._msg_status = DriverStatus(clock_mode=self._mode)
+
+    def _init_ros(self):
+        self._pub_clock = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
+        self._pub_state = self.create_publisher(JointState, '/joint_states', qos.CONTROL)
+        self._pub_true = self.create_publisher(JointState, '/sim/true_joint_states', qos.CONTROL)
+        self._pub_status = self.create_publisher(DriverStatus, '/sim/driver_status', qos.CONTROL)
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self.create_subscription(JointState, '/joint_torque_command', self._on_command,
+                                 qos.CONTROL)
+        self.create_subscription(ActiveFaults, '/ftc/active_faults', self._on_faults, qos.LATCHED)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
+        self._loop_thread = None
+        self._watchdog_timer = None
+        if self._mode == 'lockstep':
+            if self._realtime_priority:
+                self.get_logger().info('realtime_priority applies to the realtime loop thread '
+                                       'only; ignored in lockstep')
+            # Started (reset) by the first command, restarted by every step.
+            self._watchdog_timer = self.create_timer(self._dt, self._on_watchdog_period,
+                                                     clock=steady, autostart=False)
+        else:
+            self._loop_thread = threading.Thread(target=self._realtime_loop,
+                                                 name='fara_sim_driver_loop', daemon=True)
+            self._loop_thread.start()
+
+    # -- subscriptions -----------------------------------------------------------------------------
+
+    def _on_command(self, msg):
+        arrival = time.monotonic_ns()
+        step = stamps.stamp_step(msg.header.stamp, self._dt_ns)
+        effort = np.array(msg.effort, dtype=float)
+        order, reason = command_order(msg.name, self._joint_names)
+        with self._lock:
+            current = self._step
+            if reason is None:
+                reason = (self._failed and f'plant stopped: {self._failed}') or check_command(
+                    effort, self._n, step, current)
+            tau = effort if order is None or reason is not None else effort[order]
+            if reason is None:
+                if self._mode == 'realtime':
+                    self._pending = (tau, arrival)     # the newest answer to the current state
+                    if not self._started:
+                        self._started = True
+                        self._start.set()
+                    return
+            elif step == self._applied_step and np.array_equal(tau, self._held):
+                return    # the same answer again (to a republished state): already applied
+            else:
+                self._reject(reason, step, current, arrival)
+                return
+        self._lockstep_advance(tau, arrival)
+
+    def _reject(self, reason, step, current, arrival):
+        """Count and report an invalid command (under the lock)."""
+        self._rejected += 1
+        self._last_rejection = reason
+        if step is not None and current - _PUB_RING < step < current:
+            # a late answer: its latency still tells how late the loop was
+            self._timing.latency((arrival - int(self._pub_ns[step % _PUB_RING])) / 1e9)
+        self.get_logger().warning(f'command rejected ({reason}); {self._rejected} rejected so '
+                                  'far, the previous command stays applied',
+                                  throttle_duration_sec=1.0)
+
+    def _on_faults(self, msg):
+        faults = FaultSet(self._joint_names)
+        skipped = 0
+        for spec_msg in msg.faults:
+            try:
+                faults.add(spec_from_msg(spec_msg, self._joint_names))
+            except FaultSpecError as err:
+                skipped += 1
+                self.get_logger().error(f'active fault {spec_msg.id} skipped: {err}')
+        with self._lock:
+            if self._mode == 'realtime':
+                self._pending_faults = faults
+            else:
+                self._drive.faults = faults
+        self.get_logger().info(f'active faults: {len(faults.specs)} installed'
+                               + (f', {skipped} invalid skipped' if skipped else ''))
+
+    # -- lockstep ----------------------------------------------------------------------------------
+
+    def _lockstep_advance(self, tau, arrival):
+        """Apply the valid command answering the current state, step, publish the next state."""
+        latency = (arrival - self._last_pub_ns) / 1e9
+        self._timing.latency(latency)
+        self._timing.tick(None, True)
+        if not self._started:
+            self._started = True
+        if self._drive.brakes:
+            self.get_logger().info(f'valid command for step {self._step}: brakes released after '
+                                   f'{self._braked_steps} braked steps')
+            self._braked_steps = 0
+        self._watchdog.cycle(True)
+        self._held = tau
+        self._applied_step = self._step
+        self._advance(latency=latency)
+        self._watchdog_timer.reset()    # restart the count of wall periods of waiting
+
+    def _on_watchdog_period(self):
+        """A wall period dt passed with no valid command for the current state (lockstep)."""
+        if not self._started or self._failed:
+            return
+        if not self._watchdog.cycle(False):
+            return
+        if not self._drive.brakes:
+            self.get_logger().warning(
+                f'no valid command for step {self._step} within {self._watchdog.limit} periods '
+                f'({self._watchdog.limit * self._dt * 1e3:g} ms of wall time): brakes engaged; '
+                'stepping on the wall clock until a valid command arrives')
+        self._braked_steps += 1
+        self._late += 1
+        self._missed += 1
+        self._timing.tick(None, False)
+        self._advance(late=True)
+
+    def _on_resend(self):
+        """Republish the state the driver waits on (wall-clock timer, every resend_period)."""
+        now = time.monotonic_ns()
+        with self._lock:
+            if self._mode == 'realtime' and self._started:
+                self._resend_timer.cancel()    # the loop publishes every period from now on
+                return
+            if self._drive.brakes or now - self._last_pub_ns < 0.5 * self._resend_period * 1e9:
+                return
+            self._pub_clock.publish(self._msg_clock)
+            self._pub_state.publish(self._msg_state)
+            self._last_pub_ns = now
+            self._pub_ns[self._step % _PUB_RING] = now   # latency counts from the latest copy
+            if now - self._last_diag_ns >= stamps.NS_PER_S:
+                self._publish_diagnostics(self._diag_level(late=False))
+
+    # -- realtime ----------------------------------------------------------------------------------
+
+    def _realtime_loop(self):
+        try:
+            self._set_fifo()
+            while not self._start.wait(0.1):
+                if self._stop.is_set():
+                    return
+            self._run_realtime()
+        except Exception as err:  # noqa: BLE001 - report, then end the process cleanly
+            if rclpy.ok() and not self._stop.is_set():
+                self.get_logger().fatal(f'realtime loop failed: {type(err).__name__}: {err}')
+                rclpy.try_shutdown()
+
+    def _set_fifo(self):
+        if not self._realtime_priority:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(FIFO_PRIORITY))
+            self.get_logger().info(f'loop thread runs SCHED_FIFO priority {FIFO_PRIORITY}')
+        except (PermissionError, OSError) as err:
+            self.get_logger().warning(f'realtime_priority: SCHED_FIFO not permitted ({err}); '
+                                      'the loop runs with normal priority')
+
+    def _run_realtime(self):
+        dt_ns = self._dt_ns
+        deadline = time.monotonic_ns()     # tick 1 at once: the deadline clock starts here
+        previous = None
+        while not self._stop.is_set() and not self._failed:
+            sleep_until(deadline)
+            now = time.monotonic_ns()
+            with self._lock:
+                pending, self._pending = self._pending, None
+                faults, self._pending_faults = self._pending_faults, None
+                if pending is not None:
+                    self._held, arrival = pending
+                    self._applied_step = self._step
+            if faults is not None:
+                self._drive.faults = faults
+            got = pending is not None
+            brakes = self._watchdog.cycle(got)
+            latency = math.nan
+            if got:
+                latency = (arrival - int(self._pub_ns[self._step % _PUB_RING])) / 1e9
+                self._timing.latency(latency)
+                if self._drive.brakes and not brakes:
+                    self.get_logger().info(f'valid command for step {self._step}: brakes '
+                                           f'released after {self._braked_steps} braked periods')
+                    self._braked_steps = 0
+            else:
+                self._late += 1
+                if brakes:
+                    if not self._drive.brakes:
+                        self.get_logger().warning(
+                            f'no valid command for {self._watchdog.limit} periods: brakes '
+                            'engaged until a valid command arrives')
+                    self._missed += 1
+                    self._braked_steps += 1
+            period = None if previous is None else (now - previous) / 1e9
+            previous = now
+            self._timing.tick(period, got)
+            self._advance(late=not got, latency=latency, period=period or 0.0, brakes=brakes)
+            deadline += dt_ns
+            behind = time.monotonic_ns() - deadline
+            if behind > dt_ns:    # a whole period lost: skip to the next grid point
+                skipped = behind // dt_ns
+                deadline += skipped * dt_ns
+                self._overruns += 1
+                self.get_logger().warning(f'loop overran by {behind / 1e6:.2f} ms, {skipped} '
+                                          'deadline(s) skipped', throttle_duration_sec=1.0)
+
+    # -- one step ----------------------------------------------------------------------------------
+
+    def _advance(self, late=False, latency=math.nan, period=0.0, brakes=None):
+        """Integrate the current period with the held command, then publish the next state."""
+        drive = self._drive
+        drive.brakes = self._watchdog.missed_in_a_row >= self._watchdog.limit \
+            if brakes is None else brakes
+        try:
+            drive.apply(self._held)
+        except (ValueError, OverflowError) as err:
+            # The encoder cannot count a non-finite position: the plant diverged.
+            self._failed = f'plant state not finite at step {drive.step_index}: {err}'
+            self.get_logger().fatal(self._failed)
+            self._publish_diagnostics((DiagnosticStatus.ERROR, self._failed))
+            return
+        with self._lock:
+            self._step = drive.step_index
+        self._publish_state(late, latency, period)
+        newly = drive.position_limit_hit & ~self._limit_warned
+        if newly.any():
+            self._limit_warned |= newly
+            for j in np.flatnonzero(newly):
+                self.get_logger().warning(
+                    f'{self._joint_names[j]} hit its position limit at step {self._step} and was '
+                    'stopped there')
+
+    def _publish_state(self, late=False, latency=math.nan, period=0.0):
+        sample = self._drive.sample()
+        stamp = stamps.step_stamp(sample.step, self._dt_ns)
+        self._msg_clock.clock = stamp
+        state, true, status = self._msg_state, self._msg_true, self._msg_status
+        state.header.stamp = stamp
+        state.position = sample.q_meas.tolist()
+        state.velocity = sample.dq_meas.tolist()
+        state.effort = sample.effort.tolist()
+        true.header.stamp = stamp
+        true.position = sample.q.tolist()
+        true.velocity = sample.dq.tolist()
+        true.effort = sample.tau_applied.tolist()
+        self._pub_clock.publish(self._msg_clock)
+        now = time.monotonic_ns()
+        self._pub_state.publish(state)
+        self._last_pub_ns = now
+        self._pub_ns[sample.step % _PUB_RING] = now
+        self._pub_true.publish(true)
+        status.header.stamp = stamp
+        status.step = sample.step
+        status.period = float(period)
+        status.command_latency = float(latency)
+        status.command_late = bool(late)
+        status.late_cycles = self._late
+        status.missed_cycles = self._missed
+        status.rejected_commands = self._rejected
+        status.saturation_count = self._drive.saturation_count.tolist()
+        status.position_limit_hit = self._drive.position_limit_hit.tolist()
+        status.brakes_engaged = bool(self._drive.brakes)
+        self._pub_status.publish(status)
+        self._diagnose(late, periodic=sample.step % self._steps_per_second == 0)
+
+    # -- diagnostics -------------------------------------------------------------------------------
+
+    def _diag_level(self, late):
+        drive, names = self._drive, self._joint_names
+        if self._failed:
+            return DiagnosticStatus.ERROR, f'plant stopped: {self._failed}'
+        if drive.brakes:
+            return (DiagnosticStatus.ERROR, f'brakes engaged: no valid command for '
+                    f'{self._watchdog.limit} periods or more')
+        if drive.at_limit.any():
+            hit = ', '.join(names[j] for j in np.flatnonzero(drive.at_limit))
+            return DiagnosticStatus.ERROR, f'position limit hit: {hit}'
+        if late:
+            return DiagnosticStatus.WARN, 'command late: previous command held'
+        if drive.saturated.any():
+            sat = ', '.join(names[j] for j in np.flatnonzero(drive.saturated))
+            return DiagnosticStatus.WARN, f'command saturated: {sat}'
+        if not self._started:
+            return DiagnosticStatus.OK, 'waiting for the first command answering step 0'
+        return DiagnosticStatus.OK, f'running ({self._mode})'
+
+    def _diagnose(self, late, periodic):
+        """Publish at 1 Hz of graph time (the worst status since the last one) and at once when
+        the status gets worse than the one last published."""
+        level, message = self._diag_level(late)
+        if level > self._diag_window[0] or not self._diag_window[1]:
+            self._diag_window = (level, message)
+        if periodic or self._diag_published is None or level > self._diag_published:
+            self._publish_diagnostics(self._diag_window)
+
+    def _publish_diagnostics(self, level_message):
+        level, message = level_message
+        drive = self._drive
+        values = dict(step=self._step, clock_mode=self._mode, late_cycles=self._late,
+                      missed_cycles=self._missed, rejected_commands=self._rejected,
+                      last_rejection=self._last_rejection or '-', overruns=self._overruns,
+                      brakes_engaged=bool(drive.brakes),
+                      active_faults=len(drive.faults.specs))
+        for j, name in enumerate(self._joint_names):
+            values[f'saturation_count.{name}'] = int(drive.saturation_count[j])
+            values[f'position_limit_hit.{name}'] = bool(drive.position_limit_hit[j])
+        status = diagnostics.status(f'{NODE_NAME}: drive', level, message, **values)
+        self._pub_diag.publish(diagnostics.array(stamps.step_stamp(self._step, self._dt_ns),
+                                                 [status]))
+        self._diag_published = level
+        self._diag_window = (DiagnosticStatus.OK, '')
+        self._last_diag_ns = time.monotonic_ns()
+
+    # -- shutdown ----------------------------------------------------------------------------------
+
+    def destroy_node(self):
+        self._stop.set()
+        if self._loop_thread is not None:
+            self._loop_thread.join(timeout=1.0)
+        # After SIGINT the context is already shut down and the node logger's /rosout publisher
+        # is dead; a logger of another name logs to the console only.
+        logger = self.get_logger() if rclpy.ok() else rclpy.logging.get_logger(
+            f'{NODE_NAME}.shutdown')
+        logger.info(self.summary())
+        return super().destroy_node()
+
+    def summary(self):
+        """One line of run statistics (logged on shutdown)."""
+        s = self._timing.summary()
+        text = (f'run summary ({self._mode}): {self._step} steps, late {self._late}, missed '
+                f'{self._missed}, rejected {self._rejected}; periods closed in time '
+                f'{100.0 * s["in_time_share"]:.2f} %; command latency p50/p99/max '
+                f'{s["latency_p50"] * 1e3:.3f}/{s["latency_p99"] * 1e3:.3f}/'
+                f'{s["latency_max"] * 1e3:.3f} ms')
+        if self._mode == 'realtime':
+            text += (f'; period p50/p99/max {s["period_p50"] * 1e3:.3f}/'
+                     f'{s["period_p99"] * 1e3:.3f}/{s["period_max"] * 1e3:.3f} ms, jitter p99 '
+                     f'{s["jitter_p99"] * 1e6:.0f} us, overruns {self._overruns}')
+        return text
+
+
+def main(args=None):
+    run(DriverNode, args, name=NODE_NAME)
+
+
+if __name__ == '__main__':
+    main()
