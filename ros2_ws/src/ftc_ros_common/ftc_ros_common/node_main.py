@@ -15,6 +15,7 @@ import gc
 import sys
 
 import rclpy
+import rclpy.logging
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -33,12 +34,15 @@ def _first_line(err):
 def run(node_class, args=None, name=None):
     """Run `node_class()` in this process until SIGINT/SIGTERM; exit 2 on a configuration error."""
     prog = name or node_class.__name__
+    # rcl would log its own '[ERROR] [rcl]: Failed to parse global arguments' before ours.
+    rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
     try:
         rclpy.init(args=args)
     except rclpy._rclpy_pybind11.RCLError as err:
         print(f'{prog}: invalid ROS arguments or parameter file: {_first_line(err)}',
               file=sys.stderr)
         sys.exit(EXIT_CONFIGURATION)
+    rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.UNSET)
     try:
         node = node_class()
     except (ConfigurationError, ParameterException, ValueError) as err:
