@@ -1,8 +1,9 @@
 """The process entry point every node of the graph shares: start-up, spin, clean shutdown.
 
-- A malformed `--ros-args` or parameter file (rcl cannot parse it) and a parameter set the node
-  refuses (`ConfigurationError`, rclpy's parameter exceptions) end the process with one clear
-  line on stderr and exit code 2, not a traceback.
+- A malformed `--ros-args` or parameter file (rcl cannot parse it), a parameter the node does not
+  have (a typo in a file), and a parameter set the node refuses (`ConfigurationError`, rclpy's
+  parameter exceptions) end the process with one clear line on stderr and exit code 2, not a
+  traceback.
 - The node spins on `rclpy.experimental.EventsExecutor`, which costs a third of the CPU of the
   default executor per wake-up (docs/performance.md). Its `spin()` does not return when rclpy's
   signal handlers shut the context down on SIGINT or SIGTERM (the process then spins at 100 % CPU
@@ -31,6 +32,16 @@ def _first_line(err):
     return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
 
 
+def _refuse_unknown_parameters(node):
+    """rclpy ignores a parameter the node never declares, so a typo in a parameter file would
+    pass unnoticed; refuse it instead (the overrides are what the files and -p gave)."""
+    unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
+    if unknown:
+        name = node.get_name()
+        node.destroy_node()
+        raise ConfigurationError(f'unknown parameter(s) {", ".join(unknown)} for node {name}')
+
+
 def run(node_class, args=None, name=None):
     """Run `node_class()` in this process until SIGINT/SIGTERM; exit 2 on a configuration error."""
     prog = name or node_class.__name__
@@ -45,6 +56,7 @@ def run(node_class, args=None, name=None):
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.UNSET)
     try:
         node = node_class()
+        _refuse_unknown_parameters(node)
     except (ConfigurationError, ParameterException, ValueError) as err:
         rclpy.try_shutdown()
         print(f'{prog}: configuration error: {_first_line(err)}', file=sys.stderr)
