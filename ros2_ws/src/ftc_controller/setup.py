@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'ftc_controller'
@@ -9,6 +11,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -16,5 +19,5 @@ setup(
     maintainer_email='eng@example.com',
     description='Sliding mode fault-tolerant controller node: PFTC-SMC, AFTC-SMC and AFTC-SSMC (paper Eq. 25, 46-48).',
     license='Apache-2.0',
-    entry_points={'console_scripts': []},
+    entry_points={'console_scripts': ['ftc_controller = ftc_controller.controller_node:main']},
 )

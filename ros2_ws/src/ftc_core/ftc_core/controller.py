@@ -60,6 +60,7 @@ class Controller:
         self._decay = np.exp(-self.dt / self.switch_time_constant)
         self.preset = None
         self._law = None
+        self._passed = set()          # (EsoGains, ControllerGains) that passed check() here
         self.configure(preset, law)
         self._offset = np.zeros(model.n)
         self._pending = None          # the law that was active before an unapplied change
@@ -71,17 +72,26 @@ class Controller:
         return self._law.law
 
     def check(self, preset, law):
-        """Raise GainError unless `law` of `preset` is a valid set for this loop at dt."""
+        """Raise GainError unless `law` of `preset` is a valid set for this loop at dt.
+
+        The sampled-loop check takes about 0.1 s (a stall of 50 periods at 500 Hz), so a gain set
+        that passed is remembered: checking it again (switching back to it) costs nothing. The
+        result depends only on the gains, since the model, trajectory and dt are fixed.
+        """
         if law not in LAWS:
             raise GainError(f'unknown controller {law!r}; expected one of {", ".join(LAWS)}')
         if law not in preset.controllers:
             raise GainError(f'preset {preset.name!r} has no gains for {law}')
+        key = (preset.eso, preset.controllers[law])
+        if key in self._passed:
+            return
         configurations = configuration_grid(self.model.position_lower,
                                             self.model.position_upper)
         configurations.append(self.trajectory.evaluate(0.0)[0])
         validate_closed_loop(preset.eso, preset.controllers[law],
                              mass_matrices_at(self.model, configurations), self.dt,
                              where=f'{preset.name}.controllers.{law}')
+        self._passed.add(key)
 
     def configure(self, preset, law):
         """Switch to `law` of `preset` (validated first; bumpless from the next command)."""

@@ -1,0 +1,432 @@
+"""The controller node `ftc_controller`: the sliding mode controller on the graph.
+
+A thin shell around `ftc_core.controller.Controller` (nominal model, a trajectory preset of
+ftc_core.trajectories, a gain preset, a law). Per joint state of step k (docs/architecture.md,
+step order, 2):
+
+    /joint_states (k: q_meas_k, dq_meas_k) + /ftc/fault_estimate of step k-1
+        -> Controller.command -> /joint_torque_command (first: it is on the critical path),
+           /desired_joint_states, /ftc/controller_state
+
+- The estimate: zeros at step 0 (the observer's state at reset). At k >= 1, with
+  `wait_for_estimate` (lockstep) the estimate of step k-1 is waited for, up to `estimate_timeout`
+  of wall time; without it (realtime) the newest estimate of a step before k is used if it is at
+  most `max_estimate_age` steps old. Without a usable estimate the controller runs uncompensated
+  (the core's bumpless fallback, PFTC-SMC behaviour), says so (warning log, WARN diagnostics) and
+  stops waiting for estimates until one is back (a lockstep run would otherwise crawl at one step
+  per timeout); when estimates return, compensation resumes, bumplessly.
+- A repeated state (the driver resends the step it waits on) is answered with the cached command,
+  never a second Controller.command call; a stale one is dropped; step 0 after later steps is a
+  new run and resets the controller.
+- Switching at run time: the service ~/set_controller and the parameters `controller` / `preset`
+  (set_parameters) go through one parameter callback: the core validates the new set
+  (Controller.configure); a refused one answers success=false with the core's reason and changes
+  nothing, an accepted one is bumpless from the next command. The other laws of the start-up
+  preset are validated at start-up, so switching among them does not stall the loop (the
+  sampled-loop check takes about 0.1 s; the core remembers sets that passed).
+- /diagnostics at 1 Hz of graph time and at once on a change of law, preset or estimate use.
+"""
+import collections
+
+import numpy as np
+import rclpy.node
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from ftc_core.control_laws import LAWS
+from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, Controller
+from ftc_core.gains import GainError, load_preset
+from ftc_core.robot_model import load_robot
+from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
+from ftc_interfaces.msg import ControllerState, FaultEstimate
+from ftc_interfaces.srv import SetController
+from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common.node_main import ConfigurationError, run
+
+NODE_NAME = 'ftc_controller'
+DIAGNOSTICS_PERIOD = 1.0  # s of graph time
+WARN_THROTTLE = 1.0       # s between repeated per-step warnings
+ESTIMATES_KEPT = 16       # newest fault estimates kept, by step
+
+
+def _descriptor(kind, description, read_only=True):
+    return ParameterDescriptor(type=kind, description=description, read_only=read_only)
+
+
+class ControllerNode(rclpy.node.Node):
+    """PFTC-SMC / AFTC-SMC / AFTC-SSMC of one arm; see the module docstring."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        self.model = load_robot()
+        self.joint_names = list(self.model.joint_names)
+        self.n = self.model.n
+        S, D, B, I = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
+                      ParameterType.PARAMETER_BOOL, ParameterType.PARAMETER_INTEGER)
+        law = self.declare_parameter('controller', 'aftc_ssmc', _descriptor(
+            S, 'control law: pftc_smc | aftc_smc | aftc_ssmc (changeable at run time, '
+            'bumpless)', read_only=False)).value
+        preset_name = self.declare_parameter('preset', 'paper_experiment', _descriptor(
+            S, 'gain preset of ftc_core/presets/gains.yaml (changeable at run time, bumpless)',
+            read_only=False)).value
+        trajectory_name = self.declare_parameter('trajectory', 'paper_experiment', _descriptor(
+            S, f'desired trajectory preset: {" | ".join(TRAJECTORY_PRESETS)} (rad, t in s of '
+            'graph time)')).value
+        dt = self.declare_parameter('dt', 0.002, _descriptor(
+            D, 'control period, s (the driver\'s; stamps are k dt)')).value
+        tau_switch = self.declare_parameter(
+            'switch_time_constant', DEFAULT_SWITCH_TIME_CONSTANT, _descriptor(
+                D, 'time constant of the bumpless-transfer torque offset after a switch of law '
+                'or preset or a change of estimate use, s (> 0)')).value
+        self.wait_for_estimate = self.declare_parameter('wait_for_estimate', False, _descriptor(
+            B, 'true in lockstep: answer state k only with the estimate of step k-1 (waiting '
+            'up to estimate_timeout); false in realtime: use the newest estimate')).value
+        self.estimate_timeout = self.declare_parameter('estimate_timeout', 0.5, _descriptor(
+            D, 'lockstep: wall time to wait for the estimate of step k-1 before answering '
+            'without compensation, s (> 0)')).value
+        self.max_estimate_age = self.declare_parameter('max_estimate_age', 10, _descriptor(
+            I, 'realtime: an estimate more than this many steps older than the state is not '
+            'used, steps (>= 1)')).value
+
+        try:
+            self.dt_ns = stamps.period_ns(dt)
+        except ValueError as err:
+            raise ConfigurationError(f'parameter dt = {dt}: {err}') from None
+        self.dt = self.dt_ns / stamps.NS_PER_S
+        if not tau_switch > 0:
+            raise ConfigurationError(f'parameter switch_time_constant = {tau_switch}: need > 0 s')
+        if not self.estimate_timeout > 0:
+            raise ConfigurationError(f'parameter estimate_timeout = {self.estimate_timeout}: '
+                                     'need > 0 s')
+        if self.max_estimate_age < 1:
+            raise ConfigurationError(f'parameter max_estimate_age = {self.max_estimate_age}: '
+                                     'need >= 1 step')
+        try:
+            desired = trajectory(trajectory_name)
+        except KeyError as err:
+            raise ConfigurationError(f'parameter trajectory = {trajectory_name!r}: '
+                                     f'{err.args[0]}') from None
+        if desired.n != self.n:
+            raise ConfigurationError(f'parameter trajectory = {trajectory_name!r}: {desired.n} '
+                                     f'joints, the arm has {self.n}')
+        preset = self._load_preset(preset_name, ConfigurationError)
+        try:
+            self.controller = Controller(self.model, desired, preset, law, self.dt, tau_switch)
+        except GainError as err:
+            raise ConfigurationError(self._refusal(law, preset_name, err)) from None
+        for other in preset.controllers:     # so that switching among them does not stall
+            try:
+                self.controller.check(preset, other)
+            except GainError as err:
+                self.get_logger().warning(f'{other} of preset {preset_name} would be refused: '
+                                          f'{err}')
+        self.preset_name = preset_name
+
+        # per-step state
+        self._last_step = None           # the step last answered
+        self._cached = None              # its torque command message
+        self._pending = None             # (k, stamp, q, dq) waiting for the estimate of k-1
+        self._estimates = collections.deque(maxlen=ESTIMATES_KEPT)  # (step, phi_hat_filtered)
+        self._available = True           # False while running without an estimate (fallback)
+        self._fallback_steps = 0         # steps answered without an estimate so far
+        self._last_command = None
+        self._switch_message = ''
+        self._why = None                 # why the estimate is missing (for diagnostics)
+        self._status_key = None          # what a change of triggers diagnostics
+        self._index = {}                 # joint-name order -> index list (None: URDF order)
+        self._zero = np.zeros(self.n)
+
+        self.pub_torque = self.create_publisher(JointState, '/joint_torque_command', qos.CONTROL)
+        self.pub_desired = self.create_publisher(JointState, '/desired_joint_states',
+                                                 qos.CONTROL)
+        self.pub_state = self.create_publisher(ControllerState, '/ftc/controller_state',
+                                               qos.CONTROL)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self.create_subscription(FaultEstimate, '/ftc/fault_estimate', self._on_estimate,
+                                 qos.CONTROL)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL)
+        self.create_service(SetController, '~/set_controller', self._on_set_controller)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._wait_timer = self.create_timer(self.estimate_timeout, self._on_estimate_timeout,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME),
+                                             autostart=False)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self.get_logger().info(
+            f'{law} with preset {preset_name}, trajectory {trajectory_name}, dt={self.dt} s, '
+            + ('lockstep: waits for the estimate of step k-1 up to '
+               f'{self.estimate_timeout} s' if self.wait_for_estimate else
+               f'realtime: newest estimate up to {self.max_estimate_age} steps old'))
+
+    # -- configuration -------------------------------------------------------------------------
+
+    def _load_preset(self, name, error=GainError):
+        try:
+            return load_preset(name, self.n)
+        except GainError as err:
+            raise error(f'parameter preset = {name!r}: {err}') from None
+
+    def _refusal(self, law, preset_name, err):
+        param = 'controller' if law not in LAWS else 'preset'
+        value = law if param == 'controller' else preset_name
+        return (f'parameter {param} = {value!r} refused ({law} of preset {preset_name} at '
+                f'dt = {self.dt} s): {err}')
+
+    def _on_set_parameters(self, params):
+        law, preset_name = self.controller.law, self.preset_name
+        for p in params:
+            if p.name == 'controller':
+                law = p.value
+            elif p.name == 'preset':
+                preset_name = p.value
+        if (law, preset_name) == (self.controller.law, self.preset_name):
+            return SetParametersResult(successful=True, reason='no change')
+        before = (self.controller.law, self.preset_name)
+        try:
+            preset = (self.controller.preset if preset_name == self.preset_name
+                      else self._load_preset(preset_name))
+            self.controller.configure(preset, law)
+        except GainError as err:
+            reason = self._refusal(law, preset_name, err)
+            self.get_logger().warning(f'switch refused, still {self.controller.law} of preset '
+                                      f'{self.preset_name}: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        self.preset_name = preset_name
+        reason = (f'switched from {before[0]} ({before[1]}) to {law} ({preset_name}) after step '
+                  f'{self._last_step}, bumpless over '
+                  f'{self.controller.switch_time_constant} s')
+        self.get_logger().info(reason)
+        self._switch_message = reason
+        return SetParametersResult(successful=True, reason=reason)
+
+    def _on_set_controller(self, request, response):
+        # rclpy returns the result of the last parameter callback (the time source's, for
+        # example), not necessarily ours: take the message of an accepted switch from here.
+        self._switch_message = 'no change: already running it'
+        result = self.set_parameters_atomically([
+            Parameter('controller', Parameter.Type.STRING, request.law),
+            Parameter('preset', Parameter.Type.STRING, request.preset or self.preset_name)])
+        response.success = result.successful
+        response.message = self._switch_message if result.successful else result.reason
+        if result.successful:
+            self._publish_diagnostics_on_change()
+        return response
+
+    # -- conversion ----------------------------------------------------------------------------
+
+    def _order(self, names):
+        """Index list putting `names` into URDF order, None if already in it, False if unusable."""
+        names = tuple(names)
+        if names not in self._index:
+            if not names or names == tuple(self.joint_names):
+                self._index[names] = None
+            elif set(self.joint_names) <= set(names):
+                self._index[names] = [names.index(j) for j in self.joint_names]
+            else:
+                self._index[names] = False
+        return self._index[names]
+
+    def _joint_arrays(self, msg):
+        """(q_meas, dq_meas) in URDF order, or None (throttled warning) if unusable."""
+        index = self._order(msg.name)
+        size = self.n if index is None else len(msg.name)
+        if index is False or len(msg.position) != size or len(msg.velocity) != size:
+            self._warn(f'unusable joint state: names {list(msg.name)}, {len(msg.position)} '
+                       f'positions, {len(msg.velocity)} velocities (need {self.joint_names})')
+            return None
+        q, dq = np.array(msg.position), np.array(msg.velocity)
+        if index is not None:
+            q, dq = q[index], dq[index]
+        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+            self._warn(f'non-finite joint state (q {q.tolist()}, dq {dq.tolist()}); ignored')
+            return None
+        return q, dq
+
+    def _warn(self, text):
+        self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE)
+
+    # -- fault estimates -----------------------------------------------------------------------
+
+    def _on_estimate(self, msg):
+        index = self._order(msg.joint_names)
+        phi = msg.phi_hat_filtered
+        if index is False or len(phi) != (self.n if index is None else len(msg.joint_names)):
+            self._warn(f'unusable fault estimate: joints {list(msg.joint_names)}, '
+                       f'{len(phi)} values')
+            return
+        phi = np.array(phi) if index is None else np.array(phi)[index]
+        k = msg.step
+        if self._estimates:
+            newest = self._estimates[-1][0]
+            if k == newest:
+                return                      # republished for a resent state
+            if k < newest:
+                self._estimates.clear()     # the observer started over (new run or restart)
+        self._estimates.append((k, phi))
+        if self._pending is not None and k >= self._pending[0] - 1:
+            self._answer_pending(timed_out=False)
+
+    def _estimate_for(self, k):
+        """(decided, phi or None): the estimate to use at step k >= 1, or decided=False to wait."""
+        best = None
+        for step, phi in reversed(self._estimates):
+            if step <= k - 1:
+                best = (step, phi)
+                break
+        if self.wait_for_estimate:
+            if best is not None and best[0] == k - 1:
+                return True, best[1]
+            newest = self._estimates[-1][0] if self._estimates else None
+            if newest is None or newest < k - 1:
+                # Not here yet: wait for it, unless the observer is known to be gone (then
+                # waiting every step would slow the run to one step per timeout).
+                return (False, None) if self._available else (True, None)
+            # newest >= k: the estimate of k-1 will not come (skipped); take the newest before
+        if best is not None and k - best[0] <= self.max_estimate_age:
+            return True, best[1]
+        return True, None
+
+    def _answer_pending(self, timed_out):
+        self._wait_timer.cancel()
+        k, stamp, q, dq = self._pending
+        self._pending = None
+        decided, phi = self._estimate_for(k)
+        if not decided:                     # timed out
+            phi = None
+        self._answer(k, stamp, q, dq, phi,
+                     why=f'no fault estimate of step {k - 1} within {self.estimate_timeout} s'
+                     if timed_out else None)
+
+    def _on_estimate_timeout(self):
+        if self._pending is None:
+            self._wait_timer.cancel()
+            return
+        self._answer_pending(timed_out=True)
+
+    # -- one step ------------------------------------------------------------------------------
+
+    def _on_joint_state(self, msg):
+        k = stamps.stamp_step(msg.header.stamp, self.dt_ns)
+        if k is None:
+            self._warn(f'joint state stamp {msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}'
+                       f' is not on the {self.dt} s grid; ignored')
+            return
+        if self._pending is not None:
+            if k == self._pending[0]:
+                return                      # resent while we wait for its estimate
+            self._wait_timer.cancel()       # a newer (or new-run) state replaces it
+            self._pending = None
+        last = self._last_step
+        if last is not None:
+            if k == last:
+                self.pub_torque.publish(self._cached)
+                return
+            if k < last:
+                if k != 0:
+                    self._warn(f'stale joint state of step {k} after step {last}; ignored')
+                    return
+                self.get_logger().info(f'step 0 after step {last}: new run, controller reset')
+                self.controller.reset()
+                self._estimates.clear()
+                self._available = True
+            elif k > last + 1:
+                self._warn(f'joint states skipped from step {last} to {k} (gap of '
+                           f'{k - last - 1} steps)')
+        arrays = self._joint_arrays(msg)
+        if arrays is None:
+            return
+        q, dq = arrays
+        if k == 0:
+            self._answer(k, msg.header.stamp, q, dq, self._zero)
+            return
+        decided, phi = self._estimate_for(k)
+        if decided:
+            self._answer(k, msg.header.stamp, q, dq, phi)
+        else:
+            self._pending = (k, msg.header.stamp, q, dq)
+            self._wait_timer.reset()
+
+    def _answer(self, k, stamp, q, dq, phi, why=None):
+        cmd = self.controller.command(k, k * self.dt, q, dq, phi)
+        out = JointState(name=self.joint_names, effort=cmd.tau.tolist())
+        out.header.stamp = stamp
+        self.pub_torque.publish(out)        # first: the driver waits for it
+        self._cached, self._last_step, self._last_command = out, k, cmd
+        # The rest is off the critical path; skipped when nobody listens (about 0.1 ms a step).
+        if self.pub_desired.get_subscription_count():
+            desired = JointState(name=self.joint_names, position=cmd.qd.tolist(),
+                                 velocity=cmd.dqd.tolist())
+            desired.header.stamp = stamp
+            self.pub_desired.publish(desired)
+        if self.pub_state.get_subscription_count():
+            st = cmd.state
+            state = ControllerState(step=k, joint_names=self.joint_names, law=cmd.law,
+                                    estimate_used=cmd.estimate_used, error=st.e.tolist(),
+                                    error_rate=st.de.tolist(), sync_error=st.eps.tolist(),
+                                    cross_coupling_error=st.xi.tolist(),
+                                    xi_integral=st.xi_integral.tolist(),
+                                    sliding_surface=st.s.tolist(), torque=cmd.tau.tolist(),
+                                    torque_compensation=st.tau_ob.tolist())
+            state.header.stamp = stamp
+            self.pub_state.publish(state)
+        available = phi is not None
+        if not available:
+            self._fallback_steps += 1
+        if available != self._available:
+            self._available = available
+            if available:
+                self.get_logger().info(f'fault estimates are back at step {k}: '
+                                       f'{cmd.law} compensates again (bumpless)')
+            else:
+                if why is None:
+                    newest = self._estimates[-1][0] if self._estimates else None
+                    why = ('no fault estimate yet' if newest is None else
+                           f'newest fault estimate is of step {newest}, {k - newest} steps '
+                           f'before state {k} (max_estimate_age {self.max_estimate_age})')
+                self._why = why
+                self.get_logger().warning(
+                    f'step {k}: {why}; {cmd.law} runs without compensation (PFTC-SMC '
+                    'behaviour, bumpless) until estimates return')
+        self._publish_diagnostics_on_change()
+
+    # -- diagnostics ---------------------------------------------------------------------------
+
+    def _publish_diagnostics_on_change(self):
+        cmd = self._last_command
+        key = (self.controller.law, self.preset_name, self._available,
+               cmd.estimate_used if cmd else None)
+        if key != self._status_key:
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self):
+        cmd = self._last_command
+        law = self.controller.law
+        uses_estimate = law != 'pftc_smc'
+        self._status_key = (law, self.preset_name, self._available,
+                            cmd.estimate_used if cmd else None)
+        values = dict(law=law, preset=self.preset_name, step=-1 if cmd is None else cmd.step,
+                      estimate_used=bool(cmd and cmd.estimate_used),
+                      estimate_available=self._available, fallback_steps=self._fallback_steps,
+                      wait_for_estimate=self.wait_for_estimate)
+        if cmd is None:
+            level, text = diagnostics.OK, f'{law}: waiting for /joint_states'
+        elif not uses_estimate:
+            level, text = diagnostics.OK, f'{law}: no fault compensation (by design)'
+        elif self._available:
+            level, text = diagnostics.OK, f'{law}: fault estimate used'
+        else:
+            level, text = (diagnostics.WARN, f'{law} running without compensation: '
+                           f'{self._why or "no fault estimate"}')
+        self.pub_diag.publish(diagnostics.array(
+            self.get_clock().now().to_msg(),
+            [diagnostics.status(f'{NODE_NAME}: control law', level, text, **values)]))
+
+
+def main(args=None):
+    run(ControllerNode, args, name=NODE_NAME)
+
+
+if __name__ == '__main__':
+    main()

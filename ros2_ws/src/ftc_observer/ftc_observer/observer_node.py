@@ -1,0 +1,256 @@
+"""The observer node `ftc_observer`: the ESO, its filter and fault detection on the graph.
+
+A thin shell around `ftc_core.fault_observer.FaultObserver` (nominal model, gains of a preset of
+ftc_core/presets/gains.yaml, optionally overridden by parameters). Per joint state of step k
+(docs/architecture.md, step order, 3):
+
+    /joint_states (k: q_meas_k, effort = sat(tau_{k-1}))  ->  FaultObserver.update  ->
+    /ftc/fault_estimate (estimate of step k, used by the controller at step k+1)
+
+- A repeated state (the driver resends the step it waits on) is answered with the cached
+  estimate, never a second update; a stale one (an older step) is dropped; step 0 after later
+  steps is a new run and resets the observer; a step that skips ahead (realtime: lost samples) is
+  processed as it comes, with a throttled warning giving the gap.
+- /diagnostics at 1 Hz of graph time and at once when a detection flag changes: one status per
+  joint, OK, or WARN with the size of the fault (torque estimate) and its detection time.
+"""
+import math
+
+import numpy as np
+import rclpy.node
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from sensor_msgs.msg import JointState
+
+from ftc_core.fault_observer import FaultObserver
+from ftc_core.gains import DetectionSettings, EsoGains, GainError, load_preset
+from ftc_core.robot_model import load_robot
+from ftc_interfaces.msg import FaultEstimate
+from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common.node_main import ConfigurationError, run
+
+NODE_NAME = 'ftc_observer'
+DIAGNOSTICS_PERIOD = 1.0  # s of graph time
+WARN_THROTTLE = 1.0       # s between repeated per-step warnings
+
+# Gain overrides: parameter -> (section, field). Unset (or an empty list) keeps the preset's value.
+_OVERRIDES = {
+    'eso.alpha': ('eso', 'alpha', '[a1, a2, a3] of the ESO polynomial s^3 + a1 s^2 + a2 s + a3 '
+                  '(Eq. 10), dimensionless, Hurwitz'),
+    'eso.eps': ('eso', 'eps', 'ESO eps (Eq. 10), dimensionless, 0 < eps < 1, scalar or per joint'),
+    'eso.v': ('eso', 'v', 'fault-estimate low-pass coefficient v (Eq. 54), dimensionless, '
+              '0 < v <= 1 (1 = no filter)'),
+    'detection.lower': ('detection', 'lower', 'lower detection threshold on the torque '
+                        'estimate, N m, scalar or per joint'),
+    'detection.upper': ('detection', 'upper', 'upper detection threshold on the torque '
+                        'estimate, N m, scalar or per joint, > lower'),
+    'detection.persistence': ('detection', 'persistence', 'samples (steps) outside the band '
+                              'before a joint is detected, integer >= 1'),
+}
+
+
+def _whole(value):
+    """True for an int, or a float with an integer value (YAML may give 5.0)."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value) and value == int(value))
+
+
+def _plain(value):
+    """A parameter value as a Python scalar or list (rclpy gives arrays as array.array)."""
+    return value if isinstance(value, (bool, int, float, str)) or value is None else list(value)
+
+
+class ObserverNode(rclpy.node.Node):
+    """ESO + filter + detection of one arm; see the module docstring."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        self.model = load_robot()
+        self.joint_names = list(self.model.joint_names)
+        n = self.model.n
+        preset_name = self.declare_parameter(
+            'preset', 'paper_experiment',
+            ParameterDescriptor(type=ParameterType.PARAMETER_STRING, read_only=True,
+                                description='gain preset of ftc_core/presets/gains.yaml whose '
+                                'eso and detection sections are used (paper_experiment, '
+                                'paper_simulation)')).value
+        dt = self.declare_parameter(
+            'dt', 0.002,
+            ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+                                description='control period, s (the driver\'s; stamps are k dt)')
+        ).value
+        try:
+            self.dt_ns = stamps.period_ns(dt)
+        except ValueError as err:
+            raise ConfigurationError(f'parameter dt = {dt}: {err}') from None
+        self.dt = self.dt_ns / stamps.NS_PER_S
+        try:
+            preset = load_preset(preset_name, n)
+        except GainError as err:
+            raise ConfigurationError(f'parameter preset = {preset_name!r}: {err}') from None
+        sections = {'eso': dict(alpha=preset.eso.alpha, eps=preset.eso.eps, v=preset.eso.v),
+                    'detection': dict(lower=preset.detection.lower, upper=preset.detection.upper,
+                                      persistence=preset.detection.persistence)}
+        overridden = []
+        for name, (section, field, meaning) in _OVERRIDES.items():
+            value = _plain(self.declare_parameter(
+                name, None,
+                ParameterDescriptor(dynamic_typing=True, read_only=True,
+                                    description=f'{meaning}; unset keeps the preset\'s')).value)
+            if value is None or value == []:
+                continue
+            if field == 'persistence' and not _whole(value):
+                raise ConfigurationError(f'parameter {name} = {value!r}: need an integer >= 1')
+            sections[section][field] = value
+            overridden.append(name)
+        try:
+            self.eso_gains = EsoGains.create(n, where='eso', **sections['eso'])
+            self.detection = DetectionSettings.create(n, where='detection',
+                                                      **sections['detection'])
+        except (GainError, TypeError, ValueError) as err:
+            raise ConfigurationError(f'parameter {err} (preset {preset_name!r}, overridden: '
+                                     f'{", ".join(overridden) or "none"})') from None
+        self.observer = FaultObserver(self.model, self.eso_gains, self.detection, self.dt)
+
+        self._last_step = None
+        self._cached = None               # the FaultEstimate message of the last step
+        self._detected = [False] * n
+        self._last_estimate = None
+        self._skipped = 0                 # steps lost (gaps) so far
+        self._index = None                # cached (names tuple, index list) of the joint order
+        self._msg_template = dict(joint_names=self.joint_names,
+                                  threshold_lower=list(self.detection.lower),
+                                  threshold_upper=list(self.detection.upper))
+
+        self.pub_estimate = self.create_publisher(FaultEstimate, '/ftc/fault_estimate',
+                                                  qos.CONTROL)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self.get_logger().info(
+            f'preset {preset_name} (overridden: {", ".join(overridden) or "none"}): '
+            f'eso alpha={self.eso_gains.alpha} eps={self.eso_gains.eps} v={self.eso_gains.v}, '
+            f'detection [{self.detection.lower}, {self.detection.upper}] N m x '
+            f'{self.detection.persistence} samples, dt={self.dt} s')
+
+    # -- conversion ----------------------------------------------------------------------------
+
+    def _arrays(self, msg):
+        """(q_meas, effort) in URDF joint order, or None (with the reason logged) if unusable."""
+        names = tuple(msg.name)
+        if self._index is None or self._index[0] != names:
+            if names == tuple(self.joint_names) or not names:
+                index = None
+            else:
+                try:
+                    index = [names.index(j) for j in self.joint_names]
+                except ValueError:
+                    self._warn(f'joint state names {list(names)} lack some of {self.joint_names}')
+                    return None
+            self._index = (names, index)
+        index = self._index[1]
+        n = self.model.n
+        size = n if index is None else len(names)
+        if len(msg.position) != size or len(msg.effort) != size:
+            self._warn(f'joint state with {len(msg.position)} positions and {len(msg.effort)} '
+                       f'efforts, expected {size}')
+            return None
+        q, effort = np.array(msg.position), np.array(msg.effort)
+        if index is not None:
+            q, effort = q[index], effort[index]
+        if not (np.isfinite(q).all() and np.isfinite(effort).all()):
+            self._warn(f'non-finite joint state (q {q.tolist()}, effort {effort.tolist()}); '
+                       'ignored, the observer is not advanced with it')
+            return None
+        return q, effort
+
+    def _warn(self, text):
+        self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE)
+
+    # -- one step ------------------------------------------------------------------------------
+
+    def _on_joint_state(self, msg):
+        k = stamps.stamp_step(msg.header.stamp, self.dt_ns)
+        if k is None:
+            self._warn(f'joint state stamp {msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}'
+                       f' is not on the {self.dt} s grid; ignored')
+            return
+        last = self._last_step
+        if last is not None:
+            if k == last:                       # resent while the driver waits: same answer
+                self.pub_estimate.publish(self._cached)
+                return
+            if k < last:
+                if k != 0:
+                    self._warn(f'stale joint state of step {k} after step {last}; ignored')
+                    return
+                self.get_logger().info(f'step 0 after step {last}: new run, observer reset')
+                self.observer.reset()
+            elif k > last + 1:
+                self._skipped += k - last - 1
+                self._warn(f'joint states skipped from step {last} to {k} '
+                           f'(gap of {k - last - 1} steps, {self._skipped} lost so far)')
+        arrays = self._arrays(msg)
+        if arrays is None:
+            return
+        est = self.observer.update(k, k * self.dt, arrays[0], arrays[1])
+        out = FaultEstimate(step=k, isolated_joint=est.isolated_joint,
+                            phi_hat=est.phi_hat.tolist(),
+                            phi_hat_filtered=est.phi_hat_filtered.tolist(),
+                            torque_estimate=est.torque_estimate.tolist(),
+                            detected=est.detected.tolist(),
+                            detection_time=est.detection_time.tolist(),
+                            **self._msg_template)
+        out.header.stamp = msg.header.stamp
+        self.pub_estimate.publish(out)
+        self._last_step, self._cached, self._last_estimate = k, out, est
+        detected = out.detected
+        if detected != self._detected:
+            for j in np.flatnonzero(np.array(detected) & ~np.array(self._detected)):
+                self.get_logger().warning(
+                    f'fault detected on {self.joint_names[j]} at t = {est.detection_time[j]:.3f} s:'
+                    f' torque estimate {est.torque_estimate[j]:.2f} N m outside '
+                    f'[{self.detection.lower[j]:g}, {self.detection.upper[j]:g}]')
+            if not any(detected):
+                self.get_logger().info('detection flags cleared')
+            self._detected = list(detected)
+            self._publish_diagnostics()
+
+    # -- diagnostics ---------------------------------------------------------------------------
+
+    def _publish_diagnostics(self):
+        est = self._last_estimate
+        statuses = []
+        for j, joint in enumerate(self.joint_names):
+            name = f'{NODE_NAME}: {joint}'
+            band = dict(threshold_lower=self.detection.lower[j],
+                        threshold_upper=self.detection.upper[j])
+            if est is None:
+                statuses.append(diagnostics.status(name, diagnostics.OK, 'no joint state yet',
+                                                   **band))
+                continue
+            torque = float(est.torque_estimate[j])
+            values = dict(torque_estimate=torque, step=est.step, **band)
+            if est.detected[j]:
+                when = float(est.detection_time[j])
+                statuses.append(diagnostics.status(
+                    name, diagnostics.WARN,
+                    f'fault detected at t = {when:.3f} s, torque estimate {torque:.2f} N m',
+                    detection_time=when, **values))
+            else:
+                statuses.append(diagnostics.status(name, diagnostics.OK, 'no fault detected',
+                                                   **values))
+        statuses.append(diagnostics.status(
+            f'{NODE_NAME}: estimator', diagnostics.OK,
+            'running' if est is not None else 'waiting for /joint_states',
+            step=-1 if est is None else est.step, skipped_steps=self._skipped,
+            isolated_joint=-1 if est is None else est.isolated_joint))
+        self.pub_diag.publish(diagnostics.array(self.get_clock().now().to_msg(), statuses))
+
+
+def main(args=None):
+    run(ObserverNode, args, name=NODE_NAME)
+
+
+if __name__ == '__main__':
+    main()
