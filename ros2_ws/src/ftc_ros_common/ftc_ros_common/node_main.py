@@ -7,12 +7,16 @@
 - The node spins on `rclpy.experimental.EventsExecutor`, which costs a third of the CPU of the
   default executor per wake-up (docs/performance.md). Its `spin()` does not return when rclpy's
   signal handlers shut the context down on SIGINT or SIGTERM (the process then spins at 100 % CPU
-  for ever, seen with rclpy 7.1.6), so the loop is `spin_once` with a timeout while rclpy.ok().
+  for ever, seen with rclpy 7.1.6), so the loop is `spin_once` with a timeout.
+- SIGINT and SIGTERM only set a flag that the loop checks between callbacks: rclpy's own handlers
+  would shut the context down under a running callback, whose next publish then fails.
 - After set-up, `gc.collect(); gc.freeze()` moves every object made so far out of the garbage
   collector's reach, which removes the 10-20 ms full-collection pauses seen in 500 Hz nodes.
-- SIGINT and SIGTERM end the process with exit code 0 after the node is destroyed.
+- SIGINT and SIGTERM end the process with exit code 0 after the node is destroyed, within the
+  spin timeout (0.1 s) plus the callback that runs.
 """
 import gc
+import signal
 import sys
 
 import rclpy
@@ -20,6 +24,7 @@ import rclpy.logging
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
 
 EXIT_CONFIGURATION = 2
 
@@ -48,7 +53,7 @@ def run(node_class, args=None, name=None):
     # rcl would log its own '[ERROR] [rcl]: Failed to parse global arguments' before ours.
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except rclpy._rclpy_pybind11.RCLError as err:
         print(f'{prog}: invalid ROS arguments or parameter file: {_first_line(err)}',
               file=sys.stderr)
@@ -61,12 +66,15 @@ def run(node_class, args=None, name=None):
         rclpy.try_shutdown()
         print(f'{prog}: configuration error: {_first_line(err)}', file=sys.stderr)
         sys.exit(EXIT_CONFIGURATION)
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
     executor = EventsExecutor()
     executor.add_node(node)
     gc.collect()
     gc.freeze()
     try:
-        while rclpy.ok():
+        while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

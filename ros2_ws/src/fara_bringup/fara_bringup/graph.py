@@ -1,0 +1,270 @@
+"""Bring up the FARA-AT2 FTC graph as separate processes: the plain-Python launch file.
+
+`Graph` starts the nodes (driver, observer, controller, fault injector) as child processes with
+their parameter files and overrides, on a private ROS domain with discovery kept on this machine,
+and watches them through a probe node of its own:
+
+- `wait_ready()` returns once every node is discovered, the services are available and the first
+  closed-loop step has happened (the driver has stepped past step 0), the equivalent of
+  launch_testing's ReadyToTest; on timeout it says what is missing;
+- `dead()` names a child that exited while the graph should run;
+- `stop()` ends every child within about 5 s (processes.stop_all) and frees the domain.
+
+The processes are started as `python -m <module>` with this interpreter, so the graph runs from
+the venv without any environment set by hand.
+"""
+import json
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from fara_bringup.domain import graph_environment, reserve_domain
+from fara_bringup.processes import ManagedProcess, stop_all
+from ftc_interfaces.msg import DriverStatus
+from ftc_ros_common import qos
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    key: str          # short name used by the launcher and in log prefixes
+    package: str
+    module: str
+    node_name: str
+
+
+NODES = (
+    NodeSpec('driver', 'fara_sim_driver', 'fara_sim_driver.driver_node', 'fara_sim_driver'),
+    NodeSpec('observer', 'ftc_observer', 'ftc_observer.observer_node', 'ftc_observer'),
+    NodeSpec('controller', 'ftc_controller', 'ftc_controller.controller_node', 'ftc_controller'),
+    NodeSpec('injector', 'ftc_fault_injector', 'ftc_fault_injector.injector_node',
+             'ftc_fault_injector'),
+)
+NODE_BY_KEY = {spec.key: spec for spec in NODES}
+SERVICES = {'injector': ('/ftc_fault_injector/inject_fault', '/ftc_fault_injector/clear_faults',
+                         '/ftc_fault_injector/list_faults'),
+            'controller': ('/ftc_controller/set_controller',)}
+
+
+def config_file(package, node_name):
+    """The node's parameter file: from the ROS share directory when the workspace is installed
+    with colcon and sourced, else from the source tree (the editable install of `make setup`)."""
+    module = __import__(package)
+    source = Path(module.__file__).resolve().parent.parent / 'config' / f'{node_name}.yaml'
+    if source.is_file():
+        return source
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory(package)) / 'config' / f'{node_name}.yaml'
+
+
+def parameter_argument(name, value):
+    """`name:=value` for --ros-args -p, the value in the YAML syntax rcl parses."""
+    if isinstance(value, str):
+        return f'{name}:={value}'
+    return f'{name}:={json.dumps(value)}'
+
+
+@dataclass
+class GraphConfig:
+    """What to start. `params` maps a node key to parameter overrides of its YAML file."""
+
+    clock_mode: str = 'lockstep'
+    nodes: tuple = tuple(spec.key for spec in NODES)
+    params: dict = field(default_factory=dict)
+    domain_id: int | None = None
+    echo: bool = True            # print the children's lines, prefixed with their key
+
+
+class Graph:
+    """A running graph (use as a context manager, or call start() and stop())."""
+
+    def __init__(self, config):
+        if config.clock_mode not in ('lockstep', 'realtime'):
+            raise ValueError(f'clock mode must be lockstep or realtime, got {config.clock_mode!r}')
+        unknown = set(config.nodes) - set(NODE_BY_KEY)
+        if unknown:
+            raise ValueError(f'unknown node(s) {sorted(unknown)}; known: {sorted(NODE_BY_KEY)}')
+        self.config = config
+        self.processes = {}
+        self.domain = None
+        self._status = None
+        self._status_lock = threading.Lock()
+        self._status_event = threading.Condition(self._status_lock)
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    def start(self):
+        self.domain = reserve_domain(self.config.domain_id)
+        env = graph_environment(self.domain.id)
+        self._start_probe()
+        for key in self.config.nodes:
+            spec = NODE_BY_KEY[key]
+            self.processes[key] = ManagedProcess(key, self.command(spec), env,
+                                                 self._echo if self.config.echo else None)
+        return self
+
+    def command(self, spec):
+        """The argv that starts one node with its parameter file and overrides."""
+        params = {'use_sim_time': spec.key != 'driver'}
+        if spec.key == 'driver':
+            params['clock_mode'] = self.config.clock_mode
+        if spec.key == 'controller':
+            params['wait_for_estimate'] = self.config.clock_mode == 'lockstep'
+        params.update(self.config.params.get(spec.key, {}))
+        argv = [sys.executable, '-m', spec.module, '--ros-args',
+                '--params-file', str(config_file(spec.package, spec.node_name))]
+        for name, value in params.items():
+            argv += ['-p', parameter_argument(name, value)]
+        return argv
+
+    def stop(self, grace=3.0):
+        """Stop every child within grace + 2 s; returns {key: exit code}."""
+        codes = stop_all(list(self.processes.values()), grace)
+        self._stop_probe()
+        if self.domain is not None:
+            self.domain.release()
+        return codes
+
+    @staticmethod
+    def _echo(key, line):
+        print(f'[{key}] {line}', flush=True)
+
+    # -- the probe ------------------------------------------------------------------------------
+    def _start_probe(self):
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context, domain_id=self.domain.id)
+        self.probe = rclpy.create_node('fara_bringup_probe', context=self._context,
+                                       start_parameter_services=False)
+        self.probe.create_subscription(DriverStatus, '/sim/driver_status', self._on_status,
+                                       qos.CONTROL)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self.probe)
+        self._spinner = threading.Thread(target=self._executor.spin, name='probe', daemon=True)
+        self._spinner.start()
+
+    def _stop_probe(self):
+        if getattr(self, '_executor', None) is None:
+            return
+        self._executor.shutdown(timeout_sec=2.0)
+        self._spinner.join(2.0)
+        self.probe.destroy_node()
+        rclpy.try_shutdown(context=self._context)
+        self._executor = None
+
+    def _on_status(self, msg):
+        with self._status_event:
+            self._status = msg
+            self._status_event.notify_all()
+
+    # -- watching -------------------------------------------------------------------------------
+    @property
+    def status(self):
+        """The newest DriverStatus (step, graph time, counters), or None."""
+        with self._status_lock:
+            return self._status
+
+    def graph_time(self):
+        status = self.status
+        if status is None:
+            return 0.0
+        return status.header.stamp.sec + 1e-9 * status.header.stamp.nanosec
+
+    def wait_for_status(self, predicate, timeout, what):
+        """Wait until the newest DriverStatus satisfies `predicate`; TimeoutError says `what`."""
+        deadline = time.monotonic() + timeout
+        with self._status_event:
+            while self._status is None or not predicate(self._status):
+                left = deadline - time.monotonic()
+                dead = self.dead()
+                if dead or left <= 0:
+                    seen = 'none' if self._status is None else f'step {self._status.step}'
+                    reason = f'{dead} died' if dead else f'not within {timeout} s'
+                    raise TimeoutError(f'waited for {what}: {reason}; newest driver status: '
+                                       f'{seen}')
+                self._status_event.wait(min(left, 0.2))
+            return self._status
+
+    def dead(self):
+        """Key of the first child that has exited, or None."""
+        for key, process in self.processes.items():
+            if not process.alive():
+                return key
+        return None
+
+    def wait_ready(self, timeout=60.0):
+        """Until every node is discovered, services are up and the loop has closed once."""
+        deadline = time.monotonic() + timeout
+        wanted_nodes = {NODE_BY_KEY[key].node_name for key in self.config.nodes}
+        wanted_services = {s for key in self.config.nodes for s in SERVICES.get(key, ())}
+        while True:
+            dead = self.dead()
+            if dead:
+                process = self.processes[dead]
+                raise RuntimeError(f'{dead} exited with code {process.returncode} before the '
+                                   f'graph was ready:\n' + '\n'.join(process.lines[-15:]))
+            nodes = {name for name, _ in self.probe.get_node_names_and_namespaces()}
+            services = {name for name, _ in self.probe.get_service_names_and_types()}
+            missing = sorted(wanted_nodes - nodes) + sorted(wanted_services - services)
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'graph not ready within {timeout} s; missing: {missing}')
+            time.sleep(0.05)
+        if {'driver', 'controller'} <= set(self.config.nodes):
+            self.wait_for_status(lambda s: s.step >= 1, max(1.0, deadline - time.monotonic()),
+                                 'the first closed-loop step')
+
+    # -- active checks (tests, scenario runner) ------------------------------------------------
+    def wait_for_message(self, msg_type, topic, predicate=lambda msg: True, timeout=10.0,
+                         qos_profile=qos.CONTROL):
+        """The first message on `topic` (received from now on) satisfying `predicate`.
+
+        Raises TimeoutError saying what was waited for, how many messages came and the last one.
+        """
+        seen = []
+        found = []
+        cond = threading.Condition()
+
+        def on_message(msg):
+            with cond:
+                seen.append(msg)
+                if not found and predicate(msg):
+                    found.append(msg)
+                    cond.notify_all()
+
+        sub = self.probe.create_subscription(msg_type, topic, on_message, qos_profile)
+        try:
+            with cond:
+                if not cond.wait_for(lambda: found, timeout):
+                    last = repr(seen[-1])[:400] if seen else 'none'
+                    raise TimeoutError(f'no message on {topic} satisfied the condition within '
+                                       f'{timeout} s ({len(seen)} received; last: {last})')
+                return found[0]
+        finally:
+            self.probe.destroy_subscription(sub)
+
+    def call_service(self, srv_type, name, request, timeout=10.0):
+        """Call a service of the graph and return its response; TimeoutError if it does not
+        answer (or is not available) within `timeout` s."""
+        client = self.probe.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TimeoutError(f'service {name} not available within {timeout} s')
+            done = threading.Event()
+            future = client.call_async(request)
+            future.add_done_callback(lambda _: done.set())
+            if not done.wait(timeout):
+                raise TimeoutError(f'service {name} did not answer within {timeout} s')
+            return future.result()
+        finally:
+            self.probe.destroy_client(client)

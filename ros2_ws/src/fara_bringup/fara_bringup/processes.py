@@ -1,0 +1,110 @@
+"""One child process of a graph: started in its own session, its output captured line by line.
+
+Each child runs in a new session (`start_new_session`), so a Ctrl-C in the terminal reaches only
+the launcher, which then stops its children itself, by their PIDs: SIGINT first (the nodes shut
+down cleanly), SIGTERM after a grace time, SIGKILL as the last resort. Nothing else is signalled.
+"""
+import re
+import signal
+import subprocess
+import threading
+import time
+
+
+class ManagedProcess:
+    """A started child; `lines` holds everything it printed (stdout and stderr merged)."""
+
+    def __init__(self, name, argv, env, on_line=None):
+        self.name = name
+        self.argv = list(argv)
+        self.lines = []
+        self._cond = threading.Condition()
+        self._on_line = on_line
+        self.popen = subprocess.Popen(self.argv, env=env, stdin=subprocess.DEVNULL,
+                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                      text=True, bufsize=1, start_new_session=True)
+        self._reader = threading.Thread(target=self._read, name=f'{name}-output', daemon=True)
+        self._reader.start()
+
+    @property
+    def pid(self):
+        return self.popen.pid
+
+    @property
+    def returncode(self):
+        return self.popen.poll()
+
+    def alive(self):
+        return self.popen.poll() is None
+
+    def _read(self):
+        for line in self.popen.stdout:
+            line = line.rstrip('\n')
+            with self._cond:
+                self.lines.append(line)
+                self._cond.notify_all()
+            if self._on_line is not None:
+                self._on_line(self.name, line)
+        with self._cond:
+            self._cond.notify_all()
+
+    def wait_for_line(self, pattern, timeout):
+        """The first line matching the regex `pattern` (already printed or within `timeout` s).
+
+        Raises TimeoutError saying what was waited for and the last lines seen.
+        """
+        regex = re.compile(pattern)
+        deadline = time.monotonic() + timeout
+        checked = 0
+        with self._cond:
+            while True:
+                for line in self.lines[checked:]:
+                    if regex.search(line):
+                        return line
+                checked = len(self.lines)
+                left = deadline - time.monotonic()
+                if left <= 0 or (not self.alive() and not self._reader.is_alive()):
+                    tail = '\n'.join(self.lines[-15:]) or '(no output)'
+                    state = 'running' if self.alive() else f'exited with {self.returncode}'
+                    raise TimeoutError(f'{self.name} ({state}) printed no line matching '
+                                       f'{pattern!r} within {timeout} s; last lines:\n{tail}')
+                self._cond.wait(min(left, 0.5))
+
+    def output(self):
+        with self._cond:
+            return '\n'.join(self.lines)
+
+    def send(self, sig):
+        """Send `sig` to this child (by its PID) if it still runs."""
+        if self.alive():
+            self.popen.send_signal(sig)
+
+    def stop(self, grace=3.0):
+        """Stop this process (SIGINT, then SIGTERM, then SIGKILL); returns its exit code."""
+        return stop_all([self], grace)[self.name]
+
+
+def stop_all(processes, grace=3.0):
+    """Stop every process together within grace + 2 s; returns {name: exit code}.
+
+    SIGINT to all at once, SIGTERM to those still running after `grace` s, SIGKILL one second
+    later. A process that needed SIGKILL shows a negative exit code.
+    """
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 1.0), (signal.SIGKILL, 1.0)):
+        running = [p for p in processes if p.alive()]
+        if not running:
+            break
+        for p in running:
+            p.send(sig)
+        deadline = time.monotonic() + wait
+        for p in running:
+            try:
+                p.popen.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+    codes = {}
+    for p in processes:
+        p.popen.wait()
+        p._reader.join(2.0)
+        codes[p.name] = p.popen.returncode
+    return codes

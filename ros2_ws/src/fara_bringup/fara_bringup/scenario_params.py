@@ -1,0 +1,54 @@
+"""A scenario file (ftc_core.scenario) as the parameters of the graph's nodes.
+
+The same scenario runs in the offline simulator and in the graph: the driver gets the plant's
+model error, the encoder settings, the start pose, the period and the plant sub-steps; the observer
+and the controller get the gain preset (with the scenario's ESO overrides), the law, the trajectory
+and the period; the injector gets the fault schedule (a preset name, or a YAML file written to
+`workdir` for a scenario's own list of faults).
+"""
+from pathlib import Path
+
+import yaml
+
+from ftc_core.robot_model import load_robot
+from ftc_core.trajectories import trajectory as trajectory_preset
+
+
+def graph_parameters(scenario, controller, preset=None, workdir=None):
+    """{node key: {parameter: value}} for `scenario` (a resolved variant) run with `controller`."""
+    gains = preset or scenario.gains
+    q0 = scenario.initial_q
+    if q0 is None:
+        q0 = trajectory_preset(scenario.trajectory).evaluate(0.0)[0]
+    error = scenario.model_error
+    driver = {'dt': scenario.dt, 'initial_positions': [float(x) for x in q0],
+              'plant_substeps': scenario.substeps,
+              'model_error.payload_mass': float(error.payload_mass),
+              'model_error.mass_scale': float(error.mass_scale),
+              'model_error.friction_scale': float(error.friction_scale),
+              'encoder.ideal': scenario.encoder.ideal,
+              'encoder.velocity_cutoff_hz': float(scenario.encoder.velocity_cutoff_hz)}
+    if error.payload_com is not None:
+        driver['model_error.payload_com'] = [float(x) for x in error.payload_com]
+    observer = {'dt': scenario.dt, 'preset': gains}
+    for key, value in scenario.eso_overrides.items():
+        observer[f'eso.{key}'] = [float(x) for x in value] if isinstance(value, (list, tuple)) \
+            else float(value)
+    return {'driver': driver, 'observer': observer,
+            'controller': {'dt': scenario.dt, 'preset': gains, 'controller': controller,
+                           'trajectory': scenario.trajectory},
+            'injector': {'schedule': _schedule(scenario, workdir)}}
+
+
+def _schedule(scenario, workdir):
+    if scenario.faults_label == 'none':
+        return ''
+    if scenario.faults_label != 'custom':
+        return scenario.faults_label
+    if workdir is None:
+        raise ValueError(f'scenario {scenario.name} has its own faults: a workdir is needed to '
+                         'write them for the injector')
+    names = load_robot().joint_names
+    path = Path(workdir) / f'{scenario.name}_faults.yaml'
+    path.write_text(yaml.safe_dump([spec.to_dict(names) for spec in scenario.faults]))
+    return str(path)
