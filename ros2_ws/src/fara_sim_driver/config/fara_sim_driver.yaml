@@ -17,6 +17,7 @@ fara_sim_driver:
     encoder:
       ideal: false                  # true: report the true q, dq (no quantisation)
       velocity_cutoff_hz: 0.0       # Hz, low-pass on the count-difference velocity; 0 = none
-    watchdog_cycles: 25             # periods without a valid command before the brakes engage
+    watchdog_cycles: 25             # realtime: periods without a valid command before the brakes engage
+    lockstep_watchdog_timeout: 1.0  # lockstep: s of wall time waiting for a command before they engage
     resend_period: 0.1              # s of wall time between resends of a state being waited on
     realtime_priority: false        # try SCHED_FIFO for the realtime loop thread

@@ -12,7 +12,7 @@ Clock modes (parameter `clock_mode`):
   state k, integrates [t_k, t_{k+1}) and publishes state k+1 at once. While it waits, a steady
   timer republishes state k every `resend_period`; after the first command a steady watchdog
   timer of period dt (restarted at every step) counts wall periods of waiting; after
-  `watchdog_cycles` of them the brakes engage and the same timer steps the plant every dt of
+  `lockstep_watchdog_timeout` of them the brakes engage and the same timer steps the plant every dt of
   wall time with the brakes on, until a valid command for the current step releases them.
 - realtime: a loop thread ticks on absolute CLOCK_MONOTONIC deadlines every dt (clock_nanosleep
   with TIMER_ABSTIME through ctypes: Python 3.11 has no time.clock_nanosleep). The subscription
@@ -76,8 +76,11 @@ _PARAMETERS = (
      '[bool]'),
     ('encoder.velocity_cutoff_hz', 0.0, 'cut-off of the low-pass on the count-difference '
      'velocity [Hz], 0 = unfiltered'),
-    ('watchdog_cycles', 25, 'control periods without a valid command before the brakes engage '
-     '[periods], >= 1 (25 = 50 ms at 500 Hz)'),
+    ('watchdog_cycles', 25, 'realtime: control periods without a valid command before the '
+     'brakes engage [periods], >= 1 (25 = 50 ms at 500 Hz)'),
+    ('lockstep_watchdog_timeout', 1.0, 'lockstep: wall time waiting for the command of the '
+     'current step before the brakes engage [s], > 0; long enough that a loaded machine does '
+     'not trip it, since a braked step breaks the bit-identity of lockstep runs'),
     ('resend_period', 0.1, 'wall time between republications of a state the driver waits on '
      '[s], > 0'),
     ('realtime_priority', False, 'try SCHED_FIFO for the realtime loop thread (warns if not '
@@ -195,6 +198,13 @@ class DriverNode(Node):
         cycles = self._param('watchdog_cycles')
         if cycles < 1:
             raise ConfigurationError(f'watchdog_cycles: must be >= 1 period, got {cycles}')
+        timeout = self._param('lockstep_watchdog_timeout')
+        if not (math.isfinite(timeout) and timeout > 0.0):
+            raise ConfigurationError(f'lockstep_watchdog_timeout: must be finite and > 0 s, got '
+                                     f'{timeout}')
+        if self._mode == 'lockstep':
+            # The lockstep watchdog counts wall periods of dt spent waiting.
+            cycles = max(1, math.ceil(timeout / self._dt - 1e-9))
         self._resend_period = self._param('resend_period')
         if not (math.isfinite(self._resend_period) and self._resend_period > 0.0):
             raise ConfigurationError(f'resend_period: must be finite and > 0 s, got '
