@@ -34,7 +34,8 @@ def parse_args(argv):
     parser.add_argument('--clock', choices=('lockstep', 'realtime'), default='realtime',
                         help='driver clock mode (default realtime)')
     parser.add_argument('--duration', type=float,
-                        help="graph seconds to run (default: the scenario's; 0 = until Ctrl-C)")
+                        help="graph seconds to run (default: the scenario's; 0 = until Ctrl-C); "
+                        'the driver stops stepping exactly there')
     parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free private one)')
     parser.add_argument('--ready-timeout', type=float, default=60.0,
                         help='seconds to wait for the graph to come up (default 60)')
@@ -51,7 +52,9 @@ def main(argv=None):
     duration = scenario.duration if args.duration is None else args.duration
     workdir = tempfile.TemporaryDirectory(prefix='launch_graph_')
     params = graph_parameters(scenario, controller, preset=args.preset, workdir=workdir.name)
-    graph = Graph(GraphConfig(clock_mode=args.clock, params=params, domain_id=args.domain))
+    params['driver']['duration'] = duration
+    graph = Graph(GraphConfig(clock_mode=args.clock, params=params, domain_id=args.domain,
+                              autostart=False))
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -63,11 +66,12 @@ def main(argv=None):
     died = None
     try:
         graph.wait_ready(args.ready_timeout)
-        print(f'launch_graph: graph ready, loop closed (step {graph.status.step})', flush=True)
+        graph.begin()
+        print('launch_graph: graph ready, loop closed', flush=True)
         started = time.monotonic()
         while not stop.wait(0.1):
             died = graph.dead()
-            if died or (duration and graph.graph_time() >= duration):
+            if died or graph.status.finished:
                 break
         if not died:
             elapsed = time.monotonic() - started

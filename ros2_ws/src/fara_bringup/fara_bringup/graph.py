@@ -26,6 +26,7 @@ from rclpy.executors import SingleThreadedExecutor
 from fara_bringup.domain import graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, stop_all
 from ftc_interfaces.msg import DriverStatus
+from std_srvs.srv import Trigger
 from ftc_ros_common import qos
 
 
@@ -45,7 +46,8 @@ NODES = (
              'ftc_fault_injector'),
 )
 NODE_BY_KEY = {spec.key: spec for spec in NODES}
-SERVICES = {'injector': ('/ftc_fault_injector/inject_fault', '/ftc_fault_injector/clear_faults',
+SERVICES = {'driver': ('/fara_sim_driver/start',),
+            'injector': ('/ftc_fault_injector/inject_fault', '/ftc_fault_injector/clear_faults',
                          '/ftc_fault_injector/list_faults'),
             'controller': ('/ftc_controller/set_controller',)}
 
@@ -77,6 +79,7 @@ class GraphConfig:
     params: dict = field(default_factory=dict)
     domain_id: int | None = None
     echo: bool = True            # print the children's lines, prefixed with their key
+    autostart: bool = True       # False: the driver holds step 0 until begin() is called
 
 
 class Graph:
@@ -118,6 +121,7 @@ class Graph:
         params = {'use_sim_time': spec.key != 'driver'}
         if spec.key == 'driver':
             params['clock_mode'] = self.config.clock_mode
+            params['autostart'] = self.config.autostart
         if spec.key == 'controller':
             params['wait_for_estimate'] = self.config.clock_mode == 'lockstep'
         params.update(self.config.params.get(spec.key, {}))
@@ -202,7 +206,8 @@ class Graph:
         return None
 
     def wait_ready(self, timeout=60.0):
-        """Until every node is discovered, services are up and the loop has closed once."""
+        """Until every node is discovered and its services are up, and then, with autostart,
+        until the loop has closed once (without: until the driver holds step 0)."""
         deadline = time.monotonic() + timeout
         wanted_nodes = {NODE_BY_KEY[key].node_name for key in self.config.nodes}
         wanted_services = {s for key in self.config.nodes for s in SERVICES.get(key, ())}
@@ -220,9 +225,19 @@ class Graph:
             if time.monotonic() > deadline:
                 raise TimeoutError(f'graph not ready within {timeout} s; missing: {missing}')
             time.sleep(0.05)
-        if {'driver', 'controller'} <= set(self.config.nodes):
-            self.wait_for_status(lambda s: s.step >= 1, max(1.0, deadline - time.monotonic()),
-                                 'the first closed-loop step')
+        left = max(1.0, deadline - time.monotonic())
+        if not self.config.autostart:
+            self.wait_for_status(lambda s: True, left, 'the driver holding step 0')
+        elif {'driver', 'controller'} <= set(self.config.nodes):
+            self.wait_for_status(lambda s: s.step >= 1, left, 'the first closed-loop step')
+
+    def begin(self, timeout=30.0):
+        """Start a run held at step 0 (autostart off) and wait for the first closed-loop step."""
+        response = self.call_service(Trigger, '/fara_sim_driver/start', Trigger.Request(),
+                                     timeout)
+        if not response.success:
+            raise RuntimeError(f'the driver did not start: {response.message}')
+        return self.wait_for_status(lambda s: s.step >= 1, timeout, 'the first closed-loop step')
 
     # -- active checks (tests, scenario runner) ------------------------------------------------
     def wait_for_message(self, msg_type, topic, predicate=lambda msg: True, timeout=10.0,

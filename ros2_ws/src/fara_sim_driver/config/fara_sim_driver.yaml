@@ -21,3 +21,5 @@ fara_sim_driver:
     lockstep_watchdog_timeout: 1.0  # lockstep: s of wall time waiting for a command before they engage
     resend_period: 0.1              # s of wall time between resends of a state being waited on
     realtime_priority: false        # try SCHED_FIFO for the realtime loop thread
+    autostart: true                 # false: hold step 0 until the ~/start service is called
+    duration: 0.0                   # s of graph time after which the driver stops; 0 = no end

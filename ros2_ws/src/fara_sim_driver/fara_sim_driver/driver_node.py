@@ -42,6 +42,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from ftc_core.drive import (CommandWatchdog, LoopTiming, SimulatedDrive, check_command,
                             command_order)
@@ -85,6 +86,11 @@ _PARAMETERS = (
      '[s], > 0'),
     ('realtime_priority', False, 'try SCHED_FIFO for the realtime loop thread (warns if not '
      'permitted) [bool]'),
+    ('autostart', True, 'start the run with the first valid command answering step 0 [bool]; '
+     'false: hold step 0 until the ~/start service is called (a launcher that must have its '
+     'recorder subscribed first)'),
+    ('duration', 0.0, 'graph time after which the driver stops stepping and reports the run '
+     'finished [s], >= 0; 0 = until the node is stopped'),
 )
 
 
@@ -146,7 +152,7 @@ class DriverNode(Node):
         self.get_logger().info(
             f'{self._mode} at {1.0 / self._dt:g} Hz, {self._n} joints, start pose '
             f'{self._q0.tolist()} rad, plant model error {self._model_error}; holding step 0 '
-            'until the first command')
+            + ('until the first command' if self._armed else 'until ~/start is called'))
 
     # -- configuration ---------------------------------------------------------------------------
 
@@ -210,6 +216,11 @@ class DriverNode(Node):
             raise ConfigurationError(f'resend_period: must be finite and > 0 s, got '
                                      f'{self._resend_period}')
         self._realtime_priority = self._param('realtime_priority')
+        duration = self._param('duration')
+        if not (math.isfinite(duration) and duration >= 0.0):
+            raise ConfigurationError(f'duration: must be finite and >= 0 s, got {duration}')
+        self._final_step = round(duration / self._dt) if duration > 0.0 else None
+        self._armed = self._param('autostart')
         train = robot.drive_train
         encoder = Encoder(train.encoder_lines, train.gear_ratio, self._dt, cutoff_hz=cutoff,
                           ideal=self._param('encoder.ideal'))
@@ -222,6 +233,7 @@ class DriverNode(Node):
         n = self._n
         self._step = 0                  # the step whose state is published (the current state)
         self._started = False           # a valid command for step 0 has arrived
+        self._finished = False          # the run reached `duration`; no more steps
         self._failed = None             # reason the plant cannot go on (diverged), or None
         self._held = np.zeros(n)        # the command applied (held) over the next period
         self._applied_step = -1         # step of the command last applied
@@ -255,6 +267,7 @@ class DriverNode(Node):
         self.create_subscription(JointState, '/joint_torque_command', self._on_command,
                                  qos.CONTROL)
         self.create_subscription(ActiveFaults, '/ftc/active_faults', self._on_faults, qos.LATCHED)
+        self.create_service(Trigger, '~/start', self._on_start)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
         self._loop_thread = None
@@ -279,6 +292,8 @@ class DriverNode(Node):
         effort = np.array(msg.effort, dtype=float)
         order, reason = command_order(msg.name, self._joint_names)
         with self._lock:
+            if self._finished or not self._armed:
+                return    # held at step 0 until ~/start, or the run is over
             current = self._step
             if reason is None:
                 reason = (self._failed and f'plant stopped: {self._failed}') or check_command(
@@ -326,6 +341,20 @@ class DriverNode(Node):
         self.get_logger().info(f'active faults: {len(faults.specs)} installed'
                                + (f', {skipped} invalid skipped' if skipped else ''))
 
+    def _on_start(self, request, response):
+        """~/start: let the run begin (with the next valid command answering step 0)."""
+        with self._lock:
+            if self._armed:
+                response.success, response.message = False, (
+                    'already started' if self._started else 'already armed (autostart)')
+                return response
+            self._armed = True
+            self._pub_clock.publish(self._msg_clock)   # prompt the controller's answer to step 0
+            self._pub_state.publish(self._msg_state)
+        self.get_logger().info('start requested: the run begins with the next command for step 0')
+        response.success, response.message = True, 'started'
+        return response
+
     # -- lockstep ----------------------------------------------------------------------------------
 
     def _lockstep_advance(self, tau, arrival):
@@ -347,7 +376,7 @@ class DriverNode(Node):
 
     def _on_watchdog_period(self):
         """A wall period dt passed with no valid command for the current state (lockstep)."""
-        if not self._started or self._failed:
+        if not self._started or self._failed or self._finished:
             return
         if not self._watchdog.cycle(False):
             return
@@ -363,7 +392,8 @@ class DriverNode(Node):
         self._advance(late=True)
 
     def _on_resend(self):
-        """Republish the state the driver waits on (wall-clock timer, every resend_period)."""
+        """Republish the state the driver waits on, and its status (wall-clock timer, every
+        resend_period)."""
         now = time.monotonic_ns()
         with self._lock:
             if self._mode == 'realtime' and self._started:
@@ -373,6 +403,7 @@ class DriverNode(Node):
                 return
             self._pub_clock.publish(self._msg_clock)
             self._pub_state.publish(self._msg_state)
+            self._pub_status.publish(self._msg_status)   # so watchers see the driver waiting
             self._last_pub_ns = now
             self._pub_ns[self._step % _PUB_RING] = now   # latency counts from the latest copy
             if now - self._last_diag_ns >= stamps.NS_PER_S:
@@ -406,7 +437,7 @@ class DriverNode(Node):
         dt_ns = self._dt_ns
         deadline = time.monotonic_ns()     # tick 1 at once: the deadline clock starts here
         previous = None
-        while not self._stop.is_set() and not self._failed:
+        while not self._stop.is_set() and not self._failed and not self._finished:
             sleep_until(deadline)
             now = time.monotonic_ns()
             with self._lock:
@@ -466,6 +497,13 @@ class DriverNode(Node):
             return
         with self._lock:
             self._step = drive.step_index
+            self._finished = self._step == self._final_step
+        if self._finished:
+            if self._watchdog_timer is not None:
+                self._watchdog_timer.cancel()
+            self._resend_timer.cancel()
+            self.get_logger().info(f'run finished at step {self._step} '
+                                   f'(duration {self._step * self._dt:g} s); no more steps')
         self._publish_state(late, latency, period)
         newly = drive.position_limit_hit & ~self._limit_warned
         if newly.any():
@@ -505,6 +543,8 @@ class DriverNode(Node):
         status.saturation_count = self._drive.saturation_count.tolist()
         status.position_limit_hit = self._drive.position_limit_hit.tolist()
         status.brakes_engaged = bool(self._drive.brakes)
+        status.started = self._started
+        status.finished = self._finished
         self._pub_status.publish(status)
         self._diagnose(late, periodic=sample.step % self._steps_per_second == 0)
 
@@ -525,8 +565,11 @@ class DriverNode(Node):
         if drive.saturated.any():
             sat = ', '.join(names[j] for j in np.flatnonzero(drive.saturated))
             return DiagnosticStatus.WARN, f'command saturated: {sat}'
+        if self._finished:
+            return DiagnosticStatus.OK, f'run finished at step {self._step}'
         if not self._started:
-            return DiagnosticStatus.OK, 'waiting for the first command answering step 0'
+            return DiagnosticStatus.OK, ('waiting for the first command answering step 0'
+                                         if self._armed else 'holding step 0 until ~/start')
         return DiagnosticStatus.OK, f'running ({self._mode})'
 
     def _diagnose(self, late, periodic):

@@ -24,3 +24,5 @@ uint64[] saturation_count       # per joint, periods with the command clipped to
 bool[] position_limit_hit       # per joint, latched: the joint reached a position limit and was
                                 # stopped there (inelastic end stop) at some step of this run
 bool brakes_engaged             # watchdog: no valid command for too long, the joints are held
+bool started                    # the run has begun (a valid command answered step 0)
+bool finished                   # the run reached the driver's `duration`; no more steps
