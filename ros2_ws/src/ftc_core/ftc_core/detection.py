@@ -25,6 +25,7 @@ class FaultDetector:
         if int(persistence) != persistence or persistence < 1:
             raise ValueError(f'persistence must be an integer >= 1, got {persistence}')
         self.persistence = int(persistence)
+        self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
         self.reset()
 
     def reset(self):
@@ -37,12 +38,17 @@ class FaultDetector:
     def update(self, t, estimate):
         """Feed the estimate of the sample at time t [s]; return the latched flags (n,) bool."""
         estimate = np.asarray(estimate, dtype=float)
-        outside = ~((estimate >= self.lower) & (estimate <= self.upper))  # NaN counts as outside
-        self.run = np.where(outside, self.run + 1, 0)
-        new = (self.run >= self.persistence) & ~self.detected
-        if new.any():
+        # Per joint on Python floats (n = 3: far cheaper than ten numpy calls on 3 elements).
+        run, detected = self.run.tolist(), self.detected
+        new = []
+        for j, (x, lo, hi) in enumerate(zip(estimate.tolist(), self._lower, self._upper)):
+            run[j] = 0 if lo <= x <= hi else run[j] + 1  # NaN counts as outside
+            if run[j] >= self.persistence and not detected[j]:
+                new.append(j)
+        self.run = np.array(run)
+        if new:
             self.detection_time[new] = t
-            self.detected |= new
+            self.detected[new] = True
             if self.isolated < 0:
-                self.isolated = int(np.flatnonzero(new)[0])
+                self.isolated = new[0]
         return self.detected.copy()

@@ -29,6 +29,11 @@ if TYPE_CHECKING:  # pragma: no cover - typing only, avoids an import cycle
 __all__ = ['RobotDynamics']
 
 
+def _sign(x: float) -> float:
+    """np.sign on a Python float: -1, 0 or 1 (0 for +-0), NaN for NaN."""
+    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else x * 0.0 if x != x else 0.0
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float)  # own copy, detached from the Pinocchio model
     a.setflags(write=False)
@@ -71,6 +76,8 @@ class RobotDynamics:
         self.coulomb = _frozen(model.friction)
         self.viscous = _frozen(model.damping)
         self.armature = _frozen(model.armature)
+        self._coulomb = self.coulomb.tolist()   # Python floats for the per-step friction
+        self._viscous = self.viscous.tolist()
         # The Pinocchio 4 Python binding of crba already returns the symmetrised M (the C++
         # algorithm fills only the upper triangle); check once so a binding that does not is
         # still handled correctly, at ~1 us per call.
@@ -98,10 +105,12 @@ class RobotDynamics:
 
     def friction(self, dq: np.ndarray) -> np.ndarray:
         """Joint friction F_f(dq) = F_c sgn(dq) + F_v dq of Eq. 44, with sgn(0) = 0."""
-        f = np.sign(dq)
-        f *= self.coulomb
-        f += self.viscous * dq
-        return f
+        return np.array(self._friction_list(dq.tolist()))
+
+    def _friction_list(self, dq):
+        """Eq. 44 on Python floats (for n = 3 about 3x faster than four numpy ufuncs on 3-element
+        arrays, with the same IEEE operations in the same order: sgn(dq) F_c + F_v dq)."""
+        return [_sign(x) * c + v * x for x, c, v in zip(dq, self._coulomb, self._viscous)]
 
     def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """H(q, dq) = C(q, dq) dq + G(q) + F_f(dq) of Eq. 8."""
@@ -115,7 +124,9 @@ class RobotDynamics:
 
         Articulated-body algorithm with friction folded into the joint torque (ABA itself has no
         friction; it does include the armature)."""
-        return pin.aba(self.model, self.data, q, dq, tau - self.friction(dq))
+        return pin.aba(self.model, self.data, q, dq, np.array(
+            [t - (_sign(x) * c + v * x)
+             for t, x, c, v in zip(tau.tolist(), dq.tolist(), self._coulomb, self._viscous)]))
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """tau = M(q) ddq + H(q, dq) from Eq. 1 (RNEA, which includes the armature, + Eq. 44)."""

@@ -43,7 +43,12 @@ class Plant:
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.torque_limit = np.asarray(dynamics.torque_limit, dtype=float)
+        self._limit = self.torque_limit.tolist()
+        self._neg_limit = (-self.torque_limit).tolist()
         self.saturation_count = np.zeros(dynamics.n, dtype=np.int64)
+        self.tau_saturated = np.zeros(dynamics.n)
+        self._q_buf = np.zeros(dynamics.n)    # stage arguments of forward_dynamics (fast path)
+        self._dq_buf = np.zeros(dynamics.n)
         self.brakes = False
         self.reset(np.zeros(dynamics.n))
 
@@ -55,6 +60,7 @@ class Plant:
         self.t = float(t0)
         self.saturation_count[:] = 0
         self._locked = np.zeros(n, dtype=bool)
+        self._any_locked = False
         self._lock_position = self.q.copy()
 
     @property
@@ -66,10 +72,21 @@ class Plant:
         """Integrate over [t, t + dt) with `tau_cmd` held; returns the torque applied at t (n,).
 
         The returned torque is what the actuators deliver at the start of the period, after
-        saturation and faults (the `effort` of the true joint state).
+        saturation and faults (the `effort` of the true joint state). `tau_saturated` is the
+        saturated command held over the period.
         """
-        tau = np.clip(tau_cmd, -self.torque_limit, self.torque_limit)
-        self.saturation_count += tau != tau_cmd
+        cmd = np.asarray(tau_cmd, dtype=float)
+        # np.clip on Python floats (same values, NaN propagates and counts as saturated)
+        sat, count = [], self.saturation_count
+        for j, (x, lo, hi) in enumerate(zip(cmd.tolist(), self._neg_limit, self._limit)):
+            y = min(max(x, lo), hi) if x == x else x
+            if y != x or x != x:
+                count[j] += 1
+            sat.append(y)
+        tau = np.array(sat)
+        self.tau_saturated = tau
+        if not (self.brakes or self._any_locked or self.faults.has_lock_faults):
+            return self._step_free(tau)
         self._update_locks()
         applied = self.faults.apply(tau, self.t)
         if self._locked.any():
@@ -103,6 +120,40 @@ class Plant:
             self._lock_position[newly] = self.q[newly]
             self.dq[newly] = 0.0
         self._locked = locked
+        self._any_locked = bool(locked.any())
+
+    def _step_free(self, tau):
+        """`step` without locks and brakes: the same RK4 as below, on Python floats (for n = 3
+        several times faster than numpy calls on 3-element arrays; same IEEE operations in the
+        same order, so the same numbers)."""
+        applied = self.faults.apply(tau, self.t)
+        h = self.dt / self.substeps
+        hh, h6 = 0.5 * h, h / 6.0
+        accel, fault = self.dynamics.forward_dynamics, self.faults.apply
+        qb, dqb = self._q_buf, self._dq_buf
+        q_arr, dq_arr = self.q, self.dq
+        q, dq, t = q_arr.tolist(), dq_arr.tolist(), self.t
+        for _ in range(self.substeps):
+            k1 = accel(q_arr, dq_arr, fault(tau, t)).tolist()
+            dq1 = [v + hh * a for v, a in zip(dq, k1)]
+            qb[:] = [x + hh * v for x, v in zip(q, dq)]
+            dqb[:] = dq1
+            k2 = accel(qb, dqb, fault(tau, t + hh)).tolist()
+            dq2 = [v + hh * a for v, a in zip(dq, k2)]
+            qb[:] = [x + hh * v for x, v in zip(q, dq1)]
+            dqb[:] = dq2
+            k3 = accel(qb, dqb, fault(tau, t + hh)).tolist()
+            qb[:] = [x + h * v for x, v in zip(q, dq2)]
+            dqb[:] = [v + h * a for v, a in zip(dq, k3)]
+            k4 = accel(qb, dqb, fault(tau, t + h)).tolist()
+            q = [x + h * (v + h6 * (a1 + a2 + a3)) for x, v, a1, a2, a3 in zip(q, dq, k1, k2, k3)]
+            dq = [v + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+                  for v, a1, a2, a3, a4 in zip(dq, k1, k2, k3, k4)]
+            q_arr, dq_arr = np.array(q), np.array(dq)
+            t = t + h
+        self.q, self.dq = q_arr, dq_arr
+        self.t = round((self.t + self.dt) / self.dt) * self.dt
+        return applied
 
     def _accel(self, t, q, dq, tau):
         return self.dynamics.forward_dynamics(q, dq, self.faults.apply(tau, t))

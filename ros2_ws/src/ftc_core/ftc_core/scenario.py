@@ -1,0 +1,376 @@
+"""Scenario files of the offline simulator: loading and validation.
+
+A scenario is one YAML mapping (the presets live in ``ftc_core/scenarios/*.yaml``; the schema is
+also in docs/scenarios.md). Units SI; times in s.
+
+    name: sim2_single_fault          # required, a word ([A-Za-z0-9_-]+)
+    description: free text           # required
+    paper: "Sec. 5.2, Eq. 50, Figs. 3-4"   # required: where the paper shows it
+    duration: 20.0                   # required, s, > 0
+    dt: 0.0005                       # control / drive period [s], > 0 (default 0.002 = 500 Hz)
+    trajectory: paper_simulation     # required, a key of ftc_core.trajectories.TRAJECTORY_PRESETS
+    gains: paper_simulation          # required, a preset of ftc_core/presets/gains.yaml
+    eso: {eps: 0.01}                 # optional overrides of the preset's ESO: alpha, eps, v
+    controllers: [pftc_smc, aftc_smc, aftc_ssmc]   # required, the laws the scenario compares
+    encoder: ideal                   # 'ideal' (true q, dq: the paper's MATLAB study), or
+    # encoder: {velocity_cutoff_hz: 0.0}   # the robot's incremental encoders: lines and gear
+                                     # ratios from load_robot().drive_train, x4 quadrature,
+                                     # count-difference velocity with this low-pass (0 = none)
+    model_error: {payload_mass: 1.0, payload_com: null, mass_scale: 1.1, friction_scale: 2.0}
+                                     # plant vs nominal model (ftc_core.robot_model.ModelError);
+                                     # default: none (exact model)
+    faults: eq50                     # a name of ftc_core.faults.paper_faults, a list of fault
+                                     # mappings (FaultSpec.from_dict), or none / [] (fault-free)
+    initial_state: {q: [0, 0, 0], dq: [0, 0, 0]}   # default: the trajectory's q_d(0), at rest
+    substeps: 1                      # RK4 steps of the plant per period, integer >= 1
+    divergence_bound: 1.0            # rad: a run whose |e_i| exceeds it stops as diverged
+    variants:                        # optional labelled overrides, run one by one
+      - {label: 'eps = 0.1', eso: {eps: 0.1}}
+
+A variant is a mapping with a unique ``label`` and any of the keys ``duration, dt, eso,
+encoder, model_error, faults, initial_state, substeps, divergence_bound``; mapping values
+(``eso``, ``model_error``, ``encoder``, ``initial_state``) are merged key by key into the base
+scenario's, the others replace it. Every error is a :class:`ScenarioError` that names the file
+and the key.
+
+There is no random element in the models (the encoder is deterministic, there is no noise), so
+the file alone fixes every number of a run.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import pathlib
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import yaml
+
+from ftc_core.control_laws import LAWS
+from ftc_core.faults import PAPER_FAULT_PRESETS, FaultSpec, FaultSpecError, paper_faults
+from ftc_core.gains import EsoGains, GainError, load_preset
+from ftc_core.robot_model import ModelError, load_robot
+from ftc_core.trajectories import TRAJECTORY_PRESETS
+
+__all__ = ['Scenario', 'ScenarioError', 'EncoderSettings', 'Variant', 'load_scenario',
+           'scenario_names', 'SCENARIO_DIR', 'DEFAULT_DT', 'DEFAULT_DIVERGENCE_BOUND']
+
+SCENARIO_DIR = pathlib.Path(__file__).parent / 'scenarios'
+DEFAULT_DT = 0.002
+DEFAULT_DIVERGENCE_BOUND = 1.0  # rad; the trajectories move +-0.5 rad at most
+
+_REQUIRED = ('name', 'description', 'paper', 'duration', 'trajectory', 'gains', 'controllers')
+_OPTIONAL = ('dt', 'eso', 'encoder', 'model_error', 'faults', 'initial_state', 'substeps',
+             'divergence_bound', 'variants')
+_VARIANT_KEYS = ('duration', 'dt', 'eso', 'encoder', 'model_error', 'faults', 'initial_state',
+                 'substeps', 'divergence_bound')
+_MERGED = ('eso', 'encoder', 'model_error', 'initial_state')
+_ESO_KEYS = ('alpha', 'eps', 'v')
+_ENCODER_KEYS = ('velocity_cutoff_hz',)
+_MODEL_ERROR_KEYS = ('payload_mass', 'payload_com', 'mass_scale', 'friction_scale')
+_NAME = re.compile(r'^[A-Za-z0-9_-]+$')
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class EncoderSettings:
+    """``ideal`` passes the true state through; otherwise the robot's incremental encoders with a
+    velocity low-pass of ``velocity_cutoff_hz`` (0 = unfiltered)."""
+
+    ideal: bool = True
+    velocity_cutoff_hz: float = 0.0
+
+    def describe(self):
+        if self.ideal:
+            return 'ideal'
+        cut = 'unfiltered' if self.velocity_cutoff_hz == 0 else f'{self.velocity_cutoff_hz:g} Hz'
+        return f'2048-line x4 incremental, velocity {cut}'
+
+
+@dataclass(frozen=True)
+class Variant:
+    label: str
+    overrides: Mapping
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario (one variant resolved, or the base when ``variant`` is None)."""
+
+    source: str
+    name: str
+    description: str
+    paper: str
+    duration: float
+    dt: float
+    trajectory: str
+    gains: str
+    controllers: tuple
+    encoder: EncoderSettings
+    model_error: ModelError
+    faults: tuple                  # of FaultSpec
+    faults_label: str              # preset name, 'custom' or 'none'
+    initial_q: np.ndarray | None   # None = the trajectory's start
+    initial_dq: np.ndarray | None  # None = at rest
+    substeps: int
+    divergence_bound: float
+    eso_overrides: Mapping
+    variants: tuple                # of Variant (empty for a resolved variant)
+    variant: str | None = None     # label of the resolved variant
+    raw: Mapping = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def steps(self):
+        """Number of control steps, round(duration / dt)."""
+        return int(round(self.duration / self.dt))
+
+    @property
+    def variant_labels(self):
+        return tuple(v.label for v in self.variants)
+
+    @property
+    def fault_onset(self):
+        return min((f.start for f in self.faults), default=None)
+
+    def gain_preset(self):
+        """The gain preset with this scenario's ESO overrides applied (validated)."""
+        return _gain_preset(self.gains, self.eso_overrides, self.source)
+
+    def resolve(self, variant=None):
+        """The scenario of variant `variant` (its label or 0-based index); None: the base."""
+        if variant is None:
+            return self
+        if self.variant is not None:
+            raise ScenarioError(f'{self.source}: variant {self.variant!r} is already resolved')
+        if isinstance(variant, int) and not isinstance(variant, bool):
+            if not 0 <= variant < len(self.variants):
+                raise ScenarioError(f'{self.source}: variants: no variant #{variant}; there are '
+                                    f'{len(self.variants)}')
+            chosen = self.variants[variant]
+        else:
+            matches = [v for v in self.variants if v.label == variant]
+            if not matches:
+                raise ScenarioError(f'{self.source}: variants: no variant {variant!r}; labels: '
+                                    f'{list(self.variant_labels) or "none"}')
+            chosen = matches[0]
+        merged = {k: v for k, v in self.raw.items() if k != 'variants'}
+        for key, value in chosen.overrides.items():
+            if key in _MERGED and isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+                merged[key] = {**merged[key], **value}
+            else:
+                merged[key] = value
+        resolved = _parse(merged, self.source, where=f'variants[{chosen.label!r}].')
+        return replace(resolved, variant=chosen.label)
+
+    def runs(self):
+        """Every (controller, variant label or None) pair this scenario compares."""
+        labels = self.variant_labels or (None,)
+        return [(c, v) for v in labels for c in self.controllers]
+
+
+def scenario_names():
+    """The names of the preset scenario files in ftc_core/scenarios/."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob('*.yaml'))
+
+
+def load_scenario(source):
+    """Load and validate a scenario: a preset name, a path to a YAML file or a mapping."""
+    if isinstance(source, Mapping):
+        return _parse(dict(source), '<mapping>')
+    path = pathlib.Path(source)
+    if not path.suffix and not path.exists():
+        path = SCENARIO_DIR / f'{source}.yaml'
+        if not path.exists():
+            raise ScenarioError(f'no scenario {source!r}: neither a file nor a preset; presets: '
+                                f'{", ".join(scenario_names())}')
+    try:
+        with open(path, encoding='utf-8') as fh:
+            data = yaml.safe_load(fh)
+    except OSError as err:
+        raise ScenarioError(f'{path}: cannot read: {err.strerror}') from None
+    except yaml.YAMLError as err:
+        raise ScenarioError(f'{path}: not valid YAML: {err}') from None
+    return _parse(data, str(path))
+
+
+# -- parsing ---------------------------------------------------------------------------------
+def _fail(source, key, message):
+    raise ScenarioError(f'{source}: {key}: {message}')
+
+
+def _number(value, source, key, low=None, low_open=False, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        _fail(source, key, f'must be a number, got {value!r}')
+    if integer and not isinstance(value, int):
+        _fail(source, key, f'must be an integer, got {value!r}')
+    if not math.isfinite(value):
+        _fail(source, key, f'must be finite, got {value!r}')
+    if low is not None and (value <= low if low_open else value < low):
+        _fail(source, key, f'must be {">" if low_open else ">="} {low}, got {value!r}')
+    return value if integer else float(value)
+
+
+def _text(value, source, key):
+    if not isinstance(value, str) or not value.strip():
+        _fail(source, key, f'must be a non-empty string, got {value!r}')
+    return value.strip()
+
+
+def _mapping(value, source, key, allowed):
+    if not isinstance(value, Mapping):
+        _fail(source, key, f'must be a mapping with keys from {", ".join(allowed)}, got {value!r}')
+    unknown = sorted(map(str, set(value) - set(allowed)))
+    if unknown:
+        _fail(source, key, f'unknown key(s) {", ".join(unknown)}; valid: {", ".join(allowed)}')
+    return dict(value)
+
+
+def _vector(value, source, key, n=3):
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        _fail(source, key, f'must be a list of {n} numbers (one per joint), got {value!r}')
+    return np.array([_number(v, source, f'{key}[{i}]') for i, v in enumerate(value)])
+
+
+def _gain_preset(name, eso_overrides, source):
+    try:
+        preset = load_preset(name)
+    except GainError as err:
+        _fail(source, 'gains', str(err))
+    if not eso_overrides:
+        return preset
+    values = dict(alpha=preset.eso.alpha, eps=preset.eso.eps, v=preset.eso.v)
+    values.update(eso_overrides)
+    try:
+        eso = EsoGains.create(len(preset.eso.eps), where=f'{source}: eso', **values)
+    except GainError as err:
+        raise ScenarioError(str(err)) from None
+    return replace(preset, eso=eso)
+
+
+def _parse(data, source, where=''):
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f'{source}: a scenario must be a YAML mapping, got '
+                            f'{type(data).__name__}')
+    unknown = sorted(map(str, set(data) - set(_REQUIRED) - set(_OPTIONAL)))
+    if unknown:
+        raise ScenarioError(f'{source}: unknown key(s) {", ".join(unknown)}; valid keys: '
+                            f'{", ".join(_REQUIRED + _OPTIONAL)}')
+    missing = [k for k in _REQUIRED if k not in data]
+    if missing:
+        raise ScenarioError(f'{source}: missing required key(s) {", ".join(missing)}')
+    k = lambda key: where + key  # noqa: E731 - key as named in messages
+
+    name = _text(data['name'], source, 'name')
+    if not _NAME.match(name):
+        _fail(source, 'name', f'must be a word of letters, digits, _ and -, got {name!r}')
+    description = _text(data['description'], source, 'description')
+    paper = _text(data['paper'], source, 'paper')
+    duration = _number(data['duration'], source, k('duration'), 0.0, low_open=True)
+    dt = _number(data.get('dt', DEFAULT_DT), source, k('dt'), 0.0, low_open=True)
+    if round(duration / dt) < 1:
+        _fail(source, k('duration'), f'{duration} s is shorter than one period dt = {dt} s')
+
+    trajectory = data['trajectory']
+    if trajectory not in TRAJECTORY_PRESETS:
+        _fail(source, 'trajectory', f'unknown trajectory preset {trajectory!r}; valid: '
+                                    f'{", ".join(TRAJECTORY_PRESETS)}')
+    gains = _text(data['gains'], source, 'gains')
+    eso_overrides = _mapping(data.get('eso') or {}, source, k('eso'), _ESO_KEYS)
+    preset = _gain_preset(gains, eso_overrides, source)
+
+    controllers = data['controllers']
+    if isinstance(controllers, str):
+        controllers = [controllers]
+    if not isinstance(controllers, list) or not controllers:
+        _fail(source, 'controllers', f'must be a non-empty list of laws from {", ".join(LAWS)}, '
+                                     f'got {controllers!r}')
+    for law in controllers:
+        if law not in LAWS:
+            _fail(source, 'controllers', f'unknown controller {law!r}; valid: {", ".join(LAWS)}')
+        if law not in preset.controllers:
+            _fail(source, 'controllers', f'gain preset {gains!r} has no gains for {law}')
+    if len(set(controllers)) != len(controllers):
+        _fail(source, 'controllers', f'listed twice: {controllers}')
+
+    encoder = data.get('encoder', 'ideal')
+    if encoder == 'ideal':
+        encoder = EncoderSettings(ideal=True)
+    else:
+        enc = _mapping(encoder, source, k('encoder'), _ENCODER_KEYS)
+        encoder = EncoderSettings(ideal=False, velocity_cutoff_hz=_number(
+            enc.get('velocity_cutoff_hz', 0.0), source, k('encoder.velocity_cutoff_hz'), 0.0))
+
+    me = _mapping(data.get('model_error') or {}, source, k('model_error'), _MODEL_ERROR_KEYS)
+    try:
+        model_error = ModelError(**me)
+    except ValueError as err:
+        _fail(source, k('model_error'), str(err))
+
+    faults, faults_label = _faults(data.get('faults'), source, k('faults'))
+
+    initial_q = initial_dq = None
+    if data.get('initial_state') is not None:
+        init = _mapping(data['initial_state'], source, k('initial_state'), ('q', 'dq'))
+        if init.get('q') is not None:
+            initial_q = _vector(init['q'], source, k('initial_state.q'), len(_joint_names()))
+        if init.get('dq') is not None:
+            initial_dq = _vector(init['dq'], source, k('initial_state.dq'), len(_joint_names()))
+
+    substeps = _number(data.get('substeps', 1), source, k('substeps'), 1, integer=True)
+    bound = _number(data.get('divergence_bound', DEFAULT_DIVERGENCE_BOUND), source,
+                    k('divergence_bound'), 0.0, low_open=True)
+
+    variants = []
+    raw_variants = data.get('variants') or []
+    if not isinstance(raw_variants, list):
+        _fail(source, 'variants', f'must be a list of mappings, got {raw_variants!r}')
+    for i, v in enumerate(raw_variants):
+        v = _mapping(v, source, f'variants[{i}]', ('label',) + _VARIANT_KEYS)
+        if 'label' not in v:
+            _fail(source, f'variants[{i}]', 'needs a label')
+        label = _text(v.pop('label'), source, f'variants[{i}].label')
+        if label in (x.label for x in variants):
+            _fail(source, f'variants[{i}].label', f'{label!r} is used twice')
+        if not v:
+            _fail(source, f'variants[{i}]', 'overrides nothing')
+        variants.append(Variant(label, v))
+
+    scenario = Scenario(source=source, name=name, description=description, paper=paper,
+                        duration=duration, dt=dt, trajectory=trajectory, gains=gains,
+                        controllers=tuple(controllers), encoder=encoder, model_error=model_error,
+                        faults=tuple(faults), faults_label=faults_label, initial_q=initial_q,
+                        initial_dq=initial_dq, substeps=substeps, divergence_bound=bound,
+                        eso_overrides=eso_overrides, variants=tuple(variants), raw=dict(data))
+    for v in variants:  # validate every variant now, so that a bad one fails at load time
+        scenario.resolve(v.label)
+    return scenario
+
+
+@functools.lru_cache(maxsize=1)
+def _joint_names():
+    return load_robot().joint_names
+
+
+def _faults(value, source, key):
+    joint_names = _joint_names()
+    if value is None or value == [] or value == 'none':
+        return [], 'none'
+    if isinstance(value, str):
+        if value not in PAPER_FAULT_PRESETS:
+            _fail(source, key, f'unknown fault preset {value!r}; valid: '
+                               f'{", ".join(PAPER_FAULT_PRESETS)}, or a list of faults')
+        return paper_faults(value), value
+    if not isinstance(value, list):
+        _fail(source, key, f'must be a fault preset name or a list of fault mappings, got {value!r}')
+    specs = []
+    for i, d in enumerate(value):
+        try:
+            specs.append(FaultSpec.from_dict(d, joint_names))
+        except FaultSpecError as err:
+            _fail(source, f'{key}[{i}]', str(err))
+    return specs, 'custom'

@@ -1,0 +1,16 @@
+# Le & Kang Sec. 6.3.1: the single-fault experiment on the FARA-AT2 at 500 Hz.
+name: exp_single_fault
+description: >-
+  Single actuator fault on joint 2 (Eq. 55: rho_2 = 0.4 sin(pi k/2400), f_2 = -60 sin(pi k/2400)
+  from k = 5000, i.e. t = 10 s) while tracking Eq. 53; AFTC-SMC against AFTC-SSMC, 500 Hz, the
+  2048-line encoders, and a plant that differs from the nominal model (docs/reproduction.md).
+paper: Sec. 6.3.1, Eq. 53 and 55, Figs. 10-12
+duration: 40.0
+dt: 0.002
+trajectory: paper_experiment
+gains: paper_experiment
+controllers: [aftc_smc, aftc_ssmc]
+encoder: {velocity_cutoff_hz: 0.0}
+model_error: {payload_mass: 1.0, mass_scale: 1.1, friction_scale: 2.0}
+faults: eq55
+substeps: 1

@@ -1,0 +1,171 @@
+"""The offline simulator: one scenario run with the graph's per-node components, without ROS.
+
+`simulate(scenario, controller=None, variant=None) -> SimulationRecord` (a RunRecord) wires the
+very components the nodes wrap, in the step order of docs/architecture.md, so that the ROS graph
+reproduces its trajectory (to 1e-9 rad):
+
+    drive      ftc_core.drive.SimulatedDrive   plant = load_robot(model_error), encoder, end stops
+    controller ftc_core.controller.Controller  nominal load_robot(), the scenario's law and gains
+    observer   ftc_core.fault_observer.FaultObserver  nominal load_robot(), ESO + filter + detection
+
+and per step k, with t_k = k dt:
+
+    sample = drive.sample()                                            # y_k, effort = sat(tau_{k-1})
+    cmd    = controller.command(k, t_k, q_meas_k, dq_meas_k, phi_f_{k-1})  # phi_f_{-1} = 0
+    est    = observer.update(k, t_k, q_meas_k, sample.effort)          # estimate of step k
+    drive.apply(cmd.tau)                                               # [t_k, t_{k+1}), ZOH
+
+Row k of the record holds the true (q, dq) and q_meas at t_k, (qd, dqd) of cmd, tau_cmd = cmd.tau,
+tau_applied = the torque the actuators deliver at t_k for tau_cmd (Eq. 6), true_fault_torque =
+sat(tau_cmd) - tau_applied, and the estimate of step k (phi_hat, phi_hat_filtered,
+torque_estimate, detected).
+
+A run diverges when the true state is not finite or some |e_i| = |q_d,i - q_i| exceeds the
+scenario's `divergence_bound`; it then stops, and the record holds the rows up to and including
+the step that diverged, with `diverged = True`, `divergence_time` and `divergence_reason`. It is
+not an exception.
+
+Speed: per step the work is one RK4 step of the plant (4 forward dynamics), the law's M and H,
+the ESO's forward dynamics and the M of the torque estimate. The loop keeps the Python overhead
+around those calls small (rows collected in preallocated arrays, no per-step copies beyond what
+the components return); see scripts/bench/bench_simulator.py for the figures.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ftc_core.controller import Controller
+from ftc_core.drive import SimulatedDrive
+from ftc_core.encoder import Encoder
+from ftc_core.fault_observer import FaultObserver
+from ftc_core.faults import FaultSet
+from ftc_core.robot_model import load_robot
+from ftc_core.run_record import JOINT_FIELDS, RunRecord
+from ftc_core.scenario import Scenario, ScenarioError, load_scenario
+from ftc_core.trajectories import trajectory as make_trajectory
+
+__all__ = ['simulate', 'build_components', 'Components', 'SimulationRecord']
+
+
+@dataclass(eq=False)
+class SimulationRecord(RunRecord):
+    """A RunRecord plus what the simulator knows about the run (not saved by `save`)."""
+
+    scenario: str = ''
+    variant: str | None = None
+    diverged: bool = False
+    divergence_time: float | None = None
+    divergence_reason: str = ''
+    steps_planned: int = 0
+    wall_time: float = 0.0           # s of wall time of the loop
+    saturation_count: tuple = ()     # per joint: periods with the command saturated
+    position_limit_hit: tuple = ()   # per joint: an end stop was reached
+
+
+class Components(NamedTuple):
+    """The per-node components of one run, reset and ready for step 0."""
+
+    drive: SimulatedDrive
+    controller: Controller
+    observer: FaultObserver
+    faults: FaultSet
+    scenario: Scenario
+    law: str
+
+
+def build_components(scenario, controller=None, variant=None):
+    """Build the drive, controller and observer of `scenario` (a Scenario, a preset name, a path
+    or a mapping) for law `controller` (default: the scenario's first) and `variant`."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    sc = scenario.resolve(variant)
+    law = sc.controllers[0] if controller is None else controller
+    if law not in sc.controllers:
+        raise ScenarioError(f'{sc.source}: controllers: {law!r} is not one of the laws this '
+                            f'scenario compares ({", ".join(sc.controllers)})')
+    preset = sc.gain_preset()
+    plant_model = load_robot(sc.model_error)
+    faults = FaultSet(plant_model.joint_names)
+    for spec in sc.faults:
+        faults.add(spec)
+    drive_train = plant_model.drive_train
+    encoder = Encoder(drive_train.encoder_lines, drive_train.gear_ratio, sc.dt,
+                      cutoff_hz=sc.encoder.velocity_cutoff_hz, ideal=sc.encoder.ideal)
+    drive = SimulatedDrive(plant_model, faults, encoder, sc.dt, sc.substeps)
+    traj = make_trajectory(sc.trajectory)
+    q0 = traj.evaluate(0.0)[0] if sc.initial_q is None else sc.initial_q
+    drive.reset(q0, sc.initial_dq)
+    ctrl = Controller(load_robot(), traj, preset, law, sc.dt)   # refuses an unstable loop
+    observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt)
+    return Components(drive, ctrl, observer, faults, sc, law)
+
+
+def simulate(scenario, controller=None, variant=None):
+    """Run `scenario` with law `controller` (default: its first) and `variant` (label or index;
+    None = the base scenario). Returns a SimulationRecord; a diverged run is reported in it."""
+    comp = build_components(scenario, controller, variant)
+    sc, drive, ctrl, obs = comp.scenario, comp.drive, comp.controller, comp.observer
+    n, dt, steps, bound = drive.plant.q.size, sc.dt, sc.steps, sc.divergence_bound
+    # Rows are collected in lists (an append is far cheaper than a row assignment into an array)
+    # and stacked once at the end; every appended array is a fresh one from the components.
+    rows = {name: [] for name in JOINT_FIELDS + ('detected',)}
+    q_r, dq_r, qm_r, qd_r, dqd_r, tc_r, ta_r, ph_r, pf_r, te_r, tf_r, det_r = (
+        rows[name].append for name in JOINT_FIELDS + ('detected',))
+    estimate_prev = np.zeros(n)
+    diverged_at, reason = None, ''
+    sample_fn, command_fn, update_fn, apply_fn = drive.sample, ctrl.command, obs.update, drive.apply
+    isfinite = np.isfinite
+    start = time.perf_counter()
+    with np.errstate(over='ignore', invalid='ignore'):
+        for k in range(steps):
+            t = k * dt
+            sample = sample_fn()
+            q, q_meas = sample.q, sample.q_meas
+            cmd = command_fn(k, t, q_meas, sample.dq_meas, estimate_prev)
+            est = update_fn(k, t, q_meas, sample.effort)
+            q_r(q), dq_r(sample.dq), qm_r(q_meas), qd_r(cmd.qd), dqd_r(cmd.dqd), tc_r(cmd.tau)
+            ph_r(est.phi_hat), pf_r(est.phi_hat_filtered), te_r(est.torque_estimate)
+            det_r(est.detected)
+            estimate_prev = est.phi_hat_filtered
+            # |e_i| <= bound on Python floats; NaN fails the comparison
+            if not all(abs(a - b) <= bound for a, b in zip(cmd.qd.tolist(), q.tolist())):
+                diverged_at = k
+                error = np.max(np.abs(cmd.qd - q))
+                reason = (f'non-finite state at t = {t:.4f} s'
+                          if not (isfinite(q).all() and isfinite(sample.dq).all()) else
+                          f'|e| = {error:.3g} rad > {bound:g} rad at t = {t:.4f} s')
+                break
+            try:
+                apply_fn(cmd.tau)
+            except (ValueError, OverflowError):
+                # The encoder cannot count a non-finite position; anything else is a real error.
+                if isfinite(drive.plant.q).all() and isfinite(drive.plant.dq).all():
+                    raise
+                diverged_at = k
+                reason = f'non-finite state at t = {t + dt:.4f} s'
+                break
+            applied = drive.tau_applied
+            ta_r(applied)
+            tf_r(drive.effort - applied)
+    wall = time.perf_counter() - start
+    done = steps if diverged_at is None else diverged_at + 1
+    if diverged_at is not None:
+        # The last row's step was not integrated: no torque was applied (NaN).
+        while len(rows['tau_applied']) < done:
+            ta_r(np.full(n, np.nan))
+            tf_r(np.full(n, np.nan))
+    arrays = {name: np.array(rows[name], dtype=bool if name == 'detected' else float).reshape(
+        done, n) for name in rows}
+    return SimulationRecord(
+        t=dt * np.arange(done),
+        joint_names=drive.plant.dynamics.joint_names, dt=dt, controller=comp.law,
+        fault_onset=sc.fault_onset, scenario=sc.name, variant=sc.variant,
+        diverged=diverged_at is not None,
+        divergence_time=None if diverged_at is None else diverged_at * dt,
+        divergence_reason=reason, steps_planned=steps, wall_time=wall,
+        saturation_count=tuple(int(c) for c in drive.saturation_count),
+        position_limit_hit=tuple(bool(h) for h in drive.position_limit_hit), **arrays)
