@@ -7,7 +7,7 @@ VENV   := .venv
 VPY    := $(VENV)/bin/python
 STAMPS := $(VENV)/.stamps
 
-PY_PACKAGES := fara_description ftc_core ftc_ros_common fara_sim_driver ftc_observer ftc_controller ftc_fault_injector
+PY_PACKAGES := fara_description ftc_core ftc_ros_common fara_sim_driver ftc_observer ftc_controller ftc_fault_injector ftc_recorder fara_bringup
 INTERFACE_FILES := $(wildcard ros2_ws/src/ftc_interfaces/msg/*.msg ros2_ws/src/ftc_interfaces/srv/*.srv) \
                    ros2_ws/src/ftc_interfaces/CMakeLists.txt ros2_ws/src/ftc_interfaces/package.xml
 PACKAGE_FILES := $(foreach p,$(PY_PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)
@@ -28,7 +28,7 @@ $(STAMPS)/interfaces: $(STAMPS)/deps $(INTERFACE_FILES) scripts/setup/build_inte
 	$(VPY) scripts/setup/build_interfaces.py
 	@touch $@
 
-$(STAMPS)/packages: $(STAMPS)/interfaces $(PACKAGE_FILES)
+$(STAMPS)/packages: $(STAMPS)/interfaces $(PACKAGE_FILES) Makefile
 	$(VPY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 	  $(foreach p,$(PY_PACKAGES),-e ros2_ws/src/$(p))
 	@$(VPY) -c 'import rclpy, pinocchio, fara_sim_driver, ftc_core, ftc_interfaces.msg' \

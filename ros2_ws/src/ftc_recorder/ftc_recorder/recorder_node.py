@@ -1,0 +1,261 @@
+"""The recorder node: every topic of the graph (or a list, or a regex) into a rosbag2 MCAP bag.
+
+The equivalent of `ros2 bag record -s mcap` for this graph (there is no rosbag2 here). The node
+is thin: it polls the graph every `discovery_period` of wall time, subscribes raw (serialized
+CDR, `raw=True`) to each new topic it wants with a QoS that matches what the publishers offer,
+and hands every message to `ftc_recorder.bag_writer.BagWriter`, which holds the format.
+
+Times of a message: log_time = the node's clock when the message is taken, which is graph time
+(the driver's /clock) with `use_sim_time: true`, so that a replay follows the graph's clock.
+publish_time = log_time and sequence = 0, as rosbags' writer and rosbag2 before Jazzy write them:
+rosbag2 Jazzy takes publish_time from the DDS source timestamp (wall clock), but a subscription
+callback that receives the MessageInfo fails on rclpy 7.1.6's EventsExecutor (SystemError: null
+argument to internal routine), and node_main runs every node on that executor. The step a
+message belongs to is in its header stamp. Before the first /clock message arrives, graph time
+is 0 and so is log_time.
+
+The bag is finalised (last chunk, summary, footer, metadata.yaml with the counts) when the node
+is destroyed, which `ftc_ros_common.node_main.run` does on SIGINT and SIGTERM. After a SIGKILL,
+`python -m ftc_recorder.bag_writer recover <bag>` (console script `ftc_bag_recover`) rebuilds it.
+"""
+import importlib
+import re
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ftc_recorder.bag_writer import (PRESETS, RECORDING_RECORD, RUN_RECORD, BagError,
+                                     BagWriter, TopicFilter, TypeCatalog, host_facts,
+                                     package_version, qos_dict, run_metadata, subscription_qos)
+from ftc_ros_common import diagnostics, qos
+from ftc_ros_common.node_main import ConfigurationError, run
+
+NODE_NAME = 'ftc_recorder'
+
+_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+                'best_effort': ReliabilityPolicy.BEST_EFFORT}
+_DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
+               'volatile': DurabilityPolicy.VOLATILE}
+
+
+def _descriptor(description, kind, **extra):
+    return ParameterDescriptor(description=description, type=kind, **extra)
+
+
+def _endpoint_qos(profile):
+    """rclpy QoSProfile of a publisher -> the dict rosbag2 writes in offered_qos_profiles."""
+    return qos_dict(profile.history.name, profile.depth, profile.reliability.name,
+                    profile.durability.name, profile.liveliness.name,
+                    profile.deadline.nanoseconds, profile.lifespan.nanoseconds,
+                    profile.liveliness_lease_duration.nanoseconds,
+                    profile.avoid_ros_namespace_conventions)
+
+
+def message_class(type_name):
+    """`pkg/msg/Type` -> the Python class pkg.msg.Type (ImportError/AttributeError if absent)."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+class RecorderNode(Node):
+    """Records the graph into a rosbag2 MCAP bag; see the module docstring."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        S, D, I, B = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
+                      ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_BOOL)
+        params = {
+            'output': ('', _descriptor(
+                "bag directory (path); '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the working "
+                'directory; an existing one is refused', S)),
+            'topics': ([], _descriptor(
+                'topic names to record (list of strings); [] with topic_regex empty = every '
+                'topic of the graph', ParameterType.PARAMETER_STRING_ARRAY)),
+            'topic_regex': ('', _descriptor(
+                "Python regex (matched in full) of topics to record, in addition to 'topics'; "
+                "'' = none", S)),
+            'exclude_regex': ('', _descriptor(
+                "Python regex (matched in full) of topics never to record; '' = none", S)),
+            'include_hidden_topics': (False, _descriptor(
+                "record hidden topics (a name part starting with '_') without listing them", B)),
+            'metadata': ('', _descriptor(
+                'JSON object describing the run (scenario, controller, gains, presets, clock '
+                "mode, model parameters, version); written as the MCAP metadata record "
+                "'ftc_run' and metadata.yaml custom_data; '' = {}", S)),
+            'chunk_interval': (1.0, _descriptor(
+                's of wall time: an open MCAP chunk is closed and flushed at least this often, '
+                'so a killed recorder loses at most this much', D)),
+            'storage_preset': ('none', _descriptor(
+                "MCAP storage preset as rosbag2's: 'none' (no compression, 768 KiB chunks), "
+                "'zstd_fast' (zstd chunks), 'zstd_small' (zstd, 4 MiB chunks)", S)),
+            'queue_depth': (1000, _descriptor(
+                'messages: keep-last depth of each recording subscription (the reader-side '
+                'buffer that absorbs a recorder falling behind)', I)),
+            'discovery_period': (0.2, _descriptor(
+                's of wall time between two polls of the graph for new topics', D)),
+        }
+        for name, (default, descriptor) in params.items():
+            self.declare_parameter(name, default, descriptor)
+        p = {name: self.get_parameter(name).value for name in params}
+
+        if p['chunk_interval'] is None or not p['chunk_interval'] > 0:
+            raise ConfigurationError(f"chunk_interval: must be > 0 s, got {p['chunk_interval']}")
+        if p['storage_preset'] not in PRESETS:
+            raise ConfigurationError(f"storage_preset: unknown preset {p['storage_preset']!r} "
+                                     f"(valid: {', '.join(PRESETS)})")
+        if p['queue_depth'] < 1:
+            raise ConfigurationError(f"queue_depth: must be >= 1, got {p['queue_depth']}")
+        if not p['discovery_period'] > 0:
+            raise ConfigurationError(
+                f"discovery_period: must be > 0 s, got {p['discovery_period']}")
+        try:
+            self._filter = TopicFilter(tuple(p['topics']), p['topic_regex'], p['exclude_regex'],
+                                       p['include_hidden_topics'])
+        except re.error as err:
+            raise ConfigurationError(f'topic_regex/exclude_regex: invalid regex: {err}') from None
+        start_wall = time.time()
+        try:
+            self._run = run_metadata(
+                p['metadata'],
+                recorder_start_time=time.strftime('%Y-%m-%dT%H:%M:%S%z',
+                                                  time.localtime(start_wall)),
+                recorder_start_wall_ns=int(start_wall * 1e9),
+                recorder_start_graph_ns=self.get_clock().now().nanoseconds,
+                use_sim_time=self.get_parameter('use_sim_time').value,
+                topics_requested=list(self._filter.topics) or 'all',
+                topic_regex=p['topic_regex'], exclude_regex=p['exclude_regex'],
+                storage_preset=p['storage_preset'], chunk_interval=p['chunk_interval'],
+                queue_depth=p['queue_depth'], recorder_version=package_version('ftc_recorder'),
+                ftc_core_version=package_version('ftc_core'), **host_facts())
+        except ValueError as err:
+            raise ConfigurationError(f'metadata: {err}') from None
+        output = p['output'] or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S',
+                                              time.localtime(start_wall))
+        self._writer = BagWriter(output, storage_preset=p['storage_preset'],
+                                 chunk_interval=p['chunk_interval'], catalog=TypeCatalog())
+        self._writer.custom_data = dict(self._run)
+        try:
+            self._writer.open()
+        except BagError as err:
+            raise ConfigurationError(f'output: {err}') from None
+        self._writer.add_metadata(RUN_RECORD, self._run)
+
+        self._queue_depth = p['queue_depth']
+        self._recording = {}   # topic -> Subscription
+        self._skipped = {}         # topic -> reason (warned once)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+                                               qos.DIAGNOSTICS)
+        self._last_diag = (time.monotonic(), 0)
+        self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
+                                             clock=self._steady)
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        self.get_logger().info(f'recording to {self._writer.path} (preset {p["storage_preset"]}, '
+                               f'chunks closed every {p["chunk_interval"]} s)')
+        self._poll()
+
+    # -- discovery ---------------------------------------------------------------------------
+    def _skip(self, topic, reason):
+        if topic not in self._skipped:
+            self._skipped[topic] = reason
+            self.get_logger().warning(f'not recording {topic}: {reason}')
+
+    def _poll(self):
+        self._writer.tick()
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recording or topic in self._skipped:
+                continue
+            if not self._filter.wants(topic):
+                continue
+            if len(types) != 1:
+                self._skip(topic, f'more than one type on the topic ({", ".join(types)})')
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # only subscribers so far: retried on the next poll
+            self._subscribe(topic, types[0], publishers)
+
+    def _subscribe(self, topic, type_name, publishers):
+        try:
+            msg_type = message_class(type_name)
+        except (ImportError, AttributeError, ValueError) as err:
+            self._skip(topic, f'type {type_name} not importable ({err})')
+            return
+        offered = [_endpoint_qos(info.qos_profile) for info in publishers]
+        type_hash = next((str(i.topic_type_hash) for i in publishers
+                          if str(i.topic_type_hash).startswith('RIHS')), None)
+        try:
+            channel = self._writer.add_topic(topic, type_name, offered, type_hash=type_hash)
+        except KeyError as err:
+            self._skip(topic, f'no message definition ({err})')
+            return
+        reliability, durability = subscription_qos(offered)
+        profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._queue_depth,
+                             reliability=_RELIABILITY[reliability],
+                             durability=_DURABILITY[durability])
+        self._recording[topic] = self.create_subscription(
+            msg_type, topic, self._callback(channel), profile, raw=True)
+        self.get_logger().info(f'recording {topic} [{type_name}] ({reliability}, {durability})')
+
+    def _callback(self, channel):
+        write = self._writer.write
+        # The node's clock (graph time with use_sim_time) read through its rcl handle:
+        # Clock.now() builds a Time object per call, 5 us of the recorder's ~30 us per message.
+        now = self.get_clock().handle.get_now
+
+        def on_message(data):
+            write(channel, now().nanoseconds, data)
+        return on_message
+
+    # -- status ------------------------------------------------------------------------------
+    def _publish_diagnostics(self):
+        now, count = time.monotonic(), self._writer.message_count
+        last_time, last_count = self._last_diag
+        rate = (count - last_count) / max(now - last_time, 1e-9)
+        self._last_diag = (now, count)
+        level = diagnostics.WARN if self._skipped else diagnostics.OK
+        message = (f'recording {len(self._recording)} topics' if not self._skipped else
+                   f'recording {len(self._recording)} topics, {len(self._skipped)} skipped')
+        status = diagnostics.status(
+            f'{NODE_NAME}: bag', level, message, path=str(self._writer.path),
+            topics=len(self._recording), messages=count, rate=float(rate),
+            chunks=self._writer.chunks_closed, skipped=','.join(sorted(self._skipped)))
+        self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), [status]))
+
+    # -- end ---------------------------------------------------------------------------------
+    def close_bag(self):
+        """Finalise the bag (idempotent); called by destroy_node."""
+        writer = getattr(self, '_writer', None)
+        if writer is None or not writer.is_open:
+            return
+        writer.add_metadata(RECORDING_RECORD, run_metadata(
+            None, recorder_stop_wall_ns=time.time_ns(),
+            recorder_stop_graph_ns=self.get_clock().now().nanoseconds,
+            message_count=writer.message_count,
+            topics={t.name: {'type': t.type, 'message_count': t.count}
+                    for t in writer.topics.values()},
+            skipped_topics=self._skipped))
+        writer.close()
+        line = (f'bag {writer.path} closed: {writer.message_count} messages on '
+                f'{len(writer.topics)} topics')
+        if self.context.ok():
+            self.get_logger().info(line)
+        else:  # after SIGINT/SIGTERM the context is shut down: /rosout is gone
+            print(f'[{NODE_NAME}] {line}', file=sys.stderr, flush=True)
+
+    def destroy_node(self):
+        self.close_bag()
+        return super().destroy_node()
+
+
+def main(args=None):
+    run(RecorderNode, args, name=NODE_NAME)
+
+
+if __name__ == '__main__':
+    main()
