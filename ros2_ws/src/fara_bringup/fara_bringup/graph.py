@@ -268,6 +268,19 @@ class Graph:
         finally:
             self.probe.destroy_subscription(sub)
 
+    def collect(self, msg_type, topic, qos_profile=qos.CONTROL, publishers=1, timeout=10.0):
+        """A list that receives every message on `topic` until the graph stops; returns once
+        the subscription is matched with `publishers` publishers (so nothing after is missed)."""
+        messages = []
+        sub = self.probe.create_subscription(msg_type, topic, messages.append, qos_profile)
+        deadline = time.monotonic() + timeout
+        while sub.get_publisher_count() < publishers:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'{topic}: {sub.get_publisher_count()} publisher(s) matched '
+                                   f'within {timeout} s, {publishers} expected')
+            time.sleep(0.01)
+        return messages
+
     def call_service(self, srv_type, name, request, timeout=10.0):
         """Call a service of the graph and return its response; TimeoutError if it does not
         answer (or is not available) within `timeout` s."""

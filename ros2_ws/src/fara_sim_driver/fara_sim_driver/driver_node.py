@@ -349,8 +349,7 @@ class DriverNode(Node):
                     'already started' if self._started else 'already armed (autostart)')
                 return response
             self._armed = True
-            self._pub_clock.publish(self._msg_clock)   # prompt the controller's answer to step 0
-            self._pub_state.publish(self._msg_state)
+            self._republish()    # prompt the controller's answer to step 0
         self.get_logger().info('start requested: the run begins with the next command for step 0')
         response.success, response.message = True, 'started'
         return response
@@ -391,9 +390,15 @@ class DriverNode(Node):
         self._timing.tick(None, False)
         self._advance(late=True)
 
+    def _republish(self):
+        """Publish the current step's clock, states and status again (the driver waits on it)."""
+        self._pub_clock.publish(self._msg_clock)
+        self._pub_state.publish(self._msg_state)
+        self._pub_true.publish(self._msg_true)
+        self._pub_status.publish(self._msg_status)
+
     def _on_resend(self):
-        """Republish the state the driver waits on, and its status (wall-clock timer, every
-        resend_period)."""
+        """Republish the state the driver waits on (wall-clock timer, every resend_period)."""
         now = time.monotonic_ns()
         with self._lock:
             if self._mode == 'realtime' and self._started:
@@ -401,9 +406,7 @@ class DriverNode(Node):
                 return
             if self._drive.brakes or now - self._last_pub_ns < 0.5 * self._resend_period * 1e9:
                 return
-            self._pub_clock.publish(self._msg_clock)
-            self._pub_state.publish(self._msg_state)
-            self._pub_status.publish(self._msg_status)   # so watchers see the driver waiting
+            self._republish()
             self._last_pub_ns = now
             self._pub_ns[self._step % _PUB_RING] = now   # latency counts from the latest copy
             if now - self._last_diag_ns >= stamps.NS_PER_S:

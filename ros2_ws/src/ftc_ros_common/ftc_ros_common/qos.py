@@ -2,9 +2,10 @@
 
 - CONTROL: the per-step loop topics (joint states, torque commands, estimates, controller state).
   Reliable, because a lost sample breaks lockstep and the recording must hold every step; keep-last
-  with a queue of 50 steps (100 ms at 500 Hz), because a reliable depth-1 queue still overwrites a
-  sample when a reader falls one step behind; volatile, because a late joiner has no use for old
-  steps.
+  with a queue of 1000 samples (2 s at 500 Hz), because a reliable keep-last queue overwrites a
+  sample that a reader has not yet taken: the recorder takes about 28 us per message and must
+  ride out bursts of a lockstep run (8 topics per step) without losing one; the depth costs no
+  latency. Volatile, because a late joiner has no use for old steps.
 - LATCHED: the set of active faults. Reliable and transient local with depth 1, so a driver that
   starts or restarts after the injector still receives the current set.
 - CLOCK: /clock as rclpy's time source subscribes to it (best effort, depth 1); a publisher
@@ -13,7 +14,7 @@
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
