@@ -7,7 +7,7 @@ VENV   := .venv
 VPY    := $(VENV)/bin/python
 STAMPS := $(VENV)/.stamps
 
-PY_PACKAGES := fara_description ftc_core ftc_ros_common fara_sim_driver ftc_observer ftc_controller ftc_fault_injector ftc_recorder fara_bringup
+PY_PACKAGES := fara_description ftc_core ftc_ros_common fara_sim_driver ftc_observer ftc_controller ftc_fault_injector ftc_recorder fara_bringup ftc_bag_tools
 INTERFACE_FILES := $(wildcard ros2_ws/src/ftc_interfaces/msg/*.msg ros2_ws/src/ftc_interfaces/srv/*.srv) \
                    ros2_ws/src/ftc_interfaces/CMakeLists.txt ros2_ws/src/ftc_interfaces/package.xml
 PACKAGE_FILES := $(foreach p,$(PY_PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)

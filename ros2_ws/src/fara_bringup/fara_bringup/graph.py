@@ -44,8 +44,14 @@ NODES = (
     NodeSpec('controller', 'ftc_controller', 'ftc_controller.controller_node', 'ftc_controller'),
     NodeSpec('injector', 'ftc_fault_injector', 'ftc_fault_injector.injector_node',
              'ftc_fault_injector'),
+    NodeSpec('recorder', 'ftc_recorder', 'ftc_recorder.recorder_node', 'ftc_recorder'),
 )
 NODE_BY_KEY = {spec.key: spec for spec in NODES}
+GRAPH_NODES = ('driver', 'observer', 'controller', 'injector')   # the graph without a recorder
+# Every topic the graph's nodes publish (docs/interfaces.md), what a recording must hold.
+GRAPH_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status',
+                '/joint_torque_command', '/ftc/fault_estimate', '/desired_joint_states',
+                '/ftc/controller_state', '/ftc/active_faults', '/diagnostics')
 SERVICES = {'driver': ('/fara_sim_driver/start',),
             'injector': ('/ftc_fault_injector/inject_fault', '/ftc_fault_injector/clear_faults',
                          '/ftc_fault_injector/list_faults'),
@@ -64,9 +70,8 @@ def config_file(package, node_name):
 
 
 def parameter_argument(name, value):
-    """`name:=value` for --ros-args -p, the value in the YAML syntax rcl parses."""
-    if isinstance(value, str):
-        return f'{name}:={value}'
+    """`name:=value` for --ros-args -p. rcl parses the value as YAML; JSON is YAML, and a JSON
+    string stays a string even when it looks like a number, a list or a mapping."""
     return f'{name}:={json.dumps(value)}'
 
 
@@ -75,7 +80,7 @@ class GraphConfig:
     """What to start. `params` maps a node key to parameter overrides of its YAML file."""
 
     clock_mode: str = 'lockstep'
-    nodes: tuple = tuple(spec.key for spec in NODES)
+    nodes: tuple = GRAPH_NODES
     params: dict = field(default_factory=dict)
     domain_id: int | None = None
     echo: bool = True            # print the children's lines, prefixed with their key
@@ -93,6 +98,7 @@ class Graph:
             raise ValueError(f'unknown node(s) {sorted(unknown)}; known: {sorted(NODE_BY_KEY)}')
         self.config = config
         self.processes = {}
+        self.ended = []          # processes replaced by start_node (kept for their output)
         self.domain = None
         self._status = None
         self._status_lock = threading.Lock()
@@ -108,13 +114,22 @@ class Graph:
 
     def start(self):
         self.domain = reserve_domain(self.config.domain_id)
-        env = graph_environment(self.domain.id)
+        self._env = graph_environment(self.domain.id)
         self._start_probe()
         for key in self.config.nodes:
-            spec = NODE_BY_KEY[key]
-            self.processes[key] = ManagedProcess(key, self.command(spec), env,
-                                                 self._echo if self.config.echo else None)
+            self.start_node(key)
         return self
+
+    def start_node(self, key):
+        """Start (or start again, after it exited) the node `key` of this graph."""
+        old = self.processes.get(key)
+        if old is not None and old.alive():
+            raise RuntimeError(f'{key} is still running (pid {old.pid})')
+        self.processes[key] = ManagedProcess(key, self.command(NODE_BY_KEY[key]), self._env,
+                                             self._echo if self.config.echo else None)
+        if old is not None:
+            self.ended.append(old)
+        return self.processes[key]
 
     def command(self, spec):
         """The argv that starts one node with its parameter file and overrides."""
@@ -230,6 +245,21 @@ class Graph:
             self.wait_for_status(lambda s: True, left, 'the driver holding step 0')
         elif {'driver', 'controller'} <= set(self.config.nodes):
             self.wait_for_status(lambda s: s.step >= 1, left, 'the first closed-loop step')
+
+    def wait_subscribed(self, node_name, topics, timeout=30.0):
+        """Until the node `node_name` subscribes to every topic of `topics` (e.g. the recorder
+        to the graph's topics before a run begins, so that it misses no message)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            missing = [t for t in topics if not any(
+                info.node_name == node_name
+                for info in self.probe.get_subscriptions_info_by_topic(t))]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'{node_name} did not subscribe to {missing} within '
+                                   f'{timeout} s')
+            time.sleep(0.05)
 
     def begin(self, timeout=30.0):
         """Start a run held at step 0 (autostart off) and wait for the first closed-loop step."""
