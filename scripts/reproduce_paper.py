@@ -18,23 +18,15 @@ import platform
 import sys
 import time
 
-import matplotlib
+import numpy as np
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ftc_core import metrics  # noqa: E402
-from ftc_core.scenario import load_scenario  # noqa: E402
-from ftc_core.simulator import simulate  # noqa: E402
+from ftc_core import metrics
+from ftc_core.plots import LAW_NAMES, LAW_STYLE, VARIANT_COLORS
+from ftc_core.scenario import load_scenario
+from ftc_core.simulator import simulate
 
 SCENARIOS = ('sim1_eps_sweep', 'sim2_single_fault', 'sim3_loe_sweep', 'sim4_multiple_faults',
              'exp_single_fault', 'exp_multiple_faults')
-LAW_NAMES = {'pftc_smc': 'PFTC-SMC', 'aftc_smc': 'AFTC-SMC', 'aftc_ssmc': 'AFTC-SSMC'}
-LAW_STYLE = {'pftc_smc': dict(color='tab:green', lw=1.0),
-             'aftc_smc': dict(color='tab:blue', lw=1.0),
-             'aftc_ssmc': dict(color='tab:red', lw=1.0)}
-VARIANT_COLORS = ('tab:blue', 'tab:red', 'tab:green')
 PLOT_DT = 0.002          # s, the plotted resolution (the runs' own dt is kept for the numbers)
 SETTLE = metrics.DEFAULT_SETTLE
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -94,84 +86,36 @@ def run_all(jobs):
     return {job: (info, plot) for job, info, plot in results}
 
 
-# -- figures ----------------------------------------------------------------------------------
-def _axes(title):
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
-    fig.suptitle(title, fontsize=9, wrap=True)
-    return fig, axes
-
-
-def _finish(fig, axes, ylabel, onset, path, legend_loc='upper left'):
-    for j, ax in enumerate(axes):
-        if onset is not None:
-            ax.axvline(onset, color='0.4', ls=':', lw=1.0, label='fault onset')
-        ax.set_title(f'({"abc"[j]}) Joint {j + 1}', fontsize=9, loc='left')
-        ax.set_ylabel(ylabel, fontsize=8)
-        ax.tick_params(labelsize=8)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc=legend_loc, ncol=3)
-    axes[-1].set_xlabel('time [s]', fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path.name
-
-
-def _robust_limits(ax, values, pad=1.2):
-    """y-limits that show the signal after the start-up transient (peaks may go off-scale)."""
-    v = np.concatenate([np.ravel(x) for x in values])
-    v = v[np.isfinite(v)]
-    if v.size:
-        lo, hi = np.percentile(v, [0.05, 99.95])
-        span = max(hi - lo, 1e-9)
-        ax.set_ylim(lo - (pad - 1) * span, hi + (pad - 1) * span)
-
-
+# -- figures (drawn by ftc_core.plots, shared with scripts/analyze_bag.py) ---------------------
 def fig_estimation(results, name, law, variants, title, path, thresholds=None):
-    fig, axes = _axes(title)
-    onset = None
-    for j, ax in enumerate(axes):
-        shown = []
-        for i, variant in enumerate(variants):
-            info, p = results[(name, law, variant)]
-            onset = info['metrics']['fault_onset']
-            keep = p['t'] >= (SETTLE if len(variants) == 1 else 0.0)
-            label = f'estimate{"" if variant is None else f" ({variant})"}'
-            ax.plot(p['t'], p['est'][:, j], lw=0.9, color=VARIANT_COLORS[i % 3], label=label)
-            shown.append(p['est'][keep, j])
-            if i == len(variants) - 1 or len(variants) == 1:
-                pass
-        # the true fault torque of the first variant (they differ only for Simulation 3)
-        for i, variant in enumerate(variants):
-            info, p = results[(name, law, variant)]
-            ax.plot(p['t'], p['true'][:, j], lw=0.8, ls='--', color='k' if i == 0 else '0.5',
-                    label='true fault torque' + ('' if variant is None else f' ({variant})'))
-            shown.append(p['true'][:, j])
-            if name != 'sim3_loe_sweep':
-                break
-        if thresholds is not None:
-            lo, hi = thresholds
-            ax.axhline(hi[j], color='c', ls='--', lw=1.0, label='upper threshold')
-            ax.axhline(lo[j], color='m', ls='--', lw=1.0, label='lower threshold')
-            shown.append(np.array([lo[j], hi[j]]))
-        _robust_limits(ax, shown)
-    return _finish(fig, axes, 'torque [N m]', onset, path)
+    from ftc_core.plots import Curve, estimation_figure
+    estimates, truths, onset = [], [], None
+    for i, variant in enumerate(variants):
+        info, p = results[(name, law, variant)]
+        onset = info['metrics']['fault_onset']
+        label = f'estimate{"" if variant is None else f" ({variant})"}'
+        estimates.append(Curve(p['t'], p['est'], label,
+                               dict(lw=0.9, color=VARIANT_COLORS[i % 3])))
+    # the true fault torque of the first variant (they differ only for Simulation 3)
+    for i, variant in enumerate(variants if name == 'sim3_loe_sweep' else variants[:1]):
+        _info, p = results[(name, law, variant)]
+        truths.append(Curve(p['t'], p['true'],
+                            'true fault torque' + ('' if variant is None else f' ({variant})'),
+                            dict(lw=0.8, ls='--', color='k' if i == 0 else '0.5')))
+    return estimation_figure(path, title, estimates, truths, onset, thresholds,
+                             settle=SETTLE if len(variants) == 1 else 0.0)
 
 
 def fig_lines(results, name, runs, key, title, path, ylabel='error [rad]'):
     """runs: list of (law, variant, label, style)."""
-    fig, axes = _axes(title)
-    onset = None
-    for j, ax in enumerate(axes):
-        shown = []
-        for law, variant, label, style in runs:
-            info, p = results[(name, law, variant)]
-            onset = info['metrics']['fault_onset']
-            ax.plot(p['t'], p[key][:, j], label=label + (' (diverged)' if info['diverged'] else ''),
-                    **style)
-            shown.append(p[key][p['t'] >= SETTLE, j])
-        _robust_limits(ax, shown)
-    return _finish(fig, axes, ylabel, onset, path)
+    from ftc_core.plots import Curve, lines_figure
+    curves, onset = [], None
+    for law, variant, label, style in runs:
+        info, p = results[(name, law, variant)]
+        onset = info['metrics']['fault_onset']
+        curves.append(Curve(p['t'], p[key], label + (' (diverged)' if info['diverged'] else ''),
+                            style))
+    return lines_figure(path, title, curves, onset, ylabel, settle=SETTLE)
 
 
 def make_figures(results, figdir):

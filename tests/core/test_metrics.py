@@ -87,6 +87,12 @@ def test_format_table():
     assert 'yes' in next(line for line in lines if line.startswith('false alarm'))
 
 
+def test_rows_name_every_per_joint_metric_with_a_unit():
+    joint = metrics.compute(synthetic())['joints']['joint_1']
+    assert [key for key, _, _ in metrics.ROWS] == list(joint)
+    assert all(label and unit for _, label, unit in metrics.ROWS)
+
+
 def test_record_save_load_round_trip(tmp_path):
     rec = synthetic()
     rec.q_meas[:] = np.random.default_rng(1).normal(size=rec.q_meas.shape)

@@ -322,6 +322,8 @@ class ControllerNode(rclpy.node.Node):
         if last is not None:
             if k == last:
                 self.pub_torque.publish(self._cached)
+                # and the rest again, for a recorder or a test that joined while the driver waits
+                self._publish_extras(k, self._cached.header.stamp, self._last_command)
                 return
             if k < last:
                 if k != 0:
@@ -354,23 +356,7 @@ class ControllerNode(rclpy.node.Node):
         out.header.stamp = stamp
         self.pub_torque.publish(out)        # first: the driver waits for it
         self._cached, self._last_step, self._last_command = out, k, cmd
-        # The rest is off the critical path; skipped when nobody listens (about 0.1 ms a step).
-        if self.pub_desired.get_subscription_count():
-            desired = JointState(name=self.joint_names, position=cmd.qd.tolist(),
-                                 velocity=cmd.dqd.tolist())
-            desired.header.stamp = stamp
-            self.pub_desired.publish(desired)
-        if self.pub_state.get_subscription_count():
-            st = cmd.state
-            state = ControllerState(step=k, joint_names=self.joint_names, law=cmd.law,
-                                    estimate_used=cmd.estimate_used, error=st.e.tolist(),
-                                    error_rate=st.de.tolist(), sync_error=st.eps.tolist(),
-                                    cross_coupling_error=st.xi.tolist(),
-                                    xi_integral=st.xi_integral.tolist(),
-                                    sliding_surface=st.s.tolist(), torque=cmd.tau.tolist(),
-                                    torque_compensation=st.tau_ob.tolist())
-            state.header.stamp = stamp
-            self.pub_state.publish(state)
+        self._publish_extras(k, stamp, cmd)
         available = phi is not None
         if not available:
             self._fallback_steps += 1
@@ -390,6 +376,26 @@ class ControllerNode(rclpy.node.Node):
                     f'step {k}: {why}; {cmd.law} runs without compensation (PFTC-SMC '
                     'behaviour, bumpless) until estimates return')
         self._publish_diagnostics_on_change()
+
+    def _publish_extras(self, k, stamp, cmd):
+        """/desired_joint_states and /ftc/controller_state of step k: off the critical path, and
+        skipped when nobody listens (about 0.1 ms a step)."""
+        if self.pub_desired.get_subscription_count():
+            desired = JointState(name=self.joint_names, position=cmd.qd.tolist(),
+                                 velocity=cmd.dqd.tolist())
+            desired.header.stamp = stamp
+            self.pub_desired.publish(desired)
+        if self.pub_state.get_subscription_count():
+            st = cmd.state
+            state = ControllerState(step=k, joint_names=self.joint_names, law=cmd.law,
+                                    estimate_used=cmd.estimate_used, error=st.e.tolist(),
+                                    error_rate=st.de.tolist(), sync_error=st.eps.tolist(),
+                                    cross_coupling_error=st.xi.tolist(),
+                                    xi_integral=st.xi_integral.tolist(),
+                                    sliding_surface=st.s.tolist(), torque=cmd.tau.tolist(),
+                                    torque_compensation=st.tau_ob.tolist())
+            state.header.stamp = stamp
+            self.pub_state.publish(state)
 
     # -- diagnostics ---------------------------------------------------------------------------
 

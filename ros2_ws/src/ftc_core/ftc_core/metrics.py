@@ -38,6 +38,8 @@ _ROWS = (
     ('tau_rms', 'RMS tau_cmd', 'N m'),
     ('tau_peak', 'peak |tau_cmd|', 'N m'),
 )
+# public: (key, label, unit) of every per-joint metric of `compute`, in table order
+ROWS = _ROWS
 
 
 def _column_stats(x, mask):

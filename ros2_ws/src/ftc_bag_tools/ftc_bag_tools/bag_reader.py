@@ -1,0 +1,649 @@
+"""A rosbag2 MCAP bag of the graph's topics -> `ftc_core.run_record.RunRecord`, aligned by step.
+
+`read_bag(path) -> BagRun` reads any rosbag2 bag (metadata.yaml + MCAP, ours or `ros2 bag record`'s)
+by topic name and message type with rosbags (`AnyReader`; message types from the bag's own
+schemas, else `Stores.ROS2_JAZZY` plus the `.msg` files of the installed `ftc_interfaces`):
+
+    /sim/true_joint_states   q, dq (step k); effort of step k+1 = tau_applied[k]
+    /joint_states            q_meas (step k); effort of step k+1 = sat(tau_cmd[k]) as applied
+    /desired_joint_states    qd, dqd
+    /joint_torque_command    tau_cmd (effort)
+    /ftc/fault_estimate      phi_hat, phi_hat_filtered, torque_estimate, detected, thresholds
+    /ftc/active_faults       fault onset = the earliest `start` of any fault it held
+    /ftc/controller_state    the law(s) that ran (else the `controller` of the run metadata)
+    /sim/driver_status       late and missed cycles (the counters of the last step)
+
+Alignment: a message belongs to step k = stamp / dt (header stamps, t_k = k dt); dt is the
+run metadata's `dt`, else the smallest stamp difference of the joint states. A step published
+more than once (the driver resends the state it waits on, nodes answer it again) keeps its first
+copy. Row k of the record needs the joint state (true, else measured) and the desired state of
+step k; with true joint states it also needs the state of step k+1, whose effort is the torque
+the plant received over [t_k, t_k+1) (docs/architecture.md), so the final state the driver ends
+on is not a row, exactly as in the offline simulator. true_fault_torque = sat(tau_cmd) -
+tau_applied as ftc_core.run_record defines it, with sat(tau_cmd) the drive's own report
+(effort of /joint_states at k+1), which is the command the drive really applied.
+
+What a bag lacks is said, not guessed: a column whose topic is missing (or misses some of the
+rows) is NaN (detected: False) and `BagRun.notes` says so in one line; `BagRun.unavailable`
+names the columns, so that the analysis reports the metrics built on them as absent. A bag
+without joint states (true or measured) or desired states is a `BagError`, as is a missing,
+corrupt, truncated or non-bag path (one line; a bag cut short by a killed recorder can be
+rebuilt with `ftc_bag_recover <bag>`).
+
+Speed: per-message deserialisation costs 20-30 us in rosbags, most of a 60 s run's read time.
+Messages of one topic that share a byte layout (same length, same strings and sequence lengths:
+every step of a run) are decoded in bulk instead: the layout of the first is walked once with
+the type's field definitions, checked against rosbags' decoding of that message, and every
+numeric field is cut out of the stacked bytes with numpy. Other messages go through rosbags.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ftc_core.run_record import RunRecord
+
+TRUE_STATES = '/sim/true_joint_states'
+MEASURED_STATES = '/joint_states'
+DESIRED_STATES = '/desired_joint_states'
+COMMAND = '/joint_torque_command'
+ESTIMATE = '/ftc/fault_estimate'
+ACTIVE_FAULTS = '/ftc/active_faults'
+CONTROLLER_STATE = '/ftc/controller_state'
+DRIVER_STATUS = '/sim/driver_status'
+
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+TOPIC_TYPES = {
+    TRUE_STATES: JOINT_STATE,
+    MEASURED_STATES: JOINT_STATE,
+    DESIRED_STATES: JOINT_STATE,
+    COMMAND: JOINT_STATE,
+    ESTIMATE: 'ftc_interfaces/msg/FaultEstimate',
+    ACTIVE_FAULTS: 'ftc_interfaces/msg/ActiveFaults',
+    CONTROLLER_STATE: 'ftc_interfaces/msg/ControllerState',
+    DRIVER_STATUS: 'ftc_interfaces/msg/DriverStatus',
+}
+RUN_RECORD = 'ftc_run'          # the recorder's MCAP metadata record (ftc_recorder.bag_writer)
+NS = 1_000_000_000
+
+
+class BagError(Exception):
+    """A bag that cannot be analysed; the message (one line) says which path and why."""
+
+
+@dataclass
+class BagRun:
+    """What one bag holds, as a RunRecord plus what the record cannot say."""
+    path: Path
+    record: RunRecord
+    notes: list = field(default_factory=list)         # one line per missing or derived thing
+    unavailable: set = field(default_factory=set)     # RunRecord columns without data
+    late_cycles: int | None = None
+    missed_cycles: int | None = None
+    thresholds: tuple | None = None                   # (lower, upper) (n,) N m, last estimate
+    metadata: dict = field(default_factory=dict)      # the ftc_run record, decoded
+    topics: dict = field(default_factory=dict)        # topic -> messages in the bag
+    first_step: int = 0
+    dropped_duplicates: int = 0
+    read_time: float = 0.0                            # s of wall time
+
+    @property
+    def label(self):
+        return self.record.controller or self.path.name
+
+
+# ---------------------------------------------------------------------------------------------
+# Types
+
+def typestore():
+    """rosbags typestore: ROS 2 Jazzy plus every installed ftc_interfaces message."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for prefix in prefixes + [sys.prefix]:
+        folder = Path(prefix) / 'share' / 'ftc_interfaces' / 'msg'
+        if folder.is_dir():
+            types = {}
+            for path in sorted(folder.glob('*.msg')):
+                types.update(get_types_from_msg(path.read_text(), f'ftc_interfaces/msg/{path.stem}'))
+            store.register({k: v for k, v in types.items() if k not in store.fielddefs})
+            break
+    return store
+
+
+# ---------------------------------------------------------------------------------------------
+# Bulk CDR decoding
+
+_SIZES = {'bool': 1, 'byte': 1, 'char': 1, 'int8': 1, 'uint8': 1, 'int16': 2, 'uint16': 2,
+          'int32': 4, 'uint32': 4, 'float32': 4, 'int64': 8, 'uint64': 8, 'float64': 8}
+_DTYPES = {'bool': 'b1', 'byte': 'u1', 'char': 'u1', 'int8': 'i1', 'uint8': 'u1', 'int16': 'i2',
+           'uint16': 'u2', 'int32': 'i4', 'uint32': 'u4', 'float32': 'f4', 'int64': 'i8',
+           'uint64': 'u8', 'float64': 'f8'}
+
+
+class _Unsupported(Exception):
+    """A field the bulk decoder does not walk (sequences of messages): use rosbags."""
+
+
+class _Layout:
+    """Byte layout of one CDR message: numeric fields and the bytes that fix the layout."""
+
+    def __init__(self, store, msgtype, raw):
+        from rosbags.typesys.base import Nodetype
+        self._store, self._nodetype = store, Nodetype
+        self.raw = raw
+        self.order = '<' if raw[1] & 1 else '>'
+        self.leaves = {}        # path -> (offset, dtype, count or None for a scalar)
+        self.strings = {}       # path -> str or list of str
+        self.structure = []     # (start, stop): length prefixes and string bytes
+        self.size = len(raw)
+        self.end = self._walk(msgtype, 4, '')
+        if self.end > self.size:
+            raise _Unsupported('message shorter than its layout')
+
+    def _align(self, pos, size):
+        return 4 + (pos - 4 + size - 1) // size * size
+
+    def _uint32(self, pos):
+        if pos + 4 > self.size:
+            raise _Unsupported('truncated')
+        self.structure.append((pos, pos + 4))
+        return int(np.frombuffer(self.raw, self.order + 'u4', 1, pos)[0])
+
+    def _string(self, pos):
+        pos = self._align(pos, 4)
+        length = self._uint32(pos)
+        self.structure.append((pos + 4, pos + 4 + length))
+        text = bytes(self.raw[pos + 4:pos + 4 + max(0, length - 1)]).decode()
+        return pos + 4 + length, text
+
+    def _walk(self, msgtype, pos, prefix):
+        N = self._nodetype
+        for name, (kind, detail) in self._store.fielddefs[msgtype][1]:
+            path = prefix + name
+            if kind == N.NAME:
+                pos = self._walk(detail, pos, path + '.')
+            elif kind == N.BASE:
+                typ = detail[0]
+                if typ == 'string':
+                    pos, self.strings[path] = self._string(pos)
+                else:
+                    pos = self._align(pos, _SIZES[typ])
+                    self.leaves[path] = (pos, self.order + _DTYPES[typ], None)
+                    pos += _SIZES[typ]
+            elif kind in (N.ARRAY, N.SEQUENCE):
+                (sub_kind, sub), count = detail
+                if sub_kind != N.BASE:
+                    raise _Unsupported(f'{path}: sequence of messages')
+                if kind == N.SEQUENCE:
+                    pos = self._align(pos, 4)
+                    count = self._uint32(pos)
+                    pos += 4
+                typ = sub[0]
+                if typ == 'string':
+                    values = []
+                    for _ in range(count):
+                        pos, text = self._string(pos)
+                        values.append(text)
+                    self.strings[path] = values
+                else:
+                    if count:
+                        pos = self._align(pos, _SIZES[typ])
+                    self.leaves[path] = (pos, self.order + _DTYPES[typ], count)
+                    pos += count * _SIZES[typ]
+            else:
+                raise _Unsupported(f'{path}: field kind {kind}')
+        return pos
+
+
+def _get(msg, path):
+    for part in path.split('.'):
+        msg = getattr(msg, part)
+    return msg
+
+
+@dataclass
+class _Group:
+    """Rows of one topic decoded together: numeric fields (rows, ...) and their strings."""
+    rows: np.ndarray
+    values: dict
+    strings: dict
+
+
+def decode(store, msgtype, raws, paths, string_paths=()):
+    """Decode the messages `raws` (list of CDR bytes) of `msgtype`: a list of _Group covering
+    every row, each with the numeric `paths` as arrays and the `string_paths` values."""
+    groups = []
+    if not raws:
+        return groups
+    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
+    pending = []                        # rows for rosbags
+    for length in np.unique(lengths):
+        rows = np.flatnonzero(lengths == length)
+        try:
+            layout = _Layout(store, msgtype, raws[rows[0]])
+            reference = store.deserialize_cdr(raws[rows[0]], msgtype)
+            for path in paths:
+                offset, dtype, count = layout.leaves[path]
+                got = np.frombuffer(layout.raw, dtype, 1 if count is None else count, offset)
+                want = np.atleast_1d(np.asarray(_get(reference, path)))
+                if got.shape != want.shape or not np.array_equal(got, want, equal_nan=True):
+                    raise _Unsupported(f'{path}: layout disagrees with rosbags')
+            for path in string_paths:
+                want = _get(reference, path)
+                if layout.strings[path] != (list(want) if isinstance(want, list) else want):
+                    raise _Unsupported(f'{path}: layout disagrees with rosbags')
+        except (_Unsupported, KeyError):
+            pending.extend(rows.tolist())
+            continue
+        block = np.frombuffer(b''.join(raws[i] for i in rows), np.uint8).reshape(rows.size,
+                                                                                    int(length))
+        if layout.structure and rows.size > 1:
+            cols = np.concatenate([np.arange(a, b) for a, b in layout.structure if b > a]
+                                  or [np.zeros(0, dtype=np.int64)])
+            same = np.all(block[:, cols] == block[0, cols], axis=1)
+        else:
+            same = np.ones(rows.size, dtype=bool)
+        pending.extend(rows[~same].tolist())
+        rows, block = rows[same], block[same]
+        values = {}
+        for path in paths:
+            offset, dtype, count = layout.leaves[path]
+            width = np.dtype(dtype).itemsize * (1 if count is None else count)
+            column = np.ascontiguousarray(block[:, offset:offset + width]).view(dtype)
+            column = column.astype(column.dtype.newbyteorder('='))
+            values[path] = column[:, 0] if count is None else column.reshape(rows.size, count)
+        groups.append(_Group(rows, values, {p: layout.strings[p] for p in string_paths}))
+    for i in pending:
+        msg = store.deserialize_cdr(raws[i], msgtype)
+        values = {}
+        for path in paths:
+            value = np.asarray(_get(msg, path))
+            values[path] = value[None] if value.ndim == 0 else value[None, :]
+        strings = {p: (list(v) if isinstance(v := _get(msg, p), list) else v)
+                   for p in string_paths}
+        groups.append(_Group(np.array([i]), values, strings))
+    return groups
+
+
+# ---------------------------------------------------------------------------------------------
+# Opening a bag
+
+def _first_line(err):
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+def _open_raw(path, topics):
+    """(connections by topic, {topic: [raw, ...]}, ftc_run metadata) of a bag; BagError."""
+    from rosbags.highlevel import AnyReader
+    path = Path(path)
+    if path.suffix == '.mcap' and path.is_file():
+        path = path.parent
+    if not path.exists():
+        raise BagError(f'{path}: no such bag')
+    if not path.is_dir():
+        raise BagError(f'{path}: not a rosbag2 bag (expected a directory with metadata.yaml)')
+    if not (path / 'metadata.yaml').is_file():
+        hint = (' (an MCAP file without it: a recorder killed before it wrote it? run '
+                'ftc_bag_recover on the bag)') if list(path.glob('*.mcap')) else ''
+        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml){hint}')
+    hint = '; if the recorder was killed, ftc_bag_recover <bag> rebuilds it'
+    try:
+        reader = AnyReader([path], default_typestore=typestore())
+        reader.open()
+    except Exception as err:  # rosbags raises many kinds for broken files  # noqa: BLE001
+        raise BagError(f'{path}: cannot read the bag: {_first_line(err)}{hint}') from None
+    try:
+        connections = {}
+        for con in reader.connections:
+            connections.setdefault(con.topic, con)
+        wanted = [c for t, c in connections.items() if t in topics]
+        raws = {t: [] for t in topics if t in connections}
+        for con, _timestamp, raw in reader.messages(connections=wanted):
+            raws[con.topic].append(raw)
+        run_meta = _run_metadata(path)
+        store = reader.typestore
+    except BagError:
+        raise
+    except Exception as err:  # noqa: BLE001
+        raise BagError(f'{path}: cannot read the bag: {_first_line(err)}{hint}') from None
+    finally:
+        reader.close()
+    counts = {c.topic: c.msgcount for c in connections.values()}
+    return path, store, connections, raws, run_meta, counts
+
+
+def _run_metadata(path):
+    """The ftc_run record: MCAP metadata record of the recorder, else metadata.yaml custom_data."""
+    import json
+    record = {}
+    try:
+        from mcap.reader import make_reader
+        for mcap_file in sorted(path.glob('*.mcap')):
+            with open(mcap_file, 'rb') as f:
+                for meta in make_reader(f).iter_metadata():
+                    if meta.name == RUN_RECORD:
+                        record = dict(meta.metadata)
+    except Exception:  # noqa: BLE001 (metadata is optional; the messages were read)
+        record = {}
+    if not record:
+        try:
+            import yaml
+            info = yaml.safe_load((path / 'metadata.yaml').read_text())
+            record = dict(info['rosbag2_bagfile_information'].get('custom_data') or {})
+        except Exception:  # noqa: BLE001
+            record = {}
+    out = {}
+    for key, value in record.items():
+        try:
+            out[key] = json.loads(value)
+        except (TypeError, ValueError):
+            out[key] = value
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Topics -> step-indexed arrays
+
+def _steps(groups, dt_ns):
+    """(step per row, on-grid mask) from the header stamps of decoded rows."""
+    total = sum(g.rows.size for g in groups)
+    ns = np.zeros(total, dtype=np.int64)
+    for g in groups:
+        ns[g.rows] = (g.values['header.stamp.sec'].astype(np.int64) * NS
+                      + g.values['header.stamp.nanosec'].astype(np.int64))
+    step = np.round(ns / dt_ns).astype(np.int64)
+    on_grid = (np.abs(ns - step * dt_ns) <= dt_ns // 4) & (step >= 0)
+    return step, on_grid
+
+
+class _Topic:
+    """One topic's decoded messages, first copy of each step: step -> row of `columns`."""
+
+    def __init__(self, steps, columns):
+        self.steps = steps               # sorted unique steps
+        self.columns = columns           # name -> array (len(steps), ...)
+
+    def take(self, wanted, name, fill):
+        """Column `name` at the steps `wanted` ((m,) ints), `fill` where the step is absent;
+        returns (values, number of absent steps)."""
+        column = self.columns[name]
+        idx = np.searchsorted(self.steps, wanted)
+        idx_c = np.minimum(idx, max(self.steps.size - 1, 0))
+        present = (idx < self.steps.size) & (self.steps[idx_c] == wanted) if self.steps.size \
+            else np.zeros(wanted.size, dtype=bool)
+        out = np.full((wanted.size,) + column.shape[1:], fill, dtype=column.dtype)
+        out[present] = column[idx_c[present]]
+        return out, int(wanted.size - present.sum())
+
+
+def _index_by_step(groups, dt_ns, names_of=None, joint_names=None, columns=()):
+    """Step-index decoded rows: keep on-grid rows, the first copy of each step; reorder
+    per-joint columns to `joint_names` by each row's `names_of` strings. Returns
+    (_Topic, duplicates dropped, off-grid rows, rows naming other joints)."""
+    step, on_grid = _steps(groups, dt_ns)
+    total = step.size
+    keep = on_grid.copy()
+    cols = {}
+    for name in columns:
+        sample = groups[0].values[name]
+        shape = sample.shape[1:]
+        if joint_names is not None and names_of is not None and sample.ndim == 2:
+            shape = (len(joint_names),)
+        cols[name] = np.zeros((total,) + shape, dtype=sample.dtype)
+    for g in groups:
+        order = None
+        if names_of is not None and joint_names is not None:
+            names = list(g.strings[names_of])
+            if sorted(names) != sorted(joint_names) or len(names) != len(joint_names):
+                keep[g.rows] = False
+                continue
+            order = [names.index(j) for j in joint_names]
+        for name in columns:
+            value = g.values[name]
+            if value.ndim == 2 and joint_names is not None:
+                if value.shape[1] != len(joint_names):
+                    keep[g.rows] = False
+                    break
+                if order is not None:
+                    value = value[:, order]
+            if value.shape[1:] != cols[name].shape[1:]:
+                keep[g.rows] = False
+                break
+            cols[name][g.rows] = value
+    off_grid = int((~on_grid).sum())
+    other = int((on_grid & ~keep).sum())
+    rows = np.flatnonzero(keep)
+    steps, first = np.unique(step[rows], return_index=True)   # first occurrence, bag order
+    chosen = rows[first]
+    return (_Topic(steps, {n: c[chosen] for n, c in cols.items()}),
+            int(rows.size - chosen.size), off_grid, other)
+
+
+def _dt_from(meta, state_groups, dt_hint):
+    if dt_hint:
+        return float(dt_hint)
+    for key in ('dt', 'control_period'):
+        value = meta.get(key)
+        if isinstance(value, (int, float)) and value > 0:
+            return float(value)
+    ns = np.concatenate([g.values['header.stamp.sec'].astype(np.int64) * NS
+                         + g.values['header.stamp.nanosec'] for g in state_groups])
+    diffs = np.diff(np.unique(ns))
+    if diffs.size == 0:
+        raise BagError('cannot tell the control period: fewer than two steps of joint states')
+    return float(np.min(diffs)) / NS
+
+
+def read_bag(path, dt=None):
+    """Read the bag at `path` (a rosbag2 directory or its .mcap file) into a BagRun.
+
+    `dt` [s] overrides the control period (default: the run metadata, else the stamps).
+    Raises BagError for a path that is not a readable bag, or a bag without the minimum.
+    """
+    start = time.perf_counter()
+    path, store, connections, raws, meta, counts = _open_raw(path, TOPIC_TYPES)
+    notes = []
+    for topic, want in TOPIC_TYPES.items():
+        con = connections.get(topic)
+        if con is not None and con.msgtype != want:
+            notes.append(f'{topic} has type {con.msgtype}, not {want}: not used')
+            raws.pop(topic, None)
+    js_paths = ('header.stamp.sec', 'header.stamp.nanosec', 'position', 'velocity', 'effort')
+    decoded = {t: decode(store, JOINT_STATE, raws[t], js_paths, ('name',))
+               for t in (TRUE_STATES, MEASURED_STATES, DESIRED_STATES, COMMAND)
+               if raws.get(t)}
+    state_topic = TRUE_STATES if TRUE_STATES in decoded else (
+        MEASURED_STATES if MEASURED_STATES in decoded else None)
+    if state_topic is None or DESIRED_STATES not in decoded:
+        lacking = [t for t, ok in ((f'{TRUE_STATES} or {MEASURED_STATES}', state_topic),
+                                   (DESIRED_STATES, DESIRED_STATES in decoded)) if not ok]
+        raise BagError(f'{path}: cannot analyse: no messages on {" and ".join(lacking)} '
+                       '(joint states and desired states are the minimum)')
+    dt = _dt_from(meta, decoded[state_topic], dt)
+    try:
+        from ftc_ros_common.stamps import period_ns
+        dt_ns = period_ns(dt)
+    except (ImportError, ValueError):
+        dt_ns = int(round(dt * NS))
+    if dt_ns <= 0:
+        raise BagError(f'{path}: control period {dt} s is not positive')
+    joint_names = list(decoded[state_topic][0].strings['name'])
+    if not joint_names:
+        raise BagError(f'{path}: the messages of {state_topic} name no joint')
+    dropped = 0
+
+    def index(topic, groups, columns, names_of='name'):
+        nonlocal dropped
+        table, dups, off_grid, other = _index_by_step(groups, dt_ns, names_of, joint_names,
+                                                      columns)
+        dropped += dups
+        if off_grid:
+            notes.append(f'{topic}: {off_grid} message(s) stamped off the {dt:g} s grid ignored')
+        if other:
+            notes.append(f'{topic}: {other} message(s) for other joints than '
+                         f'{", ".join(joint_names)} ignored')
+        return table
+
+    columns = {TRUE_STATES: ('position', 'velocity', 'effort'),
+               MEASURED_STATES: ('position', 'velocity', 'effort'),
+               DESIRED_STATES: ('position', 'velocity'), COMMAND: ('effort',)}
+    # a command may leave its names out (the drive then takes its own order)
+    tables = {t: index(t, g, columns[t], None if t == COMMAND and not g[0].strings['name']
+                       else 'name')
+              for t, g in decoded.items()}
+    states, desired = tables[state_topic], tables[DESIRED_STATES]
+    true = tables.get(TRUE_STATES)
+    measured = tables.get(MEASURED_STATES)
+    steps = np.intersect1d(states.steps, desired.steps)
+    if true is not None:
+        steps = steps[np.isin(steps + 1, true.steps)]
+    if steps.size == 0:
+        raise BagError(f'{path}: cannot analyse: no step has both {state_topic} and '
+                       f'{DESIRED_STATES}' + (' (and the next true state)' if true else ''))
+    first = min(states.steps[0], desired.steps[0])
+    if steps[0] > first:
+        lacking = [t for t, table in ((state_topic, states), (DESIRED_STATES, desired))
+                   if not np.isin(first, table.steps)]
+        notes.append(f'the record starts at step {steps[0]}: step(s) from {first} lack '
+                     f'{" and ".join(lacking) or "the next true state"}')
+    span = int(steps[-1] - steps[0] + 1)
+    if span != steps.size:
+        notes.append(f'{span - steps.size} step(s) between {steps[0]} and {steps[-1]} lack the '
+                     'joint or desired state: not in the record')
+    rec = RunRecord.empty(steps.size, joint_names, dt)
+    rec.t = steps * dt
+    unavailable = set()
+
+    def fill(name, table, column, at, what):
+        if table is None:
+            getattr(rec, name)[:] = np.nan
+            unavailable.add(name)
+            return False
+        values, absent = table.take(at, column, np.nan)
+        getattr(rec, name)[:] = values
+        if absent:
+            unavailable.add(name)
+            notes.append(f'{what}: {absent} of {at.size} steps missing')
+        return True
+
+    if true is not None:
+        fill('q', true, 'position', steps, TRUE_STATES)
+        fill('dq', true, 'velocity', steps, TRUE_STATES)
+        fill('tau_applied', true, 'effort', steps + 1, f'{TRUE_STATES} (effort of step k+1)')
+    else:
+        fill('q', measured, 'position', steps, MEASURED_STATES)
+        fill('dq', measured, 'velocity', steps, MEASURED_STATES)
+        rec.tau_applied[:] = np.nan
+        unavailable.add('tau_applied')
+        notes.append(f'no {TRUE_STATES}: tracking errors from the encoder positions of '
+                     f'{MEASURED_STATES}; no true fault torque')
+    if not fill('q_meas', measured, 'position', steps, MEASURED_STATES):
+        notes.append(f'no {MEASURED_STATES}: no encoder positions, no saturated command, '
+                     'no true fault torque')
+    fill('qd', desired, 'position', steps, DESIRED_STATES)
+    fill('dqd', desired, 'velocity', steps, DESIRED_STATES)
+    if not fill('tau_cmd', tables.get(COMMAND), 'effort', steps, COMMAND):
+        notes.append(f'no {COMMAND}: no torque metrics')
+    if measured is not None and true is not None:
+        sat, absent = measured.take(steps + 1, 'effort', np.nan)
+        rec.true_fault_torque[:] = sat - rec.tau_applied
+        if absent:
+            notes.append(f'{MEASURED_STATES} (effort of step k+1): {absent} of {steps.size} '
+                         'steps missing')
+    else:
+        rec.true_fault_torque[:] = np.nan
+    if np.isnan(rec.true_fault_torque).any():
+        unavailable.add('true_fault_torque')
+
+    run = BagRun(path=path, record=rec, notes=notes, unavailable=unavailable, metadata=meta,
+                 topics=counts, first_step=int(steps[0]))
+    _read_estimate(run, store, raws.get(ESTIMATE), dt_ns, steps, joint_names, index)
+    _read_faults(run, store, raws.get(ACTIVE_FAULTS))
+    _read_controller(run, store, raws.get(CONTROLLER_STATE), meta)
+    _read_status(run, store, raws.get(DRIVER_STATUS))
+    run.dropped_duplicates = dropped
+    run.read_time = time.perf_counter() - start
+    return run
+
+
+def _read_estimate(run, store, raws, dt_ns, steps, joint_names, index):
+    rec = run.record
+    names = ('phi_hat', 'phi_hat_filtered', 'torque_estimate')
+    if not raws:
+        for name in names:
+            getattr(rec, name)[:] = np.nan
+        run.unavailable.update(names + ('detected',))
+        run.notes.append(f'no {ESTIMATE}: no fault estimation or detection metrics')
+        return
+    paths = ('header.stamp.sec', 'header.stamp.nanosec') + names + (
+        'detected', 'threshold_lower', 'threshold_upper')
+    groups = decode(store, TOPIC_TYPES[ESTIMATE], raws, paths, ('joint_names',))
+    table = index(ESTIMATE, groups, names + ('detected', 'threshold_lower', 'threshold_upper'),
+                  'joint_names')
+    absent = 0
+    for name in names:
+        values, absent = table.take(steps, name, np.nan)
+        getattr(rec, name)[:] = values
+    rec.detected[:] = table.take(steps, 'detected', False)[0]
+    if absent:
+        run.unavailable.update(names + ('detected',))
+        run.notes.append(f'{ESTIMATE}: {absent} of {steps.size} steps missing')
+    if table.steps.size:
+        run.thresholds = (table.columns['threshold_lower'][-1].astype(float),
+                          table.columns['threshold_upper'][-1].astype(float))
+
+
+def _read_faults(run, store, raws):
+    if not raws:
+        run.notes.append(f'no {ACTIVE_FAULTS}: fault onset unknown, no before/after split')
+        return
+    starts = []
+    for raw in raws:          # latched: a handful of messages
+        msg = store.deserialize_cdr(raw, TOPIC_TYPES[ACTIVE_FAULTS])
+        starts += [float(f.start) for f in msg.faults]
+    if starts:
+        run.record.fault_onset = min(starts)
+    else:
+        run.notes.append(f'{ACTIVE_FAULTS} held no fault: no before/after split')
+
+
+def _read_controller(run, store, raws, meta):
+    laws = []
+    if raws:
+        paths = ('header.stamp.sec', 'header.stamp.nanosec')
+        groups = decode(store, TOPIC_TYPES[CONTROLLER_STATE], raws, paths, ('law',))
+        by_row = []
+        for g in groups:
+            step = g.values['header.stamp.sec'].astype(np.int64) * NS \
+                + g.values['header.stamp.nanosec']
+            by_row += [(int(s), int(r), g.strings['law']) for s, r in zip(step, g.rows)]
+        for _stamp, _row, law in sorted(by_row):
+            if not laws or laws[-1] != law:
+                laws.append(law)
+    if laws:
+        run.record.controller = '->'.join(laws)
+    elif meta.get('controller'):
+        run.record.controller = str(meta['controller'])
+        run.notes.append(f'no {CONTROLLER_STATE}: controller from the run metadata')
+    else:
+        run.notes.append(f'no {CONTROLLER_STATE} and no run metadata: controller unknown')
+
+
+def _read_status(run, store, raws):
+    if not raws:
+        run.notes.append(f'no {DRIVER_STATUS}: late and missed cycles unknown')
+        return
+    paths = ('step', 'late_cycles', 'missed_cycles')
+    groups = decode(store, TOPIC_TYPES[DRIVER_STATUS], raws, paths)
+    step = np.concatenate([g.values['step'] for g in groups])
+    late = np.concatenate([g.values['late_cycles'] for g in groups])
+    missed = np.concatenate([g.values['missed_cycles'] for g in groups])
+    last = int(np.argmax(step))       # counters of the newest step (they only grow)
+    run.late_cycles, run.missed_cycles = int(late[last]), int(missed[last])
