@@ -12,6 +12,7 @@
   <exec_depend>ftc_interfaces</exec_depend>
   <exec_depend>ftc_core</exec_depend>
   <exec_depend>ftc_ros_common</exec_depend>
+  <exec_depend>ftc_recorder</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

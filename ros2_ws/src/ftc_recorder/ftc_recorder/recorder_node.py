@@ -26,7 +26,9 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ftc_recorder.bag_writer import (PRESETS, RECORDING_RECORD, RUN_RECORD, BagError,
@@ -65,6 +67,12 @@ def message_class(type_name):
 class RecorderNode(Node):
     """Records the graph into a rosbag2 MCAP bag; see the module docstring."""
 
+    def _value(self, name):
+        try:
+            return self.get_parameter(name).value
+        except ParameterUninitializedException:   # declared by type and not given
+            return None
+
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
         S, D, I, B = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
@@ -73,7 +81,8 @@ class RecorderNode(Node):
             'output': ('', _descriptor(
                 "bag directory (path); '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the working "
                 'directory; an existing one is refused', S)),
-            'topics': ([], _descriptor(
+            # Declared by type: a [] default would make rclpy type it as a byte array.
+            'topics': (Parameter.Type.STRING_ARRAY, _descriptor(
                 'topic names to record (list of strings); [] with topic_regex empty = every '
                 'topic of the graph', ParameterType.PARAMETER_STRING_ARRAY)),
             'topic_regex': ('', _descriptor(
@@ -101,7 +110,8 @@ class RecorderNode(Node):
         }
         for name, (default, descriptor) in params.items():
             self.declare_parameter(name, default, descriptor)
-        p = {name: self.get_parameter(name).value for name in params}
+        p = {name: self._value(name) for name in params}
+        p['topics'] = p['topics'] or []
 
         if p['chunk_interval'] is None or not p['chunk_interval'] > 0:
             raise ConfigurationError(f"chunk_interval: must be > 0 s, got {p['chunk_interval']}")
