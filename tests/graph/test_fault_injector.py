@@ -229,7 +229,8 @@ def test_start_in_the_past_acts_from_now(injector):
     assert response.success, response.message
     assert 'requested start 1 s was before now' in response.message
     fault = {f.id: f for f in injector.listed()}[response.id]
-    assert before - 1.0 <= fault.start <= after  # the injector's clock may lag one message
+    # the injector's clock may lag one message; times are seconds from (sec, nanosec) stamps
+    assert before - 1.0 <= fault.start <= after + 1e-6
     assert fault.duration == 2.0
 
 

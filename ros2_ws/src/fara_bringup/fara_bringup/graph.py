@@ -10,10 +10,16 @@ and watches them through a probe node of its own:
 - `dead()` names a child that exited while the graph should run;
 - `stop()` ends every child within about 5 s (processes.stop_all) and frees the domain.
 
+Helpers for tests of a running graph: `publisher()` (the probe publishes, e.g. bad commands),
+`wait_for_diagnostic()` (a /diagnostics status by name), `by_step()` (messages keyed by the step
+of their stamp, resends dropped), `wait_until()`, `child_pids()` (a process's children, from
+the process table) and `pid_running()`.
+
 The processes are started as `python -m <module>` with this interpreter, so the graph runs from
 the venv without any environment set by hand.
 """
 import json
+import os
 import sys
 import threading
 import time
@@ -25,9 +31,10 @@ from rclpy.executors import SingleThreadedExecutor
 
 from fara_bringup.domain import graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, stop_all
+from diagnostic_msgs.msg import DiagnosticArray
 from ftc_interfaces.msg import DriverStatus
 from std_srvs.srv import Trigger
-from ftc_ros_common import qos
+from ftc_ros_common import qos, stamps
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,56 @@ def config_file(package, node_name):
     return Path(get_package_share_directory(package)) / 'config' / f'{node_name}.yaml'
 
 
+def by_step(messages, dt=0.002):
+    """{step k: the first message stamped t_k} of messages with a header (a state the driver
+    resent while it waited appears once)."""
+    dt_ns = stamps.period_ns(dt)
+    out = {}
+    for msg in list(messages):
+        out.setdefault(stamps.stamp_step(msg.header.stamp, dt_ns), msg)
+    return out
+
+
+def wait_until(condition, timeout, what, poll=0.02):
+    """The first true value of `condition()` within `timeout` s; TimeoutError says `what`."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'waited {timeout} s for {what}')
+        time.sleep(poll)
+
+
+def child_pids(pid):
+    """PIDs of the live processes whose parent is `pid` (Linux /proc)."""
+    children = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as fh:
+                stat = fh.read()
+        except OSError:
+            continue   # ended meanwhile
+        # pid (comm) state ppid ...: comm may hold spaces and parentheses, split after the last ')'
+        fields = stat[stat.rindex(')') + 2:].split()
+        if int(fields[1]) == pid and fields[0] != 'Z':
+            children.append(int(entry))
+    return sorted(children)
+
+
+def pid_running(pid):
+    """True while `pid` is a live process (an exited child not yet reaped counts as ended)."""
+    try:
+        with open(f'/proc/{pid}/stat') as fh:
+            stat = fh.read()
+    except OSError:
+        return False
+    return stat[stat.rindex(')') + 2:].split()[0] != 'Z'
+
+
 def parameter_argument(name, value):
     """`name:=value` for --ros-args -p. rcl parses the value as YAML; JSON is YAML, and a JSON
     string stays a string even when it looks like a number, a list or a mapping."""
@@ -77,11 +134,13 @@ def parameter_argument(name, value):
 
 @dataclass
 class GraphConfig:
-    """What to start. `params` maps a node key to parameter overrides of its YAML file."""
+    """What to start. `params` maps a node key to parameter overrides of its YAML file;
+    `params_files` maps a node key to a parameter file used instead of the package's."""
 
     clock_mode: str = 'lockstep'
     nodes: tuple = GRAPH_NODES
     params: dict = field(default_factory=dict)
+    params_files: dict = field(default_factory=dict)
     domain_id: int | None = None
     echo: bool = True            # print the children's lines, prefixed with their key
     autostart: bool = True       # False: the driver holds step 0 until begin() is called
@@ -140,8 +199,10 @@ class Graph:
         if spec.key == 'controller':
             params['wait_for_estimate'] = self.config.clock_mode == 'lockstep'
         params.update(self.config.params.get(spec.key, {}))
-        argv = [sys.executable, '-m', spec.module, '--ros-args',
-                '--params-file', str(config_file(spec.package, spec.node_name))]
+        params_file = self.config.params_files.get(spec.key) or config_file(spec.package,
+                                                                              spec.node_name)
+        argv = [sys.executable, '-m', spec.module, '--ros-args', '--params-file',
+                str(params_file)]
         for name, value in params.items():
             argv += ['-p', parameter_argument(name, value)]
         return argv
@@ -297,6 +358,23 @@ class Graph:
                 return found[0]
         finally:
             self.probe.destroy_subscription(sub)
+
+    def wait_for_diagnostic(self, name, predicate=lambda status: True, timeout=10.0):
+        """The first DiagnosticStatus named `name` on /diagnostics (from now on) satisfying
+        `predicate`; TimeoutError as wait_for_message."""
+        def matching(msg):
+            return [st for st in msg.status if st.name == name and predicate(st)]
+        msg = self.wait_for_message(DiagnosticArray, '/diagnostics', matching, timeout,
+                                    qos.DIAGNOSTICS)
+        return matching(msg)[0]
+
+    def publisher(self, msg_type, topic, qos_profile=qos.CONTROL, subscribers=1, timeout=10.0):
+        """A publisher of the probe on `topic`, returned once `subscribers` subscriptions are
+        matched (so that what it publishes next is received). It lives until the graph stops."""
+        pub = self.probe.create_publisher(msg_type, topic, qos_profile)
+        wait_until(lambda: pub.get_subscription_count() >= subscribers, timeout,
+                   f'{subscribers} subscription(s) on {topic}')
+        return pub
 
     def collect(self, msg_type, topic, qos_profile=qos.CONTROL, publishers=1, timeout=10.0):
         """A list that receives every message on `topic` until the graph stops; returns once

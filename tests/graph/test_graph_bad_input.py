@@ -1,0 +1,229 @@
+"""Bad input to the running graph: a clear error, the loop keeps stepping, nothing recorded is lost.
+
+- Torque commands the test publishes on /joint_torque_command (NaN, Inf, wrong length, unknown
+  joint): counted in DriverStatus.rejected_commands, named in the driver's /diagnostics
+  (last_rejection) and log, the loop steps on, and the recorder's bag holds every /joint_states
+  step the driver published.
+- Fault requests the injector must refuse, and SetController requests the controller must
+  refuse (unknown law, unknown preset, a preset whose sampled closed loop is unstable at 2 ms):
+  success false with the reason, nothing changed, the loop steps on. These share one graph.
+- Start-up: a node given a parameter set it cannot run with, or a malformed parameter file,
+  exits 2 with one line, no traceback.
+
+Theorem 2 (k3 > kappa) cannot be violated through the graph: the controller takes gain presets by
+name from ftc_core/presets/gains.yaml only (no preset-file parameter, no gain overrides), and both
+presets there satisfy it; its refusal is covered by tests/core/test_gains.py. The run-time
+refusal tested here is the other gain check of the same path, the sampled closed loop
+(Controller.check): paper_simulation is unstable at dt = 2 ms on this arm.
+"""
+import math
+import re
+
+import pytest
+from sensor_msgs.msg import JointState
+
+from fara_bringup.graph import by_step
+from ftc_interfaces.msg import ControllerState, FaultSpec
+from ftc_interfaces.srv import InjectFault, ListFaults, SetController
+from ftc_ros_common.stamps import period_ns, step_stamp
+
+NAMES = ['joint_1', 'joint_2', 'joint_3']
+DT_NS = period_ns(0.002)
+STEPS_AFTER = 100   # steps the loop must advance after a bad input (0.2 s of graph time)
+DRIVER_DIAG = 'fara_sim_driver: drive'
+
+
+def keeps_stepping(graph, what, steps=STEPS_AFTER):
+    """The driver steps `steps` further from now (DriverStatus.step)."""
+    k = graph.status.step
+    graph.wait_for_status(lambda s: s.step >= k + steps, 20,
+                          f'{steps} more steps after {what} (from step {k})')
+
+
+# -- torque commands, with the recorder ---------------------------------------------------------
+
+BAD_COMMANDS = [   # (case, names, effort, the driver's reason)
+    ('nan', NAMES, [0.0, math.nan, 0.0], 'non-finite effort'),
+    ('inf', NAMES, [math.inf, 0.0, 0.0], 'non-finite effort'),
+    ('wrong length', NAMES, [1.0, 2.0], 'expected 3 efforts, got 2'),
+    ('unknown joint', ['joint_1', 'joint_2', 'joint_9'], [0.0, 0.0, 0.0],
+     "unknown joint name(s) ['joint_9']"),
+]
+
+
+@pytest.mark.timeout(90)
+def test_invalid_torque_commands_are_rejected_and_nothing_recorded_is_lost(start_graph,
+                                                                           tmp_path):
+    bag = tmp_path / 'bag'
+    graph = start_graph(clock_mode='lockstep', autostart=False,
+                        nodes=('driver', 'observer', 'controller', 'injector', 'recorder'),
+                        # topic_regex: the recorder refuses -p topics:=[...] (its empty default
+                        # is typed BYTE_ARRAY by rclpy)
+                        params={'recorder': {'output': str(bag), 'topic_regex': '/joint_states'}})
+    graph.wait_ready(timeout=60)
+    recorder = graph.processes['recorder']
+    recorder.wait_for_line(r'recording /joint_states', 20)
+    bad = graph.publisher(JointState, '/joint_torque_command')
+    graph.begin()
+    keeps_stepping(graph, 'the start')
+    for case, names, effort, reason in BAD_COMMANDS:
+        before = graph.status
+        msg = JointState(name=names, effort=effort)
+        msg.header.stamp = step_stamp(before.step, DT_NS)
+        bad.publish(msg)
+        counted = graph.wait_for_status(
+            lambda s: s.rejected_commands > before.rejected_commands, 10,
+            f'the {case} command counted as rejected')
+        assert counted.rejected_commands == before.rejected_commands + 1, case
+        keeps_stepping(graph, f'the {case} command')
+        status = graph.wait_for_diagnostic(
+            DRIVER_DIAG, lambda st: reason in dict((v.key, v.value) for v in st.values)
+            .get('last_rejection', ''), timeout=15)
+        values = {v.key: v.value for v in status.values}
+        assert values['rejected_commands'] == str(counted.rejected_commands), values
+    assert graph.status.rejected_commands == len(BAD_COMMANDS)
+    graph.processes['driver'].wait_for_line(r'command rejected \(', 5)
+
+    # Stop the driver (the source of every step), then let the recorder take every message.
+    driver = graph.processes['driver']
+    assert driver.stop() == 0
+    summary = driver.wait_for_line(r'run summary \(lockstep\): \d+ steps', 5)
+    last = int(re.search(r'(\d+) steps', summary).group(1))
+    graph.wait_for_diagnostic(
+        'ftc_recorder: bag', lambda st: int(dict((v.key, v.value) for v in st.values)
+                                            ['messages']) >= last + 1, timeout=15)
+    assert recorder.stop() == 0
+    recorder.wait_for_line(r'bag .* closed: \d+ messages', 5)
+
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as reader:
+        states = [reader.deserialize(raw, con.msgtype)
+                  for con, _t, raw in reader.messages()
+                  if con.topic == '/joint_states']
+    steps = by_step(states)
+    resent = len(states) - len(steps)
+    print(f'\n{len(BAD_COMMANDS)} bad commands rejected; driver published steps 0..{last}; bag: '
+          f'{len(states)} /joint_states, {len(steps)} distinct steps ({resent} resent copies)')
+    assert sorted(steps) == list(range(last + 1)), 'a step is missing from the bag'
+
+
+# -- requests refused by the running graph (one graph for the module) ---------------------------
+
+@pytest.fixture(scope='module')
+def graph(start_module_graph):
+    graph = start_module_graph(clock_mode='lockstep')
+    graph.wait_ready(timeout=60)
+    return graph
+
+
+def fault(**fields):
+    spec = dict(joint='joint_2', kind='bias', profile='constant', amplitude=5.0, start=0.0,
+                duration=1.0)
+    spec.update(fields)
+    return FaultSpec(**spec)
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize('request_fault, needle', [
+    (fault(joint='joint_7'), 'joint_7'),
+    (fault(kind='loss_of_effectiveness', amplitude=1.5), '[-1, 1]'),
+    (fault(amplitude=math.nan), 'amplitude must be finite'),
+    (fault(duration=-1.0), 'duration must be >= 0'),
+    (fault(kind='short_circuit'), "unknown fault kind 'short_circuit'"),
+], ids=['unknown joint', 'rho out of range', 'nan amplitude', 'negative duration',
+        'unknown kind'])
+def test_invalid_fault_request_is_refused_with_a_message(graph, request_fault, needle):
+    response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
+                                  InjectFault.Request(fault=request_fault))
+    print(f'\nrefused: {response.message}')
+    assert not response.success and response.id == 0
+    assert needle in response.message, response.message
+    held = graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
+                              ListFaults.Request()).faults
+    assert list(held) == [], f'a refused request changed the set: {held}'
+    keeps_stepping(graph, 'the refused request')
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize('law, preset, needle', [
+    ('bang_bang', '', "unknown controller 'bang_bang'"),
+    ('aftc_smc', 'no_such_preset', "no preset 'no_such_preset'"),
+    ('aftc_ssmc', 'paper_simulation', 'sampled closed loop unstable at dt = 0.002 s'),
+], ids=['unknown law', 'unknown preset', 'unstable gain set'])
+def test_refused_controller_switch_changes_nothing(graph, law, preset, needle):
+    response = graph.call_service(SetController, '/ftc_controller/set_controller',
+                                  SetController.Request(law=law, preset=preset))
+    print(f'\nrefused: {response.message}')
+    assert not response.success
+    assert needle in response.message, response.message
+    k = graph.status.step
+    state = graph.wait_for_message(ControllerState, '/ftc/controller_state',
+                                   lambda m: m.step > k + 10, timeout=10)
+    assert state.law == 'aftc_ssmc'
+    keeps_stepping(graph, 'the refused switch')
+
+
+# -- start-up --------------------------------------------------------------------------------------
+
+def config_line(process, key):
+    lines = process.output().splitlines()
+    assert not [ln for ln in lines if 'Traceback' in ln], process.output()
+    errors = [ln for ln in lines if re.match(rf'{key}: (configuration error|invalid ROS '
+                                             r'arguments or parameter file): ', ln)]
+    assert len(errors) == 1, process.output()
+    return errors[0]
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize('key, params, needle', [
+    ('ftc_controller', {'controller': {'preset': 'paper_simulation'}},
+     'sampled closed loop unstable'),
+    ('ftc_controller', {'controller': {'preset': 'no_such_preset'}}, "no preset 'no_such_preset'"),
+    ('ftc_controller', {'controller': {'controller': 'bang_bang'}}, 'bang_bang'),
+    ('ftc_observer', {'observer': {'eso.alpha': [1.0, 1.0, 2.0]}}, 'Hurwitz'),
+    ('fara_sim_driver', {'driver': {'lockstep_watchdog_timeout': -1.0}},
+     'lockstep_watchdog_timeout: must be finite and > 0 s'),
+], ids=['unstable preset', 'unknown preset', 'unknown law', 'non-Hurwitz ESO override',
+        'negative watchdog timeout'])
+def test_node_refusing_its_parameters_exits_2_with_one_line(start_graph, key, params, needle):
+    node = next(iter(params))
+    graph = start_graph(nodes=(node,), params=params)
+    graph.expected_exit_codes[node] = 2
+    process = graph.processes[node]
+    assert process.popen.wait(30) == 2, process.output()
+    line = config_line(process, key)
+    print(f'\n{line}')
+    assert needle in line
+
+
+MALFORMED = {
+    'yaml syntax': 'fara_sim_driver:\n  ros__parameters:\n    dt: [0.002\n',
+    'not a node mapping': '- just\n- a list\n',
+}
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize('case', sorted(MALFORMED))
+def test_malformed_parameter_file_exits_2_with_one_line(start_graph, tmp_path, case):
+    path = tmp_path / 'fara_sim_driver.yaml'
+    path.write_text(MALFORMED[case])
+    graph = start_graph(nodes=('driver',), params_files={'driver': str(path)})
+    graph.expected_exit_codes['driver'] = 2
+    process = graph.processes['driver']
+    assert process.popen.wait(30) == 2, process.output()
+    line = config_line(process, 'fara_sim_driver')
+    print(f'\n{line}')
+    assert 'invalid ROS arguments or parameter file' in line
+
+
+@pytest.mark.timeout(60)
+def test_unknown_parameter_in_a_file_exits_2_naming_it(start_graph, tmp_path):
+    path = tmp_path / 'ftc_controller.yaml'
+    path.write_text('ftc_controller:\n  ros__parameters:\n    contoller: aftc_smc\n')
+    graph = start_graph(nodes=('controller',), params_files={'controller': str(path)})
+    graph.expected_exit_codes['controller'] = 2
+    process = graph.processes['controller']
+    assert process.popen.wait(30) == 2, process.output()
+    line = config_line(process, 'ftc_controller')
+    print(f'\n{line}')
+    assert 'unknown parameter(s) contoller' in line
