@@ -155,3 +155,15 @@ def test_real_robot_model_paper_experiment():
 def test_configuration_grid():
     grid = configuration_grid([-1.0, 0.0], [1.0, 2.0], points=3)
     assert len(grid) == 9 and np.allclose(grid[0], [-1, 0]) and np.allclose(grid[-1], [1, 2])
+
+
+def test_unreadable_or_malformed_presets_file_is_a_gain_error(tmp_path):
+    with pytest.raises(GainError, match='cannot read the presets file'):
+        load_preset('x', path=tmp_path / 'missing.yaml')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('a: [unclosed\n')
+    with pytest.raises(GainError, match='not valid YAML'):
+        load_preset('x', path=bad)
+    bad.write_text('- a list\n')
+    with pytest.raises(GainError, match='must map preset names'):
+        load_preset('x', path=bad)

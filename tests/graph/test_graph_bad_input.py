@@ -16,13 +16,16 @@ presets there satisfy it; its refusal is covered by tests/core/test_gains.py. Th
 refusal tested here is the other gain check of the same path, the sampled closed loop
 (Controller.check): paper_simulation is unstable at dt = 2 ms on this arm.
 """
+import copy
 import math
 import re
 
 import pytest
+import yaml
 from sensor_msgs.msg import JointState
 
 from fara_bringup.graph import by_step
+from ftc_core.gains import PRESETS_FILE
 from ftc_interfaces.msg import ControllerState, FaultSpec
 from ftc_interfaces.srv import InjectFault, ListFaults, SetController
 from ftc_ros_common.stamps import period_ns, step_stamp
@@ -227,3 +230,41 @@ def test_unknown_parameter_in_a_file_exits_2_naming_it(start_graph, tmp_path):
     line = config_line(process, 'ftc_controller')
     print(f'\n{line}')
     assert 'unknown parameter(s) contoller' in line
+
+
+def theorem2_violating_presets(tmp_path):
+    """The project's presets plus one whose AFTC-SSMC gains have k3 <= kappa (Theorem 2)."""
+    presets = yaml.safe_load(PRESETS_FILE.read_text())
+    bad = copy.deepcopy(presets['paper_experiment'])
+    bad['controllers']['aftc_ssmc']['kappa'] = 40.0      # k3 = 30
+    presets['theorem2_violated'] = bad
+    path = tmp_path / 'gains.yaml'
+    path.write_text(yaml.safe_dump(presets))
+    return path
+
+
+@pytest.mark.timeout(60)
+def test_gain_set_violating_theorem_2_is_refused_at_start_up(start_graph, tmp_path):
+    path = theorem2_violating_presets(tmp_path)
+    graph = start_graph(nodes=('controller',), params={'controller': {
+        'presets_file': str(path), 'preset': 'theorem2_violated', 'controller': 'aftc_ssmc'}})
+    graph.expected_exit_codes['controller'] = 2
+    process = graph.processes['controller']
+    assert process.popen.wait(30) == 2, process.output()
+    line = config_line(process, 'ftc_controller')
+    print(f'\n{line}')
+    assert 'Theorem 2: k3 > kappa' in line
+
+
+@pytest.mark.timeout(90)
+def test_gain_set_violating_theorem_2_is_refused_at_run_time(start_graph, tmp_path):
+    path = theorem2_violating_presets(tmp_path)
+    graph = start_graph(clock_mode='lockstep', params={'controller': {'presets_file': str(path)}})
+    graph.wait_ready(timeout=60)
+    response = graph.call_service(SetController, '/ftc_controller/set_controller',
+                                  SetController.Request(law='aftc_ssmc',
+                                                        preset='theorem2_violated'))
+    print(f'\nrefused: {response.message}')
+    assert not response.success
+    assert 'Theorem 2: k3 > kappa' in response.message
+    keeps_stepping(graph, 'the refused gain set')

@@ -38,7 +38,7 @@ from sensor_msgs.msg import JointState
 
 from ftc_core.control_laws import LAWS
 from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, Controller
-from ftc_core.gains import GainError, load_preset
+from ftc_core.gains import PRESETS_FILE, GainError, load_preset
 from ftc_core.robot_model import load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 from ftc_interfaces.msg import ControllerState, FaultEstimate
@@ -70,8 +70,11 @@ class ControllerNode(rclpy.node.Node):
             S, 'control law: pftc_smc | aftc_smc | aftc_ssmc (changeable at run time, '
             'bumpless)', read_only=False)).value
         preset_name = self.declare_parameter('preset', 'paper_experiment', _descriptor(
-            S, 'gain preset of ftc_core/presets/gains.yaml (changeable at run time, bumpless)',
+            S, 'gain preset of the presets file (changeable at run time, bumpless)',
             read_only=False)).value
+        self.presets_file = self.declare_parameter('presets_file', str(PRESETS_FILE), _descriptor(
+            S, 'YAML file of gain presets (schema: ftc_core/presets/gains.yaml); default: '
+            "the project's presets")).value
         trajectory_name = self.declare_parameter('trajectory', 'paper_experiment', _descriptor(
             S, f'desired trajectory preset: {" | ".join(TRAJECTORY_PRESETS)} (rad, t in s of '
             'graph time)')).value
@@ -164,7 +167,7 @@ class ControllerNode(rclpy.node.Node):
 
     def _load_preset(self, name, error=GainError):
         try:
-            return load_preset(name, self.n)
+            return load_preset(name, self.n, path=self.presets_file)
         except GainError as err:
             raise error(f'parameter preset = {name!r}: {err}') from None
 

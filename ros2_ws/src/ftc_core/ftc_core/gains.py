@@ -143,8 +143,15 @@ class GainPreset:
 
 def load_preset(name, n=3, path=PRESETS_FILE):
     """Load and statically validate preset `name` from the YAML file (schema at its top)."""
-    with open(path, encoding='utf-8') as fh:
-        presets = yaml.safe_load(fh)
+    try:
+        with open(path, encoding='utf-8') as fh:
+            presets = yaml.safe_load(fh)
+    except OSError as err:
+        raise GainError(f'cannot read the presets file {path}: {err.strerror}') from None
+    except yaml.YAMLError as err:
+        raise GainError(f'presets file {path} is not valid YAML: {err}') from None
+    if not isinstance(presets, dict):
+        raise GainError(f'presets file {path} must map preset names to presets')
     if name not in presets:
         raise GainError(f'no preset {name!r} in {path}; have {sorted(presets)}')
     entry = presets[name]

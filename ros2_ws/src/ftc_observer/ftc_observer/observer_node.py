@@ -23,7 +23,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from sensor_msgs.msg import JointState
 
 from ftc_core.fault_observer import FaultObserver
-from ftc_core.gains import DetectionSettings, EsoGains, GainError, load_preset
+from ftc_core.gains import PRESETS_FILE, DetectionSettings, EsoGains, GainError, load_preset
 from ftc_core.robot_model import load_robot
 from ftc_interfaces.msg import FaultEstimate
 from ftc_ros_common import diagnostics, qos, stamps
@@ -71,9 +71,15 @@ class ObserverNode(rclpy.node.Node):
         preset_name = self.declare_parameter(
             'preset', 'paper_experiment',
             ParameterDescriptor(type=ParameterType.PARAMETER_STRING, read_only=True,
-                                description='gain preset of ftc_core/presets/gains.yaml whose '
-                                'eso and detection sections are used (paper_experiment, '
+                                description='gain preset of the presets file whose eso and '
+                                'detection sections are used (paper_experiment, '
                                 'paper_simulation)')).value
+        presets_file = self.declare_parameter(
+            'presets_file', str(PRESETS_FILE),
+            ParameterDescriptor(type=ParameterType.PARAMETER_STRING, read_only=True,
+                                description='YAML file of gain presets (schema: '
+                                "ftc_core/presets/gains.yaml); default: the project's presets")
+        ).value
         dt = self.declare_parameter(
             'dt', 0.002,
             ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE, read_only=True,
@@ -85,7 +91,7 @@ class ObserverNode(rclpy.node.Node):
             raise ConfigurationError(f'parameter dt = {dt}: {err}') from None
         self.dt = self.dt_ns / stamps.NS_PER_S
         try:
-            preset = load_preset(preset_name, n)
+            preset = load_preset(preset_name, n, path=presets_file)
         except GainError as err:
             raise ConfigurationError(f'parameter preset = {preset_name!r}: {err}') from None
         sections = {'eso': dict(alpha=preset.eso.alpha, eps=preset.eso.eps, v=preset.eso.v),
