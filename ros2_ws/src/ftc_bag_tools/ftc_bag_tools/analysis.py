@@ -111,14 +111,6 @@ def compare(results):
     return out
 
 
-def _cell(value):
-    if value is None:
-        return '-'
-    if isinstance(value, bool):
-        return 'yes' if value else 'no'
-    return f'{value:.4g}'
-
-
 def _table(rows):
     widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]
     lines = ['  '.join(cell.ljust(w) if c < 2 else cell.rjust(w)
@@ -148,7 +140,8 @@ def format_comparison(entry):
     names = list(entry['joints'])
     rows = [['metric (ratio)', 'unit', *names]]
     keys = [key for key, _, _ in metrics.ROWS if key != 'false_alarm']
-    rows += [[LABELS[key], '-', *(_cell(entry['joints'][n].get(key)) for n in names)]
+    cell = metrics.format_value
+    rows += [[LABELS[key], '-', *(cell(entry['joints'][n].get(key)) for n in names)]
              for key in keys]
     return '\n'.join([f"== comparison {entry['label']} (< 1: smaller in the later bag)"]
                      + _table(rows))

@@ -89,7 +89,8 @@ def compute(record, settle=DEFAULT_SETTLE):
     }
 
 
-def _cell(value):
+def format_value(value):
+    """A metric value as table text: '-' when absent, yes/no, else 4 significant digits."""
     if value is None:
         return '-'
     if isinstance(value, bool):
@@ -106,7 +107,7 @@ def format_table(metrics):
               f"settle: {metrics['settle']:g} s   "
               f"isolated joint: {metrics['isolated_joint'] or '-'}")
     rows = [['metric', 'unit', *names]]
-    rows += [[label, unit, *(_cell(metrics['joints'][name][key]) for name in names)]
+    rows += [[label, unit, *(format_value(metrics['joints'][name][key]) for name in names)]
              for key, label, unit in _ROWS]
     widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]
     lines = ['  '.join(cell.ljust(w) if c < 2 else cell.rjust(w)
