@@ -11,8 +11,8 @@ Clock modes (parameter `clock_mode`):
 - lockstep: no thread of its own. The subscription callback applies the valid command answering
   state k, integrates [t_k, t_{k+1}) and publishes state k+1 at once. While it waits, a steady
   timer republishes state k every `resend_period`; after the first command a steady watchdog
-  timer of period dt (restarted at every step) counts wall periods of waiting; after
-  `lockstep_watchdog_timeout` of them the brakes engage and the same timer steps the plant every dt of
+  timer of period dt measures the wall time waited for the current step's command; after
+  `lockstep_watchdog_timeout` the brakes engage and the same timer steps the plant every dt of
   wall time with the brakes on, until a valid command for the current step releases them.
 - realtime: a loop thread ticks on absolute CLOCK_MONOTONIC deadlines every dt (clock_nanosleep
   with TIMER_ABSTIME through ctypes: Python 3.11 has no time.clock_nanosleep). The subscription
@@ -208,9 +208,10 @@ class DriverNode(Node):
         if not (math.isfinite(timeout) and timeout > 0.0):
             raise ConfigurationError(f'lockstep_watchdog_timeout: must be finite and > 0 s, got '
                                      f'{timeout}')
-        if self._mode == 'lockstep':
-            # The lockstep watchdog counts wall periods of dt spent waiting.
-            cycles = max(1, math.ceil(timeout / self._dt - 1e-9))
+        # Lockstep: the brakes engage once the wait for the current step's command has lasted
+        # this long on the monotonic clock (measured, not counted in timer ticks, which a busy
+        # executor delivers late).
+        self._lockstep_timeout_ns = round(timeout * 1e9)
         self._resend_period = self._param('resend_period')
         if not (math.isfinite(self._resend_period) and self._resend_period > 0.0):
             raise ConfigurationError(f'resend_period: must be finite and > 0 s, got '
@@ -234,6 +235,7 @@ class DriverNode(Node):
         self._step = 0                  # the step whose state is published (the current state)
         self._started = False           # a valid command for step 0 has arrived
         self._finished = False          # the run reached `duration`; no more steps
+        self._waiting_since_ns = 0      # lockstep: when the wait for the current command began
         self._failed = None             # reason the plant cannot go on (diverged), or None
         self._held = np.zeros(n)        # the command applied (held) over the next period
         self._applied_step = -1         # step of the command last applied
@@ -363,6 +365,7 @@ class DriverNode(Node):
         self._timing.tick(None, True)
         if not self._started:
             self._started = True
+            self._watchdog_timer.reset()     # the watchdog runs from the first command on
         if self._drive.brakes:
             self.get_logger().info(f'valid command for step {self._step}: brakes released after '
                                    f'{self._braked_steps} braked steps')
@@ -370,25 +373,25 @@ class DriverNode(Node):
         self._watchdog.cycle(True)
         self._held = tau
         self._applied_step = self._step
-        self._advance(latency=latency)
-        self._watchdog_timer.reset()    # restart the count of wall periods of waiting
+        self._advance(False, latency=latency)
+        self._waiting_since_ns = time.monotonic_ns()   # the wait for the next command starts
 
     def _on_watchdog_period(self):
         """A wall period dt passed with no valid command for the current state (lockstep)."""
         if not self._started or self._failed or self._finished:
             return
-        if not self._watchdog.cycle(False):
-            return
         if not self._drive.brakes:
+            waited = time.monotonic_ns() - self._waiting_since_ns
+            if waited < self._lockstep_timeout_ns:
+                return
             self.get_logger().warning(
-                f'no valid command for step {self._step} within {self._watchdog.limit} periods '
-                f'({self._watchdog.limit * self._dt * 1e3:g} ms of wall time): brakes engaged; '
-                'stepping on the wall clock until a valid command arrives')
+                f'no valid command for step {self._step} within {waited / 1e6:.0f} ms of wall '
+                'time: brakes engaged; stepping on the wall clock until a valid command arrives')
         self._braked_steps += 1
         self._late += 1
         self._missed += 1
         self._timing.tick(None, False)
-        self._advance(late=True)
+        self._advance(True, late=True)
 
     def _republish(self):
         """Publish the current step's clock, states and status again (the driver waits on it)."""
@@ -473,7 +476,7 @@ class DriverNode(Node):
             period = None if previous is None else (now - previous) / 1e9
             previous = now
             self._timing.tick(period, got)
-            self._advance(late=not got, latency=latency, period=period or 0.0, brakes=brakes)
+            self._advance(brakes, late=not got, latency=latency, period=period or 0.0)
             deadline += dt_ns
             behind = time.monotonic_ns() - deadline
             if behind > dt_ns:    # a whole period lost: skip to the next grid point
@@ -485,11 +488,11 @@ class DriverNode(Node):
 
     # -- one step ----------------------------------------------------------------------------------
 
-    def _advance(self, late=False, latency=math.nan, period=0.0, brakes=None):
-        """Integrate the current period with the held command, then publish the next state."""
+    def _advance(self, brakes, late=False, latency=math.nan, period=0.0):
+        """Integrate the current period with the held command (brakes engaged or not), then
+        publish the next state."""
         drive = self._drive
-        drive.brakes = self._watchdog.missed_in_a_row >= self._watchdog.limit \
-            if brakes is None else brakes
+        drive.brakes = brakes
         try:
             drive.apply(self._held)
         except (ValueError, OverflowError) as err:
@@ -558,8 +561,9 @@ class DriverNode(Node):
         if self._failed:
             return DiagnosticStatus.ERROR, f'plant stopped: {self._failed}'
         if drive.brakes:
-            return (DiagnosticStatus.ERROR, f'brakes engaged: no valid command for '
-                    f'{self._watchdog.limit} periods or more')
+            limit = (f'{self._watchdog.limit} periods' if self._mode == 'realtime' else
+                     f'{self._lockstep_timeout_ns / 1e9:g} s')
+            return DiagnosticStatus.ERROR, f'brakes engaged: no valid command for {limit} or more'
         if drive.at_limit.any():
             hit = ', '.join(names[j] for j in np.flatnonzero(drive.at_limit))
             return DiagnosticStatus.ERROR, f'position limit hit: {hit}'
