@@ -8,16 +8,22 @@
   default executor per wake-up (docs/performance.md). Its `spin()` does not return when rclpy's
   signal handlers shut the context down on SIGINT or SIGTERM (the process then spins at 100 % CPU
   for ever, seen with rclpy 7.1.6), so the loop is `spin_once` with a timeout.
-- SIGINT and SIGTERM only set a flag that the loop checks between callbacks: rclpy's own handlers
-  would shut the context down under a running callback, whose next publish then fails.
+- The executor spins in a thread of its own; the main thread waits for SIGINT or SIGTERM, which
+  only set a flag that the spin loop checks between callbacks (rclpy's own handlers would shut
+  the context down under a running callback, whose next publish then fails). Keeping the main
+  thread in Python means a signal is handled at once whatever the executor does; if the executor
+  has not come back STOP_TIMEOUT s later, the process leaves with exit code 3 instead of hanging.
 - After set-up, `gc.collect(); gc.freeze()` moves every object made so far out of the garbage
   collector's reach, which removes the 10-20 ms full-collection pauses seen in 500 Hz nodes.
 - SIGINT and SIGTERM end the process with exit code 0 after the node is destroyed, within the
-  spin timeout (0.1 s) plus the callback that runs.
+  spin timeout (0.1 s) plus the callback that runs. A callback that raises ends the process with
+  its traceback (exit code 1).
 """
 import gc
+import os
 import signal
 import sys
+import threading
 
 import rclpy
 import rclpy.logging
@@ -27,6 +33,8 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 EXIT_CONFIGURATION = 2
+EXIT_STUCK = 3
+STOP_TIMEOUT = 2.0  # s the executor may take to finish its callback after SIGINT/SIGTERM
 
 
 class ConfigurationError(Exception):
@@ -66,19 +74,37 @@ def run(node_class, args=None, name=None):
         rclpy.try_shutdown()
         print(f'{prog}: configuration error: {_first_line(err)}', file=sys.stderr)
         sys.exit(EXIT_CONFIGURATION)
-    stop = []
+    stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.append(signum))
+        signal.signal(sig, lambda signum, frame: stop.set())
     executor = EventsExecutor()
     executor.add_node(node)
+    failure = []
+
+    def spin():
+        try:
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+        except ExternalShutdownException:
+            pass
+        except BaseException as err:  # a callback raised: end the process with its traceback
+            failure.append(err)
+        finally:
+            stop.set()
+
     gc.collect()
     gc.freeze()
-    try:
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spinner = threading.Thread(target=spin, name='executor', daemon=True)
+    spinner.start()
+    stop.wait()
+    spinner.join(STOP_TIMEOUT)
+    if spinner.is_alive():
+        # The executor did not come back from a callback or a wait: leave rather than hang.
+        print(f'{prog}: executor still busy {STOP_TIMEOUT} s after the stop request; exiting '
+              'without a clean shutdown', file=sys.stderr, flush=True)
+        os._exit(EXIT_STUCK)
+    executor.remove_node(node)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    if failure:
+        raise failure[0]
