@@ -134,6 +134,15 @@ class GraphSide:
         assert done.wait(timeout), f'{name} did not answer within {timeout} s'
         return future.result()
 
+    def wait_injector_time(self, at_least):
+        """Until the injector's own clock (the stamp of its /diagnostics, graph time) has
+        reached `at_least` s: its time source has received our /clock."""
+        def reached():
+            with self._lock:
+                return any(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec >= at_least
+                           for m in self.diagnostics)
+        wait_for(reached, what=f'the injector clock at {at_least} s')
+
     def inject(self, **fields):
         return self.call('inject_fault', InjectFault.Request(fault=FaultSpec(**fields)))
 
@@ -223,6 +232,7 @@ def test_valid_bias_fault_is_accepted_and_listed(injector):
 
 
 def test_start_in_the_past_acts_from_now(injector):
+    injector.wait_injector_time(CLOCK_START)
     before = injector.clock_now()
     response = injector.inject(joint='joint_1', kind='total_failure', start=1.0, duration=2.0)
     after = injector.clock_now()
