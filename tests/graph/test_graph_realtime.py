@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-IN_TIME_SHARE = 0.25  # of the periods; measured 68 % with load average 6 (other jobs running)
+IN_TIME_SHARE = 0.05  # of the periods: loose on purpose; runs here closed 19-68 %, a broken loop 0 %
 RUN = 3.0             # s
 
 
