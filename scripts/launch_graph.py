@@ -1,8 +1,15 @@
 #!/usr/bin/env python3
-"""Start the FARA-AT2 FTC graph: driver, observer, controller and fault injector, one process each.
+"""Start the FARA-AT2 FTC graph: driver, observer, controller and fault injector.
 
     .venv/bin/python scripts/launch_graph.py [--controller aftc_ssmc] [--preset paper_experiment]
         [--clock lockstep|realtime] [--duration S] [--scenario NAME|FILE] [--domain N]
+        [--composed] [--fifo]
+
+Each node runs in a process of its own, or, with --composed, all of them in one container
+process under one executor (fara_bringup.container, as a ROS 2 component container runs
+components). --fifo runs the driver and the controller (or the container) with SCHED_FIFO
+(`chrt -f 50`; needs root or CAP_SYS_NICE), which a real-time loop on a loaded machine needs
+(docs/performance.md).
 
 The graph runs on a private ROS_DOMAIN_ID (one is reserved unless --domain is given) with
 discovery kept on localhost; the launcher prints the domain, waits until every node is up and the
@@ -17,7 +24,7 @@ import tempfile
 import threading
 import time
 
-from fara_bringup.graph import Graph, GraphConfig
+from fara_bringup.graph import Graph, GraphConfig, fifo_prefix
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.control_laws import LAWS
 from ftc_core.scenario import ScenarioError, load_scenario
@@ -37,6 +44,10 @@ def parse_args(argv):
                         help="graph seconds to run (default: the scenario's; 0 = until Ctrl-C); "
                         'the driver stops stepping exactly there')
     parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free private one)')
+    parser.add_argument('--composed', action='store_true',
+                        help='run every node in one process under one executor')
+    parser.add_argument('--fifo', action='store_true',
+                        help='run the driver and the controller with SCHED_FIFO (chrt -f 50)')
     parser.add_argument('--ready-timeout', type=float, default=60.0,
                         help='seconds to wait for the graph to come up (default 60)')
     return parser.parse_args(argv)
@@ -54,7 +65,8 @@ def main(argv=None):
     params = graph_parameters(scenario, controller, preset=args.preset, workdir=workdir.name)
     params['driver']['duration'] = duration
     graph = Graph(GraphConfig(clock_mode=args.clock, params=params, domain_id=args.domain,
-                              autostart=False))
+                              autostart=False, composed=args.composed,
+                              prefix=fifo_prefix(args.composed) if args.fifo else {}))
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -62,7 +74,8 @@ def main(argv=None):
 
     graph.start()
     print(f'launch_graph: ROS_DOMAIN_ID={graph.domain.id}, scenario {scenario.name}, '
-          f'{controller}, {args.clock}', flush=True)
+          f'{controller}, {args.clock}{", composed" if args.composed else ""}'
+          f'{", SCHED_FIFO" if args.fifo else ""}', flush=True)
     died = None
     try:
         graph.wait_ready(args.ready_timeout)

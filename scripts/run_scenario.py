@@ -3,12 +3,15 @@
 
     .venv/bin/python scripts/run_scenario.py SCENARIO [--controller LAW [LAW ...]]
         [--clock lockstep|realtime] [--out DIR] [--variant LABEL] [--domain N]
+        [--composed] [--fifo]
 
 For each controller (default: every law the scenario compares) the graph is started with the
 recorder on a private ROS domain; the scenario's faults are applied through the injector's
 InjectFault service before the run begins; the run lasts exactly the scenario's duration of graph
 time (the driver stops there), with a progress bar; then every process is stopped (the recorder
 finalises the bag) and the bags are analysed and compared. Bags go to DIR/<scenario>_<law>/.
+--composed runs every node, the recorder included, in one process (scripts/launch_graph.py);
+--fifo runs the driver and the controller (or that process) with SCHED_FIFO.
 """
 import argparse
 import json
@@ -22,7 +25,7 @@ from pathlib import Path
 
 import yaml
 
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
+from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig, fifo_prefix
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.analysis import analyze, compare, format_report
 from ftc_bag_tools.bag_reader import read_bag
@@ -47,6 +50,10 @@ def parse_args(argv):
     parser.add_argument('--variant', help='variant label of the scenario, if it has variants')
     parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free private one)')
     parser.add_argument('--plot', metavar='DIR', help='write the figures of the runs to DIR')
+    parser.add_argument('--composed', action='store_true',
+                        help='run every node in one process under one executor')
+    parser.add_argument('--fifo', action='store_true',
+                        help='run the driver and the controller with SCHED_FIFO (chrt -f 50)')
     parser.add_argument('--quiet', action='store_true', help="do not echo the nodes' logs")
     return parser.parse_args(argv)
 
@@ -104,7 +111,7 @@ class Progress:
             sys.stderr.write('\n')
 
 
-def run_one(scenario, law, clock_mode, bag, domain, echo, stop):
+def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=False):
     """One recorded run of `law`; returns the exit codes of the nodes."""
     with tempfile.TemporaryDirectory(prefix='run_scenario_') as workdir:
         params = graph_parameters(scenario, law, workdir=workdir)
@@ -113,7 +120,8 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop):
         params['recorder'] = {'output': str(bag),
                               'metadata': json.dumps(run_metadata(scenario, law, clock_mode))}
         graph = Graph(GraphConfig(clock_mode=clock_mode, params=params, domain_id=domain,
-                                  nodes=GRAPH_NODES + ('recorder',), autostart=False, echo=echo))
+                                  nodes=GRAPH_NODES + ('recorder',), autostart=False, echo=echo,
+                                  composed=composed, prefix=fifo_prefix(composed) if fifo else {}))
         graph.start()
         try:
             graph.wait_ready(timeout=60)
@@ -168,7 +176,8 @@ def main(argv=None):
         print(f'run_scenario: {scenario.name} with {law}, {args.clock}, '
               f'{scenario.duration:g} s -> {bag}', flush=True)
         try:
-            codes = run_one(scenario, law, args.clock, bag, args.domain, not args.quiet, stop)
+            codes = run_one(scenario, law, args.clock, bag, args.domain, not args.quiet, stop,
+                            args.composed, args.fifo)
         except (RuntimeError, TimeoutError) as err:
             sys.exit(f'run_scenario: {law}: {err}')
         if any(code != 0 for code in codes.values()):

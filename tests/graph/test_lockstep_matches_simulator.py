@@ -1,5 +1,7 @@
 """The graph in lockstep and the offline simulator, given the same scenario, follow the same
-trajectory (issue: the node graph, "Proof"): the same core components, the same step order."""
+trajectory (issue: the node graph, "Proof"): the same core components, the same step order;
+and so does the composed graph, every node in one process (issue: performance, "the same
+results as the separate processes")."""
 import dataclasses
 
 import numpy as np
@@ -22,12 +24,16 @@ def short_experiment(tmp_path):
     return dataclasses.replace(base, duration=DURATION, faults=faults, faults_label='custom')
 
 
-@pytest.mark.parametrize('law', ['aftc_smc', 'aftc_ssmc'])
-def test_lockstep_graph_reproduces_the_offline_simulator(start_graph, tmp_path, law):
+@pytest.mark.parametrize('law, composed', [('aftc_smc', False), ('aftc_ssmc', False),
+                                           ('aftc_ssmc', True)],
+                         ids=['aftc_smc', 'aftc_ssmc', 'aftc_ssmc-composed'])
+def test_lockstep_graph_reproduces_the_offline_simulator(start_graph, tmp_path, law, composed):
     scenario = short_experiment(tmp_path)
     params = graph_parameters(scenario, law, workdir=tmp_path)
     params['driver']['duration'] = DURATION
-    graph = start_graph(clock_mode='lockstep', params=params, autostart=False)
+    graph = start_graph(clock_mode='lockstep', params=params, autostart=False, composed=composed)
+    if composed:
+        assert list(graph.processes) == ['container']
     graph.wait_ready(timeout=60)
     true_states = graph.collect(JointState, '/sim/true_joint_states')
     graph.begin()

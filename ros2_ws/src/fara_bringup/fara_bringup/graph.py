@@ -1,8 +1,9 @@
-"""Bring up the FARA-AT2 FTC graph as separate processes: the plain-Python launch file.
+"""Bring up the FARA-AT2 FTC graph: the plain-Python launch file.
 
 `Graph` starts the nodes (driver, observer, controller, fault injector) as child processes with
-their parameter files and overrides, on a private ROS domain with discovery kept on this machine,
-and watches them through a probe node of its own:
+their parameter files and overrides, one process per node, or all of them in one container
+process (`composed`, fara_bringup.container, as ROS 2 component containers do), on a private
+ROS domain with discovery kept on this machine, and watches them through a probe node of its own:
 
 - `wait_ready()` returns once every node is discovered, the services are available and the first
   closed-loop step has happened (the driver has stepped past step 0), the equivalent of
@@ -43,16 +44,28 @@ class NodeSpec:
     package: str
     module: str
     node_name: str
+    node_class: str   # the class in `module`, what the composed container loads
+
+    @property
+    def plugin(self):
+        return f'{self.module}:{self.node_class}'
 
 
 NODES = (
-    NodeSpec('driver', 'fara_sim_driver', 'fara_sim_driver.driver_node', 'fara_sim_driver'),
-    NodeSpec('observer', 'ftc_observer', 'ftc_observer.observer_node', 'ftc_observer'),
-    NodeSpec('controller', 'ftc_controller', 'ftc_controller.controller_node', 'ftc_controller'),
+    NodeSpec('driver', 'fara_sim_driver', 'fara_sim_driver.driver_node', 'fara_sim_driver',
+             'DriverNode'),
+    NodeSpec('observer', 'ftc_observer', 'ftc_observer.observer_node', 'ftc_observer',
+             'ObserverNode'),
+    NodeSpec('controller', 'ftc_controller', 'ftc_controller.controller_node', 'ftc_controller',
+             'ControllerNode'),
     NodeSpec('injector', 'ftc_fault_injector', 'ftc_fault_injector.injector_node',
-             'ftc_fault_injector'),
-    NodeSpec('recorder', 'ftc_recorder', 'ftc_recorder.recorder_node', 'ftc_recorder'),
+             'ftc_fault_injector', 'InjectorNode'),
+    NodeSpec('recorder', 'ftc_recorder', 'ftc_recorder.recorder_node', 'ftc_recorder',
+             'RecorderNode'),
 )
+COMPOSED_KEY = 'container'   # the one process of a composed graph
+FIFO_PREFIX = ('chrt', '-f', '50')   # SCHED_FIFO priority 50 for a process and all its threads
+FIFO_NODES = ('driver', 'controller')   # the critical path: state k -> command k -> tick k+1
 NODE_BY_KEY = {spec.key: spec for spec in NODES}
 GRAPH_NODES = ('driver', 'observer', 'controller', 'injector')   # the graph without a recorder
 # Every topic the graph's nodes publish (docs/interfaces.md), what a recording must hold.
@@ -126,6 +139,13 @@ def pid_running(pid):
     return stat[stat.rindex(')') + 2:].split()[0] != 'Z'
 
 
+def fifo_prefix(composed=False):
+    """GraphConfig.prefix that runs the critical path (driver and controller, or the composed
+    container) under SCHED_FIFO (root or CAP_SYS_NICE; otherwise the process fails to start and
+    says so)."""
+    return {key: FIFO_PREFIX for key in ((COMPOSED_KEY,) if composed else FIFO_NODES)}
+
+
 def parameter_argument(name, value):
     """`name:=value` for --ros-args -p. rcl parses the value as YAML; JSON is YAML, and a JSON
     string stays a string even when it looks like a number, a list or a mapping."""
@@ -144,6 +164,10 @@ class GraphConfig:
     domain_id: int | None = None
     echo: bool = True            # print the children's lines, prefixed with their key
     autostart: bool = True       # False: the driver holds step 0 until begin() is called
+    composed: bool = False       # True: every node in one process (fara_bringup.container)
+    # A command prefix per process key (a node's key, or COMPOSED_KEY), as launch_ros's
+    # Node(prefix=...): e.g. ['chrt', '-f', '50'] for SCHED_FIFO, ['taskset', '-c', '1'].
+    prefix: dict = field(default_factory=dict)
 
 
 class Graph:
@@ -155,6 +179,10 @@ class Graph:
         unknown = set(config.nodes) - set(NODE_BY_KEY)
         if unknown:
             raise ValueError(f'unknown node(s) {sorted(unknown)}; known: {sorted(NODE_BY_KEY)}')
+        keys = {COMPOSED_KEY} if config.composed else set(config.nodes)
+        if set(config.prefix) - keys:
+            raise ValueError(f'prefix for {sorted(set(config.prefix) - keys)}: not a process of '
+                             f'this graph ({", ".join(sorted(keys))})')
         self.config = config
         self.processes = {}
         self.ended = []          # processes replaced by start_node (kept for their output)
@@ -175,23 +203,45 @@ class Graph:
         self.domain = reserve_domain(self.config.domain_id)
         self._env = graph_environment(self.domain.id)
         self._start_probe()
-        for key in self.config.nodes:
-            self.start_node(key)
+        if self.config.composed:
+            self._start_process(COMPOSED_KEY, self.composed_command())
+        else:
+            for key in self.config.nodes:
+                self.start_node(key)
         return self
 
     def start_node(self, key):
         """Start (or start again, after it exited) the node `key` of this graph."""
+        if self.config.composed:
+            raise RuntimeError('a composed graph runs every node in one process; start_node '
+                               'needs one process per node')
+        return self._start_process(key, self.command(NODE_BY_KEY[key]))
+
+    def _start_process(self, key, argv):
         old = self.processes.get(key)
         if old is not None and old.alive():
             raise RuntimeError(f'{key} is still running (pid {old.pid})')
-        self.processes[key] = ManagedProcess(key, self.command(NODE_BY_KEY[key]), self._env,
+        argv = list(self.config.prefix.get(key, ())) + argv
+        self.processes[key] = ManagedProcess(key, argv, self._env,
                                              self._echo if self.config.echo else None)
         if old is not None:
             self.ended.append(old)
         return self.processes[key]
 
     def command(self, spec):
-        """The argv that starts one node with its parameter file and overrides."""
+        """The argv that starts one node in a process of its own."""
+        return [sys.executable, '-m', spec.module] + self.ros_arguments(spec)
+
+    def composed_command(self):
+        """The argv that starts every node of the graph in one container process."""
+        argv = [sys.executable, '-m', 'fara_bringup.container']
+        for key in self.config.nodes:
+            spec = NODE_BY_KEY[key]
+            argv += ['--node', spec.plugin] + self.ros_arguments(spec)
+        return argv
+
+    def ros_arguments(self, spec):
+        """One node's --ros-args: its parameter file and overrides."""
         params = {'use_sim_time': spec.key != 'driver'}
         if spec.key == 'driver':
             params['clock_mode'] = self.config.clock_mode
@@ -201,8 +251,7 @@ class Graph:
         params.update(self.config.params.get(spec.key, {}))
         params_file = self.config.params_files.get(spec.key) or config_file(spec.package,
                                                                               spec.node_name)
-        argv = [sys.executable, '-m', spec.module, '--ros-args', '--params-file',
-                str(params_file)]
+        argv = ['--ros-args', '--params-file', str(params_file)]
         for name, value in params.items():
             argv += ['-p', parameter_argument(name, value)]
         return argv

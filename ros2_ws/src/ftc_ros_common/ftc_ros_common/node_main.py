@@ -1,5 +1,9 @@
 """The process entry point every node of the graph shares: start-up, spin, clean shutdown.
 
+`run(NodeClass)` runs one node per process (each node's `main`); `run_nodes` runs several in one
+process under one executor, as a ROS 2 component container does (fara_bringup.container, the
+composed graph). Everything below holds for both.
+
 - A malformed `--ros-args` or parameter file (rcl cannot parse it), a parameter the node does not
   have (a typo in a file), and a parameter set the node refuses (`ConfigurationError`, rclpy's
   parameter exceptions) end the process with one clear line on stderr and exit code 2, not a
@@ -31,9 +35,13 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+RCLError = rclpy._rclpy_pybind11.RCLError
 
 EXIT_CONFIGURATION = 2
 EXIT_STUCK = 3
+SPIN_TIMEOUT = 0.1  # s: the spin loop's checks of the stop flag and the context
 STOP_TIMEOUT = 2.0  # s the executor may take to finish its callback after SIGINT/SIGTERM
 
 
@@ -57,34 +65,58 @@ def _refuse_unknown_parameters(node):
 
 def run(node_class, args=None, name=None):
     """Run `node_class()` in this process until SIGINT/SIGTERM; exit 2 on a configuration error."""
-    prog = name or node_class.__name__
+    run_nodes([(name or node_class.__name__, node_class, {})], args, prog=name)
+
+
+def run_nodes(nodes, args=None, prog=None):
+    """Run several nodes in this process under one executor, as a ROS 2 component container
+    does (the composed graph, fara_bringup.container): `nodes` is a list of (name, node_class,
+    node_kwargs), created in that order; a configuration error of any ends the process (exit 2)
+    naming that node."""
+    prog = prog or '+'.join(name for name, _, _ in nodes)
     # rcl would log its own '[ERROR] [rcl]: Failed to parse global arguments' before ours.
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except rclpy._rclpy_pybind11.RCLError as err:
+    except RCLError as err:
         print(f'{prog}: invalid ROS arguments or parameter file: {_first_line(err)}',
               file=sys.stderr)
         sys.exit(EXIT_CONFIGURATION)
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.UNSET)
-    try:
-        node = node_class()
-        _refuse_unknown_parameters(node)
-    except (ConfigurationError, ParameterException, ValueError) as err:
-        rclpy.try_shutdown()
-        print(f'{prog}: configuration error: {_first_line(err)}', file=sys.stderr)
-        sys.exit(EXIT_CONFIGURATION)
+    created = []
+    for name, node_class, node_kwargs in nodes:
+        try:
+            node = node_class(**node_kwargs)
+            _refuse_unknown_parameters(node)
+        except (ConfigurationError, ParameterException, ValueError, RCLError) as err:
+            # RCLError: the node's own cli_args (composed) could not be parsed.
+            what = 'invalid ROS arguments or parameter file' if isinstance(err, RCLError) \
+                else 'configuration error'
+            for other in created:
+                other.destroy_node()
+            rclpy.try_shutdown()
+            print(f'{name}: {what}: {_first_line(err)}', file=sys.stderr)
+            sys.exit(EXIT_CONFIGURATION)
+        created.append(node)
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.set())
+    stopping = Future()
     executor = EventsExecutor()
-    executor.add_node(node)
+
+    def request_stop(signum, frame):
+        stop.set()
+        stopping.set_result(signum)
+        executor.wake()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, request_stop)
+    for node in created:
+        executor.add_node(node)
     failure = []
 
     def spin():
         try:
             while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
+                executor.spin_until_future_complete(stopping, timeout_sec=SPIN_TIMEOUT)
         except ExternalShutdownException:
             pass
         except BaseException as err:  # a callback raised: end the process with its traceback
@@ -103,8 +135,9 @@ def run(node_class, args=None, name=None):
         print(f'{prog}: executor still busy {STOP_TIMEOUT} s after the stop request; exiting '
               'without a clean shutdown', file=sys.stderr, flush=True)
         os._exit(EXIT_STUCK)
-    executor.remove_node(node)
-    node.destroy_node()
+    for node in created:
+        executor.remove_node(node)
+        node.destroy_node()
     rclpy.try_shutdown()
     if failure:
         raise failure[0]
