@@ -186,8 +186,10 @@ def config_line(process, key):
     ('ftc_observer', {'observer': {'eso.alpha': [1.0, 1.0, 2.0]}}, 'Hurwitz'),
     ('fara_sim_driver', {'driver': {'lockstep_watchdog_timeout': -1.0}},
      'lockstep_watchdog_timeout: must be finite and > 0 s'),
+    ('fara_sim_driver', {'driver': {'clock_period': -0.01}},
+     'clock_period: must be finite and >= 0 s'),
 ], ids=['unstable preset', 'unknown preset', 'unknown law', 'non-Hurwitz ESO override',
-        'negative watchdog timeout'])
+        'negative watchdog timeout', 'negative clock period'])
 def test_node_refusing_its_parameters_exits_2_with_one_line(start_graph, key, params, needle):
     node = next(iter(params))
     graph = start_graph(nodes=(node,), params=params)

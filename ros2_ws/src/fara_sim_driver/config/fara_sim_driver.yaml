@@ -20,6 +20,7 @@ fara_sim_driver:
     watchdog_cycles: 25             # realtime: periods without a valid command before the brakes engage
     lockstep_watchdog_timeout: 1.0  # lockstep: s of wall time waiting for a command before they engage
     resend_period: 0.1              # s of wall time between resends of a state being waited on
-    realtime_priority: false        # try SCHED_FIFO for the realtime loop thread
     autostart: true                 # false: hold step 0 until the ~/start service is called
     duration: 0.0                   # s of graph time after which the driver stops; 0 = no end
+    clock_period: 0.01              # s of graph time between /clock messages (100 Hz); 0 = every period
+    status_period: 0.02             # s between /sim/driver_status (50 Hz) and at every change; 0 = every period

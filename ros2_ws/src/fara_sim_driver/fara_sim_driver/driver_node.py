@@ -3,8 +3,12 @@
 A thin shell around `ftc_core.drive.SimulatedDrive` (plant with its model error, encoders, end
 stops), `check_command`, `command_order` and `CommandWatchdog`: the node declares parameters,
 converts messages and calls `SimulatedDrive.apply` once per step. Per step k it publishes, stamped
-t_k = k dt, /clock, /joint_states (encoder reading, effort = the command applied over the period
-just ended), /sim/true_joint_states (true q, dq, torque truly applied) and /sim/driver_status.
+t_k = k dt, /joint_states (encoder reading, effort = the command applied over the period just
+ended) and /sim/true_joint_states (true q, dq, torque truly applied); /clock every `clock_period`
+and /sim/driver_status every `status_period` and whenever a counter or flag changes. Every
+message costs each subscriber process a wake-up (docs/performance.md), so the two topics that
+only monitor the run are sent at a lower rate by default, as Gazebo's /clock and ros2_control's
+broadcasters are; 0 sends them every period.
 
 Clock modes (parameter `clock_mode`):
 
@@ -18,6 +22,8 @@ Clock modes (parameter `clock_mode`):
   with TIMER_ABSTIME through ctypes: Python 3.11 has no time.clock_nanosleep). The subscription
   callback only stores the newest valid command answering the current state, under a lock. At
   tick k+1 that command is applied if it arrived, else the previous one is held (a late cycle).
+  For a loop that closes in time on a loaded machine, run the driver (and the controller) with
+  SCHED_FIFO, e.g. `chrt -f 50`, which the launchers' `--fifo` does (docs/performance.md).
 
 Both modes hold step 0 (resending it) until the first valid command answering it arrives. The
 arithmetic never depends on wall time: the plant sees only the commands and t_k = k dt.
@@ -26,7 +32,6 @@ Late and missed cycles are defined in ftc_interfaces/msg/DriverStatus.msg.
 import ctypes
 import ctypes.util
 import math
-import os
 import threading
 import time
 
@@ -55,7 +60,6 @@ from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'fara_sim_driver'
 CLOCK_MODES = ('realtime', 'lockstep')
-FIFO_PRIORITY = 50            # SCHED_FIFO priority of the realtime loop thread
 _PUB_RING = 256               # publish times kept for the latency of late answers [steps]
 
 # (name, default or type, description with unit)
@@ -84,13 +88,15 @@ _PARAMETERS = (
      'not trip it, since a braked step breaks the bit-identity of lockstep runs'),
     ('resend_period', 0.1, 'wall time between republications of a state the driver waits on '
      '[s], > 0'),
-    ('realtime_priority', False, 'try SCHED_FIFO for the realtime loop thread (warns if not '
-     'permitted) [bool]'),
     ('autostart', True, 'start the run with the first valid command answering step 0 [bool]; '
      'false: hold step 0 until the ~/start service is called (a launcher that must have its '
      'recorder subscribed first)'),
     ('duration', 0.0, 'graph time after which the driver stops stepping and reports the run '
      'finished [s], >= 0; 0 = until the node is stopped'),
+    ('clock_period', 0.01, 'graph time between /clock messages [s], >= 0, rounded to whole '
+     'periods; 0 = every period (each /clock costs every use_sim_time node a wake-up)'),
+    ('status_period', 0.02, 'graph time between /sim/driver_status messages [s], >= 0, rounded '
+     'to whole periods; 0 = every period; a change of a counter or flag is published at once'),
 )
 
 
@@ -216,11 +222,12 @@ class DriverNode(Node):
         if not (math.isfinite(self._resend_period) and self._resend_period > 0.0):
             raise ConfigurationError(f'resend_period: must be finite and > 0 s, got '
                                      f'{self._resend_period}')
-        self._realtime_priority = self._param('realtime_priority')
         duration = self._param('duration')
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ConfigurationError(f'duration: must be finite and >= 0 s, got {duration}')
         self._final_step = round(duration / self._dt) if duration > 0.0 else None
+        self._clock_every, self._status_every = (self._every(name)
+                                                 for name in ('clock_period', 'status_period'))
         self._armed = self._param('autostart')
         train = robot.drive_train
         encoder = Encoder(train.encoder_lines, train.gear_ratio, self._dt, cutoff_hz=cutoff,
@@ -229,6 +236,13 @@ class DriverNode(Node):
                                      substeps)
         self._drive.reset(q0)
         self._watchdog = CommandWatchdog(cycles)
+
+    def _every(self, name):
+        """A publication period parameter [s] as a whole number of control periods >= 1."""
+        period = self._param(name)
+        if not (math.isfinite(period) and period >= 0.0):
+            raise ConfigurationError(f'{name}: must be finite and >= 0 s, got {period}')
+        return max(1, round(period / self._dt))
 
     def _init_state(self):
         n = self._n
@@ -252,6 +266,7 @@ class DriverNode(Node):
         self._diag_window = (DiagnosticStatus.OK, '')   # worst since the last publication
         self._diag_published = None                     # level last published
         self._last_diag_ns = 0
+        self._status_published = None   # the counters and flags of the last DriverStatus sent
 
     def _init_messages(self):
         names = list(self._joint_names)
@@ -275,9 +290,6 @@ class DriverNode(Node):
         self._loop_thread = None
         self._watchdog_timer = None
         if self._mode == 'lockstep':
-            if self._realtime_priority:
-                self.get_logger().info('realtime_priority applies to the realtime loop thread '
-                                       'only; ignored in lockstep')
             # Started (reset) by the first command, restarted by every step.
             self._watchdog_timer = self.create_timer(self._dt, self._on_watchdog_period,
                                                      clock=steady, autostart=False)
@@ -419,7 +431,6 @@ class DriverNode(Node):
 
     def _realtime_loop(self):
         try:
-            self._set_fifo()
             while not self._start.wait(0.1):
                 if self._stop.is_set():
                     return
@@ -428,16 +439,6 @@ class DriverNode(Node):
             if rclpy.ok() and not self._stop.is_set():
                 self.get_logger().fatal(f'realtime loop failed: {type(err).__name__}: {err}')
                 rclpy.try_shutdown()
-
-    def _set_fifo(self):
-        if not self._realtime_priority:
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(FIFO_PRIORITY))
-            self.get_logger().info(f'loop thread runs SCHED_FIFO priority {FIFO_PRIORITY}')
-        except (PermissionError, OSError) as err:
-            self.get_logger().warning(f'realtime_priority: SCHED_FIFO not permitted ({err}); '
-                                      'the loop runs with normal priority')
 
     def _run_realtime(self):
         dt_ns = self._dt_ns
@@ -520,38 +521,48 @@ class DriverNode(Node):
                     'stopped there')
 
     def _publish_state(self, late=False, latency=math.nan, period=0.0):
+        """Publish state k: /joint_states first (the controller waits on it), then the truth,
+        and /clock and /sim/driver_status every clock_period / status_period (a status also
+        when a counter or flag changed, and for the first and the last step)."""
         sample = self._drive.sample()
-        stamp = stamps.step_stamp(sample.step, self._dt_ns)
-        self._msg_clock.clock = stamp
+        k = sample.step
+        stamp = stamps.step_stamp(k, self._dt_ns)
         state, true, status = self._msg_state, self._msg_true, self._msg_status
         state.header.stamp = stamp
         state.position = sample.q_meas.tolist()
         state.velocity = sample.dq_meas.tolist()
         state.effort = sample.effort.tolist()
+        now = time.monotonic_ns()
+        self._pub_state.publish(state)
+        self._last_pub_ns = now
+        self._pub_ns[k % _PUB_RING] = now
         true.header.stamp = stamp
         true.position = sample.q.tolist()
         true.velocity = sample.dq.tolist()
         true.effort = sample.tau_applied.tolist()
-        self._pub_clock.publish(self._msg_clock)
-        now = time.monotonic_ns()
-        self._pub_state.publish(state)
-        self._last_pub_ns = now
-        self._pub_ns[sample.step % _PUB_RING] = now
         self._pub_true.publish(true)
+        self._msg_clock.clock = stamp
+        if k % self._clock_every == 0 or self._finished:
+            self._pub_clock.publish(self._msg_clock)
+        drive = self._drive
+        flags = (self._late, self._missed, self._rejected, drive.brakes, self._started,
+                 self._finished, drive.position_limit_hit.tobytes())
         status.header.stamp = stamp
-        status.step = sample.step
+        status.step = k
         status.period = float(period)
         status.command_latency = float(latency)
         status.command_late = bool(late)
         status.late_cycles = self._late
         status.missed_cycles = self._missed
         status.rejected_commands = self._rejected
-        status.saturation_count = self._drive.saturation_count.tolist()
-        status.position_limit_hit = self._drive.position_limit_hit.tolist()
-        status.brakes_engaged = bool(self._drive.brakes)
+        status.saturation_count = drive.saturation_count.tolist()
+        status.position_limit_hit = drive.position_limit_hit.tolist()
+        status.brakes_engaged = bool(drive.brakes)
         status.started = self._started
         status.finished = self._finished
-        self._pub_status.publish(status)
+        if k % self._status_every == 0 or flags != self._status_published:
+            self._pub_status.publish(status)
+            self._status_published = flags
         self._diagnose(late, periodic=sample.step % self._steps_per_second == 0)
 
     # -- diagnostics -------------------------------------------------------------------------------

@@ -1,0 +1,141 @@
+#!/usr/bin/env python3
+"""Speed and timing of the node graph with real computation and the recorder running.
+
+    .venv/bin/python scripts/bench/bench_graph.py --clock lockstep [--composed] [--duration 20]
+    .venv/bin/python scripts/bench/bench_graph.py --clock realtime [--fifo] [--duration 60]
+        [--repeat N] [--no-recorder] [--json]
+
+One run of exp_single_fault (AFTC-SSMC, the Eq. 55 faults from 10 s, encoders, model error) per
+repeat, from the driver's first step to its last (`duration` of graph time):
+- lockstep: control steps per second of wall time and x real time;
+- realtime: the driver's run summary (share of periods closed in time, command latency p50/p99,
+  tick period jitter p99, late and missed cycles);
+- both: CPU per control step of each process (user + system, all threads, from /proc), and the
+  bag checked for loss: every step of the run must be a row of `read_bag` (no topic missing).
+`--fifo` starts the driver and the controller (or the container) under `chrt -f 50` (SCHED_FIFO;
+root or CAP_SYS_NICE). Not part of the tests; `make bench` runs it through bench_all.py.
+"""
+import argparse
+import dataclasses
+import json
+import os
+import re
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig, fifo_prefix
+from fara_bringup.scenario_params import graph_parameters
+from ftc_bag_tools.bag_reader import read_bag
+from ftc_core.scenario import load_scenario
+
+SUMMARY = re.compile(
+    r'run summary \((?P<mode>\w+)\): (?P<steps>\d+) steps, late (?P<late>\d+), missed '
+    r'(?P<missed>\d+), rejected (?P<rejected>\d+); periods closed in time (?P<in_time>[\d.]+) %; '
+    r'command latency p50/p99/max (?P<lat50>[\d.na]+)/(?P<lat99>[\d.na]+)/(?P<latmax>[\d.na]+) '
+    r'ms(?:; period p50/p99/max [\d.na]+/(?P<per99>[\d.na]+)/(?P<permax>[\d.na]+) ms, jitter '
+    r'p99 (?P<jitter99>[\d.na]+) us)?')
+
+
+def cpu_seconds(pid):
+    """User + system CPU time of a process and all its threads so far [s]."""
+    with open(f'/proc/{pid}/stat') as fh:
+        fields = fh.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='aftc_ssmc'):
+    """One recorded run; returns a dict of figures."""
+    scenario = dataclasses.replace(load_scenario('exp_single_fault'), duration=duration)
+    nodes = GRAPH_NODES + (('recorder',) if recorder else ())
+    with tempfile.TemporaryDirectory(prefix='bench_graph_') as workdir:
+        params = graph_parameters(scenario, law, workdir=workdir)
+        params['driver']['duration'] = duration
+        bag = Path(workdir) / 'bag'
+        if recorder:
+            params['recorder'] = {'output': str(bag), 'metadata': json.dumps(
+                {'controller': law, 'dt': scenario.dt})}
+        prefix = fifo_prefix(composed) if fifo else {}
+        graph = Graph(GraphConfig(clock_mode=clock, params=params, nodes=nodes, echo=False,
+                                  autostart=False, composed=composed, prefix=prefix))
+        graph.start()
+        try:
+            graph.wait_ready(timeout=60)
+            if recorder:
+                graph.wait_subscribed('ftc_recorder', GRAPH_TOPICS)
+            pids = {key: process.pid for key, process in graph.processes.items()}
+            cpu0 = {key: cpu_seconds(pid) for key, pid in pids.items()}
+            start = time.monotonic()
+            graph.begin()
+            graph.wait_for_status(lambda s: s.finished, timeout=20 * duration + 60,
+                                  what='the end of the run')
+            wall = time.monotonic() - start
+            cpu1 = {key: cpu_seconds(pid) for key, pid in pids.items()}
+        finally:
+            codes = graph.stop()
+        if any(codes.values()):
+            raise RuntimeError(f'a process exited with an error: {codes}')
+        steps = round(duration / scenario.dt)
+        out = {'clock': clock, 'composed': composed, 'recorder': recorder, 'fifo': fifo,
+               'duration': duration, 'steps': steps, 'wall': wall,
+               'steps_per_s': steps / wall, 'x_real_time': duration / wall,
+               'cpu_us_per_step': {key: 1e6 * (cpu1[key] - cpu0[key]) / steps for key in pids}}
+        lines = [line for process in graph.processes.values() for line in process.lines]
+        found = [m for m in map(SUMMARY.search, lines) if m]
+        if found:
+            m = found[-1].groupdict()
+            out.update({'late': int(m['late']), 'missed': int(m['missed']),
+                        'in_time_share': float(m['in_time']) / 100.0,
+                        'latency_p50_ms': float(m['lat50']), 'latency_p99_ms': float(m['lat99']),
+                        'latency_max_ms': float(m['latmax'])})
+            if m['jitter99'] is not None:
+                out.update({'period_p99_ms': float(m['per99']),
+                            'period_max_ms': float(m['permax']),
+                            'jitter_p99_us': float(m['jitter99'])})
+        if recorder:
+            rows = read_bag(bag).record.t.size
+            out['bag_rows'] = rows
+            out['bag_rows_missing'] = steps - rows
+    return out
+
+
+def describe(r):
+    what = (f"{r['clock']:8s} {'composed ' if r['composed'] else 'processes'}"
+            f"{' +recorder' if r['recorder'] else ''}{' fifo' if r['fifo'] else ''}")
+    text = f"{what}: {r['steps_per_s']:6.0f} steps/s ({r['x_real_time']:.2f}x real time)"
+    if r['clock'] == 'realtime':
+        text += (f"; in time {100 * r['in_time_share']:.2f} %, latency p50/p99 "
+                 f"{r['latency_p50_ms']:.3f}/{r['latency_p99_ms']:.3f} ms, jitter p99 "
+                 f"{r.get('jitter_p99_us', float('nan')):.0f} us, late {r['late']}")
+    if r['recorder']:
+        text += f"; bag rows missing {r['bag_rows_missing']}"
+    cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_us_per_step'].items())
+    return text + f'\n    CPU per step [us]: {cpu}'
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--clock', choices=('lockstep', 'realtime'), default='lockstep')
+    parser.add_argument('--composed', action='store_true', help='every node in one process')
+    parser.add_argument('--fifo', action='store_true', help='driver and controller SCHED_FIFO')
+    parser.add_argument('--no-recorder', action='store_true')
+    parser.add_argument('--duration', type=float,
+                        help='graph seconds per run (default 20 lockstep, 60 realtime)')
+    parser.add_argument('--repeat', type=int, default=1)
+    parser.add_argument('--json', action='store_true', help='print one JSON object per run')
+    args = parser.parse_args(argv)
+    duration = args.duration or (20.0 if args.clock == 'lockstep' else 60.0)
+    results = []
+    for _ in range(args.repeat):
+        r = run_once(args.clock, duration, args.composed, not args.no_recorder, args.fifo)
+        results.append(r)
+        print(json.dumps(r) if args.json else describe(r), flush=True)
+    if args.repeat > 1 and not args.json:
+        print(f"median {statistics.median(r['steps_per_s'] for r in results):.0f} steps/s")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
