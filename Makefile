@@ -12,7 +12,7 @@ INTERFACE_FILES := $(wildcard ros2_ws/src/ftc_interfaces/msg/*.msg ros2_ws/src/f
                    ros2_ws/src/ftc_interfaces/CMakeLists.txt ros2_ws/src/ftc_interfaces/package.xml
 PACKAGE_FILES := $(foreach p,$(PY_PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)
 
-.PHONY: setup demo test clean
+.PHONY: setup demo test bench profile clean
 
 setup: $(STAMPS)/packages
 
@@ -40,6 +40,16 @@ test: setup
 
 demo: setup
 	$(VPY) scripts/demo.py
+
+# Benchmarks, not tests: about 12 min; writes the table of docs/performance.md.
+bench: setup
+	$(VPY) scripts/bench/bench_all.py
+
+# Where a control step's time goes (perf by shared object, then py-spy by Python line).
+profile: setup
+	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements-bench.txt
+	$(VPY) scripts/bench/profile_graph.py --tool perf
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(VPY) scripts/bench/profile_graph.py --tool py-spy
 
 clean:
 	rm -rf $(VENV) build

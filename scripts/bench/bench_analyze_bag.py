@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Time scripts/analyze_bag.py's reading and metrics on a synthetic 60 s run at 500 Hz.
 
-    .venv/bin/python scripts/bench/bench_analyze_bag.py [--duration 60] [--keep DIR]
+    .venv/bin/python scripts/bench/bench_analyze_bag.py [--duration 60] [--keep DIR] [--json]
 
 Simulates exp_single_fault (AFTC-SSMC, faults moved to half the duration) offline, writes it as a
 bag of the graph's topics with the project's writer (tests/graph/bag_factory.py), then times
@@ -9,6 +9,7 @@ read_bag (bulk CDR decoding) and the metrics, and checks the record against the 
 """
 import argparse
 import dataclasses
+import json
 import pathlib
 import sys
 import tempfile
@@ -30,6 +31,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=60.0, help='s of run (default 60)')
     parser.add_argument('--keep', help='write the bag to this new directory and keep it')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
     args = parser.parse_args(argv)
     base = load_scenario('exp_single_fault')
     sc = dataclasses.replace(base, duration=args.duration, faults_label='custom', faults=tuple(
@@ -48,9 +50,14 @@ def main(argv=None):
         total = time.perf_counter() - start
     same = np.array_equal(run.record.q, sim.q[:-1]) and np.array_equal(
         run.record.torque_estimate, sim.torque_estimate[:-1])
-    print(f'{args.duration:g} s run, {sim.t.size} steps, bag {size / 2**20:.1f} MiB '
-          f'(written in {written:.1f} s): read {read:.2f} s, read + metrics {total:.2f} s; '
-          f'record equals the simulation: {same}')
+    if args.json:
+        print(json.dumps({'duration': args.duration, 'steps': int(sim.t.size),
+                          'bag_mib': size / 2**20, 'read': read, 'read_and_metrics': total,
+                          'same': bool(same)}))
+    else:
+        print(f'{args.duration:g} s run, {sim.t.size} steps, bag {size / 2**20:.1f} MiB '
+              f'(written in {written:.1f} s): read {read:.2f} s, read + metrics {total:.2f} s; '
+              f'record equals the simulation: {same}')
     return 0 if same else 1
 
 

@@ -174,8 +174,11 @@ def test_recorder_stopped_by_sigint_finalises_the_bag(start_graph, tmp_path):
     assert {topic: len(msgs) for topic, msgs in messages.items()} == \
         {topic: n for topic, n in counts.items() if n}
     assert info['message_count'] == sum(counts.values())
+    # SIGINT at step 1000, mid-run: every step from the recorder's start (about 0..1000) on the
+    # loop topics; /clock every 5th step and /sim/driver_status every 10th (the defaults)
+    least = {'/clock': 100, '/sim/driver_status': 50}
     for topic in RECORDED:
-        assert counts.get(topic, 0) >= 500, (topic, counts)   # SIGINT at step 1000, mid-run
+        assert counts.get(topic, 0) >= least.get(topic, 500), (topic, counts)
     steps = sorted(by_step(messages['/joint_states']))
     assert steps == list(range(steps[0], steps[-1] + 1)), 'a /joint_states step is missing'
     print(f'\nbag finalised: {info["message_count"]} messages on {len(counts)} topics; '
