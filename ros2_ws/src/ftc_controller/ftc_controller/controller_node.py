@@ -44,6 +44,7 @@ from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 from ftc_interfaces.msg import ControllerState, FaultEstimate
 from ftc_interfaces.srv import SetController
 from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_controller'
@@ -139,7 +140,7 @@ class ControllerNode(rclpy.node.Node):
         self._switch_message = ''
         self._why = None                 # why the estimate is missing (for diagnostics)
         self._status_key = None          # what a change of triggers diagnostics
-        self._index = {}                 # joint-name order -> index list (None: URDF order)
+        self._joints = JointOrder(self.joint_names)
         self._zero = np.zeros(self.n)
 
         self.pub_torque = self.create_publisher(JointState, '/joint_torque_command', qos.CONTROL)
@@ -219,33 +220,13 @@ class ControllerNode(rclpy.node.Node):
 
     # -- conversion ----------------------------------------------------------------------------
 
-    def _order(self, names):
-        """Index list putting `names` into URDF order, None if already in it, False if unusable."""
-        names = tuple(names)
-        if names not in self._index:
-            if not names or names == tuple(self.joint_names):
-                self._index[names] = None
-            elif set(self.joint_names) <= set(names):
-                self._index[names] = [names.index(j) for j in self.joint_names]
-            else:
-                self._index[names] = False
-        return self._index[names]
-
     def _joint_arrays(self, msg):
         """(q_meas, dq_meas) in URDF order, or None (throttled warning) if unusable."""
-        index = self._order(msg.name)
-        size = self.n if index is None else len(msg.name)
-        if index is False or len(msg.position) != size or len(msg.velocity) != size:
-            self._warn(f'unusable joint state: names {list(msg.name)}, {len(msg.position)} '
-                       f'positions, {len(msg.velocity)} velocities (need {self.joint_names})')
-            return None
-        q, dq = np.array(msg.position), np.array(msg.velocity)
-        if index is not None:
-            q, dq = q[index], dq[index]
-        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
-            self._warn(f'non-finite joint state (q {q.tolist()}, dq {dq.tolist()}); ignored')
-            return None
-        return q, dq
+        arrays, reason = self._joints.pick(msg.name, positions=msg.position,
+                                           velocities=msg.velocity)
+        if arrays is None:
+            self._warn(f'unusable joint state ({reason}); ignored')
+        return arrays
 
     def _warn(self, text):
         self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE)
@@ -253,13 +234,11 @@ class ControllerNode(rclpy.node.Node):
     # -- fault estimates -----------------------------------------------------------------------
 
     def _on_estimate(self, msg):
-        index = self._order(msg.joint_names)
-        phi = msg.phi_hat_filtered
-        if index is False or len(phi) != (self.n if index is None else len(msg.joint_names)):
-            self._warn(f'unusable fault estimate: joints {list(msg.joint_names)}, '
-                       f'{len(phi)} values')
+        arrays, reason = self._joints.pick(msg.joint_names, phi_hat_filtered=msg.phi_hat_filtered)
+        if arrays is None:
+            self._warn(f'unusable fault estimate ({reason}); ignored')
             return
-        phi = np.array(phi) if index is None else np.array(phi)[index]
+        (phi,) = arrays
         k = msg.step
         if self._estimates:
             newest = self._estimates[-1][0]

@@ -27,6 +27,7 @@ from ftc_core.gains import PRESETS_FILE, DetectionSettings, EsoGains, GainError,
 from ftc_core.robot_model import load_robot
 from ftc_interfaces.msg import FaultEstimate
 from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_observer'
@@ -123,7 +124,7 @@ class ObserverNode(rclpy.node.Node):
         self._detected = [False] * n
         self._last_estimate = None
         self._skipped = 0                 # steps lost (gaps) so far
-        self._index = None                # cached (names tuple, index list) of the joint order
+        self._joints = JointOrder(self.joint_names)
         self._msg_template = dict(joint_names=self.joint_names,
                                   threshold_lower=list(self.detection.lower),
                                   threshold_upper=list(self.detection.upper))
@@ -143,32 +144,11 @@ class ObserverNode(rclpy.node.Node):
 
     def _arrays(self, msg):
         """(q_meas, effort) in URDF joint order, or None (with the reason logged) if unusable."""
-        names = tuple(msg.name)
-        if self._index is None or self._index[0] != names:
-            if names == tuple(self.joint_names) or not names:
-                index = None
-            else:
-                try:
-                    index = [names.index(j) for j in self.joint_names]
-                except ValueError:
-                    self._warn(f'joint state names {list(names)} lack some of {self.joint_names}')
-                    return None
-            self._index = (names, index)
-        index = self._index[1]
-        n = self.model.n
-        size = n if index is None else len(names)
-        if len(msg.position) != size or len(msg.effort) != size:
-            self._warn(f'joint state with {len(msg.position)} positions and {len(msg.effort)} '
-                       f'efforts, expected {size}')
-            return None
-        q, effort = np.array(msg.position), np.array(msg.effort)
-        if index is not None:
-            q, effort = q[index], effort[index]
-        if not (np.isfinite(q).all() and np.isfinite(effort).all()):
-            self._warn(f'non-finite joint state (q {q.tolist()}, effort {effort.tolist()}); '
-                       'ignored, the observer is not advanced with it')
-            return None
-        return q, effort
+        arrays, reason = self._joints.pick(msg.name, positions=msg.position, efforts=msg.effort)
+        if arrays is None:
+            self._warn(f'unusable joint state ({reason}); ignored, the observer is not advanced '
+                       'with it')
+        return arrays
 
     def _warn(self, text):
         self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE)
