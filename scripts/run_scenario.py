@@ -8,8 +8,10 @@
 For each controller (default: every law the scenario compares) the graph is started with the
 recorder on a private ROS domain; the scenario's faults are applied through the injector's
 InjectFault service before the run begins; the run lasts exactly the scenario's duration of graph
-time (the driver stops there), with a progress bar; then every process is stopped (the recorder
-finalises the bag) and the bags are analysed and compared. Bags go to DIR/<scenario>_<law>/.
+time (the driver stops there), with a progress bar; once the recorder holds the nodes' answers
+to the final state and has written everything it received (Graph.flush_recording), every
+process is stopped (the recorder finalises the bag) and the bags are analysed and compared.
+Bags go to DIR/<scenario>_<law>/.
 --composed runs every node, the recorder included, in one process (scripts/launch_graph.py);
 --fifo runs the driver and the controller (or that process) with SCHED_FIFO.
 """
@@ -134,7 +136,7 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                     raise RuntimeError(f'the injector refused a fault of the scenario: '
                                        f'{response.message}')
                 print(f'run_scenario: fault {response.id}: {response.message}', flush=True)
-            graph.wait_subscribed('ftc_recorder', GRAPH_TOPICS)
+            graph.wait_recording(GRAPH_TOPICS)   # every topic recorded, publishers matched
             graph.begin()
             progress = Progress(f'{scenario.name} {law}', scenario.duration)
             while not stop.is_set():
@@ -148,6 +150,9 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                                        f'{graph.processes[dead].returncode}')
                 stop.wait(0.2)
             progress.done()
+            if graph.status.finished:      # the last messages in the bag before the stop
+                recording = graph.flush_recording()
+                print(f'run_scenario: {recording.message_count} messages recorded', flush=True)
         finally:
             codes = graph.stop()
     return codes

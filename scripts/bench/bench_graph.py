@@ -64,7 +64,7 @@ def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='af
         try:
             graph.wait_ready(timeout=60)
             if recorder:
-                graph.wait_subscribed('ftc_recorder', GRAPH_TOPICS)
+                graph.wait_recording(GRAPH_TOPICS)
             pids = {key: process.pid for key, process in graph.processes.items()}
             cpu0 = {key: cpu_seconds(pid) for key, pid in pids.items()}
             start = time.monotonic()
@@ -73,6 +73,8 @@ def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='af
                                   what='the end of the run')
             wall = time.monotonic() - start
             cpu1 = {key: cpu_seconds(pid) for key, pid in pids.items()}
+            if recorder:
+                graph.flush_recording()    # the last messages in the bag before the stop
         finally:
             codes = graph.stop()
         if any(codes.values()):

@@ -286,8 +286,6 @@ GRAPH_TOPICS = ('/sim/true_joint_states', '/joint_states', '/desired_joint_state
 
 
 def test_a_recorded_lockstep_graph_run_reads_as_the_offline_simulation(start_graph, tmp_path):
-    import time
-
     from fara_bringup.graph import GRAPH_NODES
     from fara_bringup.scenario_params import graph_parameters
     base = load_scenario('exp_single_fault')
@@ -300,20 +298,11 @@ def test_a_recorded_lockstep_graph_run_reads_as_the_offline_simulation(start_gra
     graph = start_graph(clock_mode='lockstep', nodes=GRAPH_NODES + ('recorder',), params=params,
                         autostart=False)
     graph.wait_ready(timeout=60)
-    recorder = graph.processes['recorder']
-    for topic in GRAPH_TOPICS:      # the recorder subscribes to topics as it discovers them
-        recorder.wait_for_line(f'recording {topic} ', 20)
-    deadline = time.monotonic() + 10
-    while not all(any(info.node_name == 'ftc_recorder'
-                      for info in graph.probe.get_subscriptions_info_by_topic(t))
-                  for t in GRAPH_TOPICS):
-        assert time.monotonic() < deadline, 'the recorder never showed as a subscriber'
-        time.sleep(0.05)
-    time.sleep(0.3)            # and its subscriptions match the publishers
+    graph.wait_recording(GRAPH_TOPICS)     # recorded, every publisher matched
     graph.begin()
     graph.wait_for_status(lambda s: s.finished, timeout=60, what='the end of the 1 s run')
-    time.sleep(0.5)            # the recorder takes the last messages
-    assert recorder.stop() == 0
+    graph.flush_recording()                # the answers to the final state are in the bag
+    assert graph.processes['recorder'].stop() == 0
     run = read_bag(bag)
     sim = simulate(sc, 'aftc_ssmc')
     rec = run.record

@@ -5,7 +5,6 @@
 import importlib.util
 import json
 import math
-import time
 from pathlib import Path
 
 import pytest
@@ -62,21 +61,12 @@ def record_through_the_graph(start_graph, scenario, law, workdir):
     graph = start_graph(clock_mode='lockstep', nodes=GRAPH_NODES + ('recorder',), params=params,
                         autostart=False)
     graph.wait_ready(timeout=60)
-    recorder = graph.processes['recorder']
-    for topic in RECORDED:           # the recorder subscribes to topics as it discovers them
-        recorder.wait_for_line(f'recording {topic} ', 20)
-    deadline = time.monotonic() + 10
-    while not all(any(info.node_name == 'ftc_recorder'
-                      for info in graph.probe.get_subscriptions_info_by_topic(t))
-                  for t in RECORDED):
-        assert time.monotonic() < deadline, 'the recorder never showed as a subscriber'
-        time.sleep(0.05)
-    time.sleep(0.3)                  # and its subscriptions match the publishers
+    graph.wait_recording(RECORDED)   # recorded, every publisher matched
     graph.begin()
     graph.wait_for_status(lambda s: s.finished, timeout=120,
                           what=f'the end of the {scenario.duration:g} s run')
-    time.sleep(0.5)                  # the recorder takes the last messages
-    assert recorder.stop() == 0
+    graph.flush_recording()          # the answers to the final state are in the bag
+    assert graph.processes['recorder'].stop() == 0
     start_graph.stop(graph)
     return read_bag(bag)
 

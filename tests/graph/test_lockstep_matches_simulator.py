@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
+from fara_bringup.graph import wait_until
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.faults import FaultSpec
 from ftc_core.scenario import load_scenario
@@ -38,12 +39,16 @@ def test_lockstep_graph_reproduces_the_offline_simulator(start_graph, tmp_path, 
     true_states = graph.collect(JointState, '/sim/true_joint_states')
     graph.begin()
     graph.wait_for_status(lambda s: s.finished, timeout=120, what='the end of the 3 s run')
-
     dt_ns = period_ns(scenario.dt)
+    steps = round(DURATION / scenario.dt)
+    # The probe's executor takes its subscriptions in turn, so the status can overtake a backlog
+    # of true states: wait until the final one is in (each topic arrives in order).
+    wait_until(lambda: any(stamp_step(m.header.stamp, dt_ns) == steps for m in list(true_states)),
+               30, 'the final true state at the probe')
+
     by_step = {}
     for msg in true_states:
         by_step.setdefault(stamp_step(msg.header.stamp, dt_ns), msg)  # resends repeat step 0
-    steps = round(DURATION / scenario.dt)
     assert sorted(by_step) == list(range(steps + 1)), 'a step is missing from the graph run'
     q_graph = np.array([by_step[k].position for k in range(steps)])
 

@@ -2,9 +2,12 @@
 
 Unit tests of ftc_recorder.bag_writer (no DDS) and process tests: the recorder node and a
 throwaway publisher (recorder_publisher.py) in separate processes on a private ROS domain,
-stopped with SIGTERM / SIGINT (counts and values compared) and with SIGKILL (recover).
+stopped with SIGTERM / SIGINT (counts and values compared) and with SIGKILL (recover); and the
+recorder's ~/flush service through fara_bringup.graph.Graph (its counts against the bag read while
+the recorder runs and after it stops).
 """
 import fcntl
+import io
 import json
 import math
 import os
@@ -444,3 +447,99 @@ def test_bad_configuration_exits_2(tmp_path, ros_env, param, needle):
     recorder.stop()
     assert f'configuration error: {needle}' in recorder.text(), recorder.text()
     assert param is None or not bag.exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# ~/flush (ftc_interfaces/FlushRecording), through fara_bringup.graph.Graph
+
+TEST_TOPICS = ('/test/joint_states_500hz', '/test/fault_estimate', '/test/joint_states_burst',
+               '/test/active_faults')
+
+
+def read_unfinished_mcap(bag):
+    """{topic: [Message]} of every complete record of a bag that is still being written (no
+    summary or footer yet), through mcap's StreamReader, chunk CRCs checked."""
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+    data = (Path(bag) / f'{Path(bag).name}_0.mcap').read_bytes()
+    channels, out = {}, {}
+    try:
+        for record in StreamReader(io.BytesIO(data), validate_crcs=True).records:
+            if isinstance(record, Channel):
+                channels[record.id] = record.topic
+                out.setdefault(record.topic, [])
+            elif isinstance(record, Message):
+                out[channels[record.channel_id]].append(record)
+    except EndOfFile:
+        pass                       # the end of what is written so far
+    return out
+
+
+@pytest.mark.timeout(150)
+def test_flush_answers_with_what_a_reader_of_the_bag_then_finds(start_graph, tmp_path):
+    from fara_bringup.domain import graph_environment
+    from fara_bringup.graph import wait_until
+    n = 1000
+    bag = tmp_path / 'bag'
+    # Chunks closed by time only once a minute: what the file holds below is the flush's doing.
+    graph = start_graph(nodes=('recorder',), params={'recorder': {
+        'output': str(bag), 'topic_regex': '/test/.*', 'chunk_interval': 60.0}})
+    graph.wait_ready(timeout=60)
+    with pytest.raises(TimeoutError, match=r'/test/nobody \(not recorded\)'):
+        graph.wait_recording(('/test/nobody',), timeout=1.0)
+    env = dict(graph_environment(graph.domain.id), PYTHONUNBUFFERED='1')
+    publisher = start_publisher(tmp_path, env, '--count', n, '--burst-count', n,
+                                '--start-step', START_STEP)
+    try:
+        # The publisher starts once every topic is matched (then 0.5 s), so this comes first.
+        before = graph.wait_recording(TEST_TOPICS, timeout=60)
+        assert {t: before.publishers[t] for t in TEST_TOPICS} == dict.fromkeys(TEST_TOPICS, 1)
+        assert publisher.popen.wait(90) == 0, publisher.text()
+    finally:
+        publisher.stop()
+    summary = publisher_summary(publisher)
+    assert summary['acked'], summary
+    # Acked = in the recorder's reader queues, maybe not taken yet: the flush writes them first.
+    flushed = graph.flush_recorder()
+    expected = {'/test/joint_states_500hz': n, '/test/fault_estimate': n,
+                '/test/joint_states_burst': n, '/test/active_faults': 1}
+    assert flushed.messages == expected
+    assert flushed.message_count == sum(expected.values())
+    assert flushed.last_stamp_ns == {'/test/joint_states_500hz': (START_STEP + n - 1) * DT_NS,
+                                     '/test/fault_estimate': (START_STEP + n - 1) * DT_NS,
+                                     '/test/joint_states_burst': (START_STEP + n) * DT_NS,
+                                     '/test/active_faults': START_STEP * DT_NS}
+
+    # The file as it is now, the recorder still running, holds exactly those messages.
+    live = read_unfinished_mcap(bag)
+    assert {t: len(messages) for t, messages in live.items()} == expected
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    assert sorted(int(deserialize_message(m.data, JointState).position[0])
+                  for m in live['/test/joint_states_burst']) == list(range(n))
+
+    # The publisher has gone: its topics stay recorded, with no publisher matched.
+    def unmatched():
+        recording = graph.flush_recorder()
+        return recording if not any(recording.publishers.values()) else None
+    after = wait_until(unmatched, 20, 'the recorder to see the publisher gone')
+    assert after.publishers == dict.fromkeys(TEST_TOPICS, 0)
+    assert after.messages == expected
+
+    # A burst from the test process, acknowledged (= in the recorder's reader queue) while the
+    # recorder still writes its backlog: the flush right after counts every message.
+    from rclpy.duration import Duration
+    burst = graph.publisher(JointState, '/test/probe_burst')   # once the recorder subscribed
+    for k in range(n):
+        burst.publish(JointState(position=[float(k)]))
+    assert burst.wait_for_all_acked(Duration(seconds=10.0))
+    expected['/test/probe_burst'] = n
+    assert graph.flush_recorder().messages == expected
+
+    # And the finished bag holds the same.
+    assert graph.processes['recorder'].stop() == 0
+    msgs, _connections = read_rosbags(bag)
+    assert {t: len(m) for t, m in msgs.items()} == expected
+    assert {t['topic_metadata']['name']: t['message_count']
+            for t in metadata_yaml(bag)['topics_with_message_count']} == expected

@@ -3,6 +3,7 @@ project(ftc_interfaces)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
@@ -15,7 +16,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ClearFaults.srv"
   "srv/ListFaults.srv"
   "srv/SetController.srv"
-  DEPENDENCIES std_msgs
+  "srv/FlushRecording.srv"
+  DEPENDENCIES builtin_interfaces std_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -9,6 +9,9 @@ ROS domain with discovery kept on this machine, and watches them through a probe
   closed-loop step has happened (the driver has stepped past step 0), the equivalent of
   launch_testing's ReadyToTest; on timeout it says what is missing;
 - `dead()` names a child that exited while the graph should run;
+- with the recorder: `wait_recording()` before a run (every topic recorded, its publishers
+  matched) and `flush_recording()` after it (the nodes' answers to the final state recorded,
+  everything received on disk), both through the recorder's ~/flush service;
 - `stop()` ends every child within about 5 s (processes.stop_all) and frees the domain.
 
 Helpers for tests of a running graph: `publisher()` (the probe publishes, e.g. bad commands),
@@ -34,6 +37,7 @@ from fara_bringup.domain import graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, stop_all
 from diagnostic_msgs.msg import DiagnosticArray
 from ftc_interfaces.msg import DriverStatus
+from ftc_interfaces.srv import FlushRecording
 from std_srvs.srv import Trigger
 from ftc_ros_common import qos, stamps
 
@@ -72,10 +76,18 @@ GRAPH_NODES = ('driver', 'observer', 'controller', 'injector')   # the graph wit
 GRAPH_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status',
                 '/joint_torque_command', '/ftc/fault_estimate', '/desired_joint_states',
                 '/ftc/controller_state', '/ftc/active_faults', '/diagnostics')
+# The topics on which the final step of a run appears once the nodes have answered the final
+# state (the driver's state, truth, clock and status, the observer's estimate, the controller's
+# command, desired state and controller state): nothing of the run is published after these.
+FINAL_STEP_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status',
+                     '/ftc/fault_estimate', '/joint_torque_command', '/desired_joint_states',
+                     '/ftc/controller_state')
+RECORDER_FLUSH = '/ftc_recorder/flush'   # ftc_interfaces/FlushRecording of the recorder node
 SERVICES = {'driver': ('/fara_sim_driver/start',),
             'injector': ('/ftc_fault_injector/inject_fault', '/ftc_fault_injector/clear_faults',
                          '/ftc_fault_injector/list_faults'),
-            'controller': ('/ftc_controller/set_controller',)}
+            'controller': ('/ftc_controller/set_controller',),
+            'recorder': (RECORDER_FLUSH,)}
 
 
 def config_file(package, node_name):
@@ -150,6 +162,27 @@ def parameter_argument(name, value):
     """`name:=value` for --ros-args -p. rcl parses the value as YAML; JSON is YAML, and a JSON
     string stays a string even when it looks like a number, a list or a mapping."""
     return f'{name}:={json.dumps(value)}'
+
+
+@dataclass(frozen=True)
+class Recording:
+    """The recorder's answer to ~/flush, by recorded topic: `publishers` matched by its
+    subscription, `messages` written to the bag, `last_stamp_ns` of the newest message (0 when
+    none or the type has no stamp). Every message the recorder had received is on disk."""
+
+    message_count: int
+    publishers: dict
+    messages: dict
+    last_stamp_ns: dict
+
+    @classmethod
+    def from_response(cls, response):
+        topics = list(response.topics)
+        return cls(int(response.message_count),
+                   dict(zip(topics, map(int, response.publishers))),
+                   dict(zip(topics, map(int, response.message_counts))),
+                   {t: s.sec * 1_000_000_000 + s.nanosec
+                    for t, s in zip(topics, response.last_stamps)})
 
 
 @dataclass
@@ -276,6 +309,7 @@ class Graph:
                                        start_parameter_services=False)
         self.probe.create_subscription(DriverStatus, '/sim/driver_status', self._on_status,
                                        qos.CONTROL)
+        self._flush_client = None    # the recorder's ~/flush, created at the first call
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self.probe)
         self._spinner = threading.Thread(target=self._executor.spin, name='probe', daemon=True)
@@ -370,6 +404,76 @@ class Graph:
                 raise TimeoutError(f'{node_name} did not subscribe to {missing} within '
                                    f'{timeout} s')
             time.sleep(0.05)
+
+    def flush_recorder(self, timeout=10.0):
+        """Call the recorder's ~/flush once: every message it received before the call is
+        written and on disk. Returns the Recording (counts per topic)."""
+        client = self._flush_client
+        if client is None:
+            client = self._flush_client = self.probe.create_client(FlushRecording,
+                                                                   RECORDER_FLUSH)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f'service {RECORDER_FLUSH} not available within {timeout} s')
+        done = threading.Event()
+        future = client.call_async(FlushRecording.Request())
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout):
+            client.remove_pending_request(future)
+            raise TimeoutError(f'service {RECORDER_FLUSH} did not answer within {timeout} s')
+        return Recording.from_response(future.result())
+
+    def wait_recording(self, topics=GRAPH_TOPICS, timeout=30.0):
+        """Before a run: until the recorder records every topic of `topics` with its
+        subscription matched to every publisher of the topic (at least one), so that it receives
+        whatever is published from then on. Returns the Recording; TimeoutError names the
+        topics missing and why."""
+        deadline = time.monotonic() + timeout
+        while True:
+            dead = self.dead()
+            if dead:
+                raise RuntimeError(f'{dead} exited with code {self.processes[dead].returncode} '
+                                   'while waiting for the recorder')
+            recording = self.flush_recorder(max(1.0, deadline - time.monotonic()))
+            missing = []
+            for topic in topics:
+                matched = recording.publishers.get(topic)
+                if matched is None:
+                    missing.append(f'{topic} (not recorded)')
+                    continue
+                wanted = max(1, len(self.probe.get_publishers_info_by_topic(topic)))
+                if matched < wanted:
+                    missing.append(f'{topic} ({matched} of {wanted} publishers matched)')
+            if not missing:
+                return recording
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'the recorder does not record {", ".join(missing)} within '
+                                   f'{timeout} s')
+            time.sleep(0.05)
+
+    def flush_recording(self, final_topics=FINAL_STEP_TOPICS, timeout=30.0):
+        """After a run, before stop(): once the driver has finished, until the recorder holds the
+        final step on each topic of `final_topics` it records (the nodes have answered the final
+        state: what they publish after the driver's `finished`, e.g. the controller's state of
+        the step before, is in the bag), then every message it received is written and on disk
+        (~/flush). Without a finished run: one flush. Returns the Recording; TimeoutError names
+        the topics still short of the final step."""
+        status = self.status
+        if status is None or not status.finished:
+            return self.flush_recorder(timeout)
+        final_ns = status.header.stamp.sec * 1_000_000_000 + status.header.stamp.nanosec
+        deadline = time.monotonic() + timeout
+        while True:
+            recording = self.flush_recorder(max(1.0, deadline - time.monotonic()))
+            short = [f'{t} (newest {recording.last_stamp_ns[t] / 1e9:g} s)' for t in final_topics
+                     if recording.last_stamp_ns.get(t, final_ns) < final_ns]
+            if not short:
+                return recording
+            dead = self.dead()
+            if dead or time.monotonic() > deadline:
+                reason = f'{dead} died' if dead else f'not within {timeout} s'
+                raise TimeoutError(f'the recorder did not get the final step '
+                                   f'({final_ns / 1e9:g} s) on {", ".join(short)}: {reason}')
+            time.sleep(0.02)
 
     def begin(self, timeout=30.0):
         """Start a run held at step 0 (autostart off) and wait for the first closed-loop step."""

@@ -669,6 +669,13 @@ class BagWriter:
         return sum(self._writer.counts.values()) if self._writer is not None else \
             sum(t.count for t in self.topics.values())
 
+    def topic_counts(self):
+        """{topic: messages written so far}."""
+        if self._writer is None:
+            return {name: t.count for name, t in self.topics.items()}
+        counts = self._writer.counts
+        return {name: counts.get(t.channel_id, 0) for name, t in self.topics.items()}
+
     def _update_counts(self):
         if self._writer is not None:
             for info in self.topics.values():

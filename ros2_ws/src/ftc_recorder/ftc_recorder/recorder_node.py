@@ -14,15 +14,35 @@ argument to internal routine), and node_main runs every node on that executor. T
 message belongs to is in its header stamp. Before the first /clock message arrives, graph time
 is 0 and so is log_time.
 
+The service `~/flush` (ftc_interfaces/FlushRecording, i.e. /ftc_recorder/flush) makes the two
+conditions around a recorded run observable (fara_bringup's `Graph.wait_recording` before it,
+`Graph.flush_recording` after it). Its answer comes after every message that reached the
+recorder before the request has been written, and the open chunk has been closed and handed to
+the OS, so that a reader of the file (unfinished: every closed chunk reads, see `recover`) finds
+every message up to then. Per recorded topic it gives the publishers matched by the recording
+subscription now (`get_publisher_count()`: whether what is published next reaches the recorder),
+the messages written so far and the stamp of the newest one. Why "before the request" holds: the
+node spins on one thread (node_main: rclpy's EventsExecutor), whose queue takes the events of
+every subscription and service in their order of arrival at the node, a message event taking its
+messages; so the request is handled after the messages that arrived before it. With Fast DDS a
+message is delivered to the recorder's process by the time its publish() returns (shared
+memory, whose port one thread reads in order; in-process delivery in the composed container), so
+a message published before its node (or the driver, e.g. `finished` in /sim/driver_status) was
+seen to report something arrives before a request sent after that was seen. What a node
+publishes after that report (the controller's answer to the driver's final state) is another
+matter: `Graph.flush_recording` waits for it through the newest stamps.
+
 The bag is finalised (last chunk, summary, footer, metadata.yaml with the counts) when the node
 is destroyed, which `ftc_ros_common.node_main.run` does on SIGINT and SIGTERM. After a SIGKILL,
 `python -m ftc_recorder.bag_writer recover <bag>` (console script `ftc_bag_recover`) rebuilds it.
 """
 import importlib
 import re
+import struct
 import sys
 import time
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
@@ -31,6 +51,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ftc_interfaces.srv import FlushRecording
 from ftc_recorder.bag_writer import (PRESETS, RECORDING_RECORD, RUN_RECORD, BagError,
                                      BagWriter, TopicFilter, TypeCatalog, host_facts,
                                      package_version, qos_dict, run_metadata, subscription_qos)
@@ -56,6 +77,23 @@ def _endpoint_qos(profile):
                     profile.deadline.nanoseconds, profile.lifespan.nanoseconds,
                     profile.liveliness_lease_duration.nanoseconds,
                     profile.avoid_ros_namespace_conventions)
+
+
+def _stamped(msg_type):
+    """True when the type's serialized form starts with a stamp (a std_msgs/Header or a
+    builtin_interfaces/Time first field)."""
+    fields = msg_type.get_fields_and_field_types()
+    first = next(iter(fields.values()), None)
+    return first in ('std_msgs/Header', 'builtin_interfaces/Time')
+
+
+def cdr_stamp(data):
+    """(sec, nanosec) of the first two 32-bit fields of a CDR (XCDR1/2, plain) message: the stamp
+    of a stamped type. After the 4-byte encapsulation header, whose second byte is odd for little
+    endian; both fields are 4-byte aligned at offset 0 of the body."""
+    if len(data) < 12:
+        return 0, 0
+    return struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
 
 
 def message_class(type_name):
@@ -157,6 +195,8 @@ class RecorderNode(Node):
 
         self._queue_depth = p['queue_depth']
         self._recording = {}   # topic -> Subscription
+        self._stamped = {}     # topic -> the type starts with a stamp (cdr_stamp applies)
+        self._newest = {}      # channel id -> the newest message written (serialized)
         self._skipped = {}         # topic -> reason (warned once)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
@@ -165,6 +205,7 @@ class RecorderNode(Node):
         self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
                                              clock=self._steady)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        self._flush_service = self.create_service(FlushRecording, '~/flush', self._on_flush)
         self.get_logger().info(f'recording to {self._writer.path} (preset {p["storage_preset"]}, '
                                f'chunks closed every {p["chunk_interval"]} s)')
         self._poll()
@@ -208,6 +249,7 @@ class RecorderNode(Node):
         profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._queue_depth,
                              reliability=_RELIABILITY[reliability],
                              durability=_DURABILITY[durability])
+        self._stamped[topic] = _stamped(msg_type)
         self._recording[topic] = self.create_subscription(
             msg_type, topic, self._callback(channel), profile, raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}] ({reliability}, {durability})')
@@ -217,10 +259,31 @@ class RecorderNode(Node):
         # The node's clock (graph time with use_sim_time) read through its rcl handle:
         # Clock.now() builds a Time object per call, 5 us of the recorder's ~30 us per message.
         now = self.get_clock().handle.get_now
+        newest = self._newest
 
         def on_message(data):
             write(channel, now().nanoseconds, data)
+            newest[channel] = data
         return on_message
+
+    # -- ~/flush -----------------------------------------------------------------------------
+    def _on_flush(self, request, response):
+        """~/flush: the open chunk closed and handed to the OS, then the figures per topic. The
+        executor has written every message that arrived before the request (module docstring)."""
+        writer = self._writer
+        if writer.is_open:
+            writer.flush()
+        response.message_count = writer.message_count
+        counts = writer.topic_counts()
+        for topic, subscription in self._recording.items():
+            newest = self._newest.get(writer.topics[topic].channel_id)
+            sec, nanosec = cdr_stamp(newest) if newest is not None and self._stamped[topic] \
+                else (0, 0)
+            response.topics.append(topic)
+            response.publishers.append(subscription.get_publisher_count())
+            response.message_counts.append(counts[topic])
+            response.last_stamps.append(Time(sec=sec, nanosec=nanosec))
+        return response
 
     # -- status ------------------------------------------------------------------------------
     def _publish_diagnostics(self):
