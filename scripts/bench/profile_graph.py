@@ -27,7 +27,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_graph import cpu_seconds  # noqa: E402
 
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig  # noqa: E402
+from fara_bringup.graph import GRAPH_NODES, Graph, GraphConfig  # noqa: E402
 from fara_bringup.scenario_params import graph_parameters  # noqa: E402
 from ftc_core.scenario import load_scenario  # noqa: E402
 
@@ -88,7 +88,7 @@ def main(argv=None):
         graph.start()
         try:
             graph.wait_ready(timeout=60)
-            graph.wait_subscribed('ftc_recorder', GRAPH_TOPICS)
+            graph.wait_recording()
             graph.begin()
             time.sleep(2.0)
             pids = {key: process.pid for key, process in graph.processes.items()}
