@@ -40,8 +40,9 @@ def args(seed=0):
 def test_sat_eq49():
     lam = 1.7
     s = np.array([-3.0, -lam, -0.85, 0.0, 0.85, lam, lam * (1 - 1e-12), 10.0])
-    np.testing.assert_allclose(sat(s, lam), [-1, -1, -0.5, 0, 0.5, 1, 1 - 1e-12, 1])
-    np.testing.assert_allclose(sat(np.array([1.0, 1.0]), np.array([2.0, 0.5])), [0.5, 1.0])
+    np.testing.assert_allclose([sat(x, lam) for x in s], [-1, -1, -0.5, 0, 0.5, 1, 1 - 1e-12, 1])
+    assert [sat(1.0, 2.0), sat(1.0, 0.5)] == [0.5, 1.0]
+    assert np.isnan(sat(float('nan'), 1.0))
 
 
 def test_cross_coupling_errors_sum_to_zero_and_match_eq18_eq20():

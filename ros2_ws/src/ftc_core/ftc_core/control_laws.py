@@ -31,8 +31,9 @@ LAWS = ('pftc_smc', 'aftc_smc', 'aftc_ssmc')
 
 
 def sat(s, lam):
-    """Eq. 49: sgn(s) where |s| >= lam, s / lam otherwise (lam scalar or per joint, > 0)."""
-    return np.minimum(np.maximum(np.divide(s, lam), -1.0), 1.0)
+    """Eq. 49 for one joint: sgn(s) where |s| >= lam, s / lam otherwise (lam > 0; NaN stays NaN).
+    On Python floats: the law sums its torque per joint (see SlidingModeLaw.compute)."""
+    return -1.0 if s <= -lam else 1.0 if s >= lam else s / lam
 
 
 def sync_matrices(psi, gamma):
@@ -75,6 +76,7 @@ class SlidingModeLaw:
         c, k2 = vec(gains.c), vec(gains.k2)
         alpha, kappa, k3 = (vec(g if ssmc else 0.0) for g in (gains.alpha, gains.kappa, gains.k3))
         self.k1, self.lam = vec(gains.k1), vec(gains.lam)
+        self._k1_lam = tuple(zip(self.k1.tolist(), self.lam.tolist()))
         self.use_estimate = gains.law != 'pftc_smc'
         sync, cross = sync_matrices(vec(gains.psi), vec(gains.gamma))
         surf = np.diag(c) + alpha[:, None] * cross            # s = de + surf e + kappa int(xi)
@@ -94,10 +96,17 @@ class SlidingModeLaw:
         """Torque tau_k [N m] and its LawState from the measured and desired state at t_k."""
         n = self.n
         x = np.concatenate((qd - q, dqd - dq, self.xi_integral))
-        s, xi, lin, cacc, eps = self._lin.dot(x).reshape(5, n)
+        y = self._lin.dot(x)
+        s, xi, lin, cacc, eps = y.reshape(5, n)
         m = model.mass_matrix(q)
         tau_ob = -m.dot(phi_hat) if self.use_estimate else np.zeros(n)
-        tau = (m.dot(qdd + cacc) + model.bias(q, dq) + lin + tau_ob
-               + self.k1 * sat(s, self.lam))
+        # tau = M (qdd + cacc) + H + lin + tau_ob + k1 sat(s), summed per joint on Python floats
+        # (for n = 3 half the time of the eight numpy calls).
+        yl = y.tolist()
+        tau = np.array([
+            mw + h + ln + ob + k1 * sat(z, lam)
+            for mw, h, ln, ob, z, (k1, lam) in zip(
+                m.dot(qdd + cacc).tolist(), model.bias(q, dq).tolist(), yl[2 * n:3 * n],
+                tau_ob.tolist(), yl[:n], self._k1_lam)])
         integral, self.xi_integral = self.xi_integral, self.xi_integral + self.dt * xi
         return tau, LawState(x[:n], x[n:2 * n], eps, xi, integral, s, tau_ob, self.use_estimate)

@@ -63,6 +63,7 @@ class Controller:
         self._passed = set()          # (EsoGains, ControllerGains) that passed check() here
         self.configure(preset, law)
         self._offset = np.zeros(model.n)
+        self._bumpless = False        # an offset was taken since reset (else it is exactly 0)
         self._pending = None          # the law that was active before an unapplied change
         self._last_used = None        # whether the last command used the estimate
         self._last_tau_ob = None
@@ -105,6 +106,7 @@ class Controller:
         """Forget the integral, any bumpless offset and pending change."""
         self._law.reset()
         self._offset[:] = 0.0
+        self._bumpless = False
         self._pending = None
         self._last_used = None
 
@@ -117,14 +119,18 @@ class Controller:
         if not used and state.estimate_used:
             tau = tau - state.tau_ob
             state = state._replace(tau_ob=np.zeros(self.model.n), estimate_used=False)
-        self._offset *= self._decay
+        if self._bumpless:
+            self._offset *= self._decay
         if self._pending is not None:
             # With no estimate phi is 0, so the old law is evaluated uncompensated as well.
             before, _ = self._pending.compute(q_meas, dq_meas, qd, dqd, qdd, phi, self.model)
             self._offset += before - tau
-            self._pending = None
+            self._pending, self._bumpless = None, True
         elif self._last_used is not None and used != self._last_used:
             # The compensation dropped out (or came back): keep the torque continuous.
             self._offset -= state.tau_ob if used else -self._last_tau_ob
+            self._bumpless = True
         self._last_used, self._last_tau_ob = used, state.tau_ob
-        return Command(step, t, tau + self._offset, self._law.law, used, state, qd, dqd)
+        if self._bumpless:
+            tau = tau + self._offset
+        return Command(step, t, tau, self._law.law, used, state, qd, dqd)

@@ -30,25 +30,27 @@ class FaultDetector:
 
     def reset(self):
         n = self.lower.size
-        self.run = np.zeros(n, dtype=int)
+        self._run = [0] * n
         self.detected = np.zeros(n, dtype=bool)
         self.detection_time = np.full(n, np.nan)
         self.isolated = -1
 
+    @property
+    def run(self):
+        """Per joint, the consecutive samples outside the band up to now (n,) int."""
+        return np.array(self._run)
+
     def update(self, t, estimate):
         """Feed the estimate of the sample at time t [s]; return the latched flags (n,) bool."""
-        estimate = np.asarray(estimate, dtype=float)
         # Per joint on Python floats (n = 3: far cheaper than ten numpy calls on 3 elements).
-        run, detected = self.run.tolist(), self.detected
-        new = []
-        for j, (x, lo, hi) in enumerate(zip(estimate.tolist(), self._lower, self._upper)):
-            run[j] = 0 if lo <= x <= hi else run[j] + 1  # NaN counts as outside
-            if run[j] >= self.persistence and not detected[j]:
-                new.append(j)
-        self.run = np.array(run)
-        if new:
-            self.detection_time[new] = t
-            self.detected[new] = True
-            if self.isolated < 0:
-                self.isolated = new[0]
+        self._run = run = [0 if lo <= x <= hi else r + 1  # NaN counts as outside
+                           for x, lo, hi, r in zip(np.asarray(estimate, dtype=float).tolist(),
+                                                   self._lower, self._upper, self._run)]
+        if max(run) >= self.persistence:
+            new = [j for j, r in enumerate(run) if r >= self.persistence and not self.detected[j]]
+            if new:
+                self.detection_time[new] = t
+                self.detected[new] = True
+                if self.isolated < 0:
+                    self.isolated = new[0]
         return self.detected.copy()

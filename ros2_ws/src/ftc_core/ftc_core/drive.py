@@ -111,15 +111,15 @@ class SimulatedDrive:
     def apply(self, tau_cmd):
         """Integrate the current period with tau_cmd held; then sample the encoders at t_{k+1}."""
         self.tau_applied = self.plant.step(tau_cmd)
-        self.effort = self.plant.tau_saturated.copy()   # = clip(tau_cmd, -limit, limit)
-        self.saturated = self.effort != tau_cmd
+        self.effort = self.plant.tau_saturated      # = clip(tau_cmd, -limit, limit), fresh
+        self.saturated = self.plant.saturated       # = effort != tau_cmd
         self._end_stops()
         self.step_index += 1
         self._measured = self.encoder.measure(self.plant.q, self.plant.dq)
 
     def _end_stops(self):
         q, dq = self.plant.q, self.plant.dq
-        if all(lo <= x <= hi for x, lo, hi in zip(q.tolist(), self._lower, self._upper)):
+        if all([lo <= x <= hi for x, lo, hi in zip(q.tolist(), self._lower, self._upper)]):
             self.at_limit = self._no_joint   # the common case, on Python floats (NaN falls through)
             return
         below, above = q < self.lower, q > self.upper

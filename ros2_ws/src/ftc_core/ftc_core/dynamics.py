@@ -11,10 +11,12 @@ URDF ``<dynamics>`` tags), so there is exactly one copy of them.
 
 Build instances with :func:`ftc_core.robot_model.load_robot`; this module does not read files.
 
-Speed: the offline simulator needs the whole 500 Hz control step in ~40 us, so every method is a
-direct Pinocchio call plus at most a few numpy ufuncs, no Python loops. Inputs must be float64
-numpy arrays of shape (n,). Every returned array is freshly allocated (the Pinocchio bindings
-return copies of ``data``'s buffers), so the caller may keep it.
+Speed: one control step of the offline simulator makes eight calls into this class (four
+forward dynamics for the plant's RK4 step, one for the ESO, two mass matrices and one bias), so
+every method is a direct Pinocchio call plus, for friction, per-joint arithmetic on Python floats
+(for n = 3 cheaper than numpy ufuncs on 3-element arrays). Inputs must be float64 numpy arrays of
+shape (n,), except for `forward_dynamics_list` (lists of floats). Every returned array is freshly
+allocated (the Pinocchio bindings return copies of ``data``'s buffers), so the caller may keep it.
 """
 from __future__ import annotations
 
@@ -27,11 +29,6 @@ if TYPE_CHECKING:  # pragma: no cover - typing only, avoids an import cycle
     from ftc_core.robot_model import DriveTrain, ModelError
 
 __all__ = ['RobotDynamics']
-
-
-def _sign(x: float) -> float:
-    """np.sign on a Python float: -1, 0 or 1 (0 for +-0), NaN for NaN."""
-    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else x * 0.0 if x != x else 0.0
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -109,8 +106,11 @@ class RobotDynamics:
 
     def _friction_list(self, dq):
         """Eq. 44 on Python floats (for n = 3 about 3x faster than four numpy ufuncs on 3-element
-        arrays, with the same IEEE operations in the same order: sgn(dq) F_c + F_v dq)."""
-        return [_sign(x) * c + v * x for x, c, v in zip(dq, self._coulomb, self._viscous)]
+        arrays, with the same IEEE operations in the same order: sgn(dq) F_c + F_v dq). sgn is
+        written out (as np.sign: -1, 0 or 1, NaN for NaN); a function call per joint would cost
+        a third of the whole."""
+        return [(1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == x else x) * c + v * x
+                for x, c, v in zip(dq, self._coulomb, self._viscous)]
 
     def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """H(q, dq) = C(q, dq) dq + G(q) + F_f(dq) of Eq. 8."""
@@ -124,9 +124,20 @@ class RobotDynamics:
 
         Articulated-body algorithm with friction folded into the joint torque (ABA itself has no
         friction; it does include the armature)."""
-        return pin.aba(self.model, self.data, q, dq, np.array(
-            [t - (_sign(x) * c + v * x)
-             for t, x, c, v in zip(tau.tolist(), dq.tolist(), self._coulomb, self._viscous)]))
+        return pin.aba(self.model, self.data, q, dq,
+                       np.array(self._friction_free_torque(tau.tolist(), dq.tolist())))
+
+    def forward_dynamics_list(self, q: list, dq: list, tau: list) -> list:
+        """`forward_dynamics` on lists of Python floats, returning a list: the plant's RK4
+        stages are list arithmetic, and this saves the conversions in between."""
+        return pin.aba(self.model, self.data, np.array(q), np.array(dq),
+                       np.array(self._friction_free_torque(tau, dq))).tolist()
+
+    def _friction_free_torque(self, tau, dq):
+        """tau - F_f(dq), the torque ABA sees: `_friction_list` written into the subtraction
+        (one comprehension instead of a call and two, half the time; five calls per step)."""
+        return [t - ((1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == x else x) * c + v * x)
+                for t, x, c, v in zip(tau, dq, self._coulomb, self._viscous)]
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """tau = M(q) ddq + H(q, dq) from Eq. 1 (RNEA, which includes the armature, + Eq. 44)."""

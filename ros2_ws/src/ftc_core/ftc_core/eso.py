@@ -65,41 +65,60 @@ class ExtendedStateObserver:
     alpha: (a1, a2, a3) shared by the joints; eps: scalar or (n,); dt: sample time [s].
     The state is public so that it can be saved and restored: `state` (3, n) with rows
     (x1_hat, x2_hat, phi_hat) and `q_prev` (n,), the measurement of the previous step.
+    `state` and its rows are copies: set `state` to change them.
     """
 
     def __init__(self, alpha, eps, dt, n):
         eps = np.broadcast_to(np.asarray(eps, dtype=float), (n,))
         self.n, self.dt = n, float(dt)
         self.gain = np.array([eso_gain(alpha, e, dt) for e in eps]).T          # (3, n)
-        self._f = np.array([[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])  # x2 term of F
-        self._g = np.array([[0.5 * dt * dt], [dt], [0.0]])                       # acc column
+        self._gain = self.gain.T.tolist()                                       # per joint K
+        self._half_dt2 = 0.5 * self.dt * self.dt
         self.reset(np.zeros(n))
 
-    x1_hat = property(lambda self: self.state[0])
-    x2_hat = property(lambda self: self.state[1])
-    phi_hat = property(lambda self: self.state[2])
+    # Per joint the update is a scalar recurrence (F and K act joint by joint): for n = 3 a loop
+    # on Python floats is cheaper than the ten numpy calls of the (3, n) products, so the state
+    # is kept as three lists.
+    @property
+    def state(self):
+        return np.array([self._x1, self._x2, self._phi])
+
+    @state.setter
+    def state(self, value):
+        self._x1, self._x2, self._phi = np.asarray(value, dtype=float).reshape(3, self.n).tolist()
+
+    x1_hat = property(lambda self: np.array(self._x1))
+    x2_hat = property(lambda self: np.array(self._x2))
+    phi_hat = property(lambda self: np.array(self._phi))
 
     def reset(self, q0, dq0=None):
         """Start at x1_hat = q0, x2_hat = dq0 (default 0), phi_hat = 0."""
-        self.state = np.zeros((3, self.n))
-        self.state[0] = q0
-        if dq0 is not None:
-            self.state[1] = dq0
-        self.q_prev = self.state[0].copy()
+        zero = np.zeros(self.n)
+        self.state = (np.broadcast_to(q0, (self.n,)), zero if dq0 is None else dq0, zero)
+        self.q_prev = np.array(self._x1)
 
     def update(self, q_meas, tau, model):
         """Advance from step k-1 to k with q_meas = q_k and tau = tau_{k-1}; return phi_hat_k."""
-        z = self.state
-        acc = model.forward_dynamics(self.q_prev, z[1], tau) + z[2]
-        pred = self._f.dot(z) + self._g * acc
-        self.state = pred + self.gain * (q_meas - pred[0])
+        f_hat = model.forward_dynamics(self.q_prev, np.array(self._x2), tau).tolist()
+        dt, half_dt2 = self.dt, self._half_dt2
+        x1, x2, phi = [], [], []
+        for y, f, z1, z2, z3, (k1, k2, k3) in zip(np.asarray(q_meas, dtype=float).tolist(),
+                                                  f_hat, self._x1, self._x2, self._phi,
+                                                  self._gain):
+            acc = f + z3
+            p1 = z1 + dt * z2 + half_dt2 * acc    # prediction F z + G acc
+            r = y - p1                            # innovation x1_k - x1_p
+            x1.append(p1 + k1 * r)
+            x2.append(z2 + dt * acc + k2 * r)
+            phi.append(z3 + k3 * r)
+        self._x1, self._x2, self._phi = x1, x2, phi
         self.q_prev = np.array(q_meas, dtype=float)
-        return self.state[2].copy()
+        return np.array(phi)
 
 
 def torque_equivalent(model, q, phi_hat):
     """tau_ob = -M(q) phi_hat [N m] of Eq. 25, the estimate of zeta = rho tau + psi - f (Eq. 8)."""
-    return -model.mass_matrix(q) @ phi_hat
+    return -model.mass_matrix(q).dot(phi_hat)
 
 
 class LowPassFilter:
@@ -116,9 +135,17 @@ class LowPassFilter:
         self.v, self.n = float(v), n
         self.reset()
 
+    # y is kept as a list: for n = 3 one comprehension on Python floats beats three numpy calls
+    y = property(lambda self: np.array(self._y), doc='The filter state y_{k-1} (n,), a copy.')
+
+    @y.setter
+    def y(self, value):
+        self._y = np.array(np.broadcast_to(np.asarray(value, dtype=float), (self.n,))).tolist()
+
     def reset(self, y0=0.0):
-        self.y = np.array(np.broadcast_to(np.asarray(y0, dtype=float), (self.n,)))
+        self.y = y0
 
     def update(self, x):
-        self.y = (1.0 - self.v) * self.y + self.v * np.asarray(x, dtype=float)
-        return self.y.copy()
+        a, v = 1.0 - self.v, self.v
+        self._y = [a * y + v * u for y, u in zip(self._y, np.asarray(x, dtype=float).tolist())]
+        return np.array(self._y)

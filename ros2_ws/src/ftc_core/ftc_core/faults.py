@@ -343,13 +343,15 @@ class FaultSet:
 
     def apply(self, tau, t):
         """Eq. 6: the torque (I - rho(t)) tau + f(t) the actuators give for the command tau (n,)."""
+        return np.array(self.apply_list(np.asarray(tau, dtype=float).tolist(), t))
+
+    def apply_list(self, tau, t):
+        """`apply` on a list of Python floats, returning a list (the plant's RK4 stages are list
+        arithmetic); without an active fault that is `tau` itself, so do not modify the result."""
         gain, bias, _ = self._gain_bias_locked(t)
         if gain is self._nominal[0]:
-            return np.array(tau, dtype=float)
-        out = tau.tolist()
-        for j, x in enumerate(out):
-            out[j] = gain[j] * x + bias[j]
-        return np.array(out)
+            return tau
+        return [g * x + b for g, x, b in zip(gain, tau, bias)]
 
 
 # The paper's fault schedules. Simulation faults (Sec. 5) act for t > 5 s; experiment faults

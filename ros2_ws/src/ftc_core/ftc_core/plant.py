@@ -47,8 +47,8 @@ class Plant:
         self._neg_limit = (-self.torque_limit).tolist()
         self.saturation_count = np.zeros(dynamics.n, dtype=np.int64)
         self.tau_saturated = np.zeros(dynamics.n)
-        self._q_buf = np.zeros(dynamics.n)    # stage arguments of forward_dynamics (fast path)
-        self._dq_buf = np.zeros(dynamics.n)
+        self._none_clipped = np.zeros(dynamics.n, dtype=bool)
+        self._none_clipped.setflags(write=False)
         self.brakes = False
         self.reset(np.zeros(dynamics.n))
 
@@ -59,6 +59,7 @@ class Plant:
         self.dq = np.zeros(n) if dq0 is None else np.array(dq0, dtype=float).reshape(n)
         self.t = float(t0)
         self.saturation_count[:] = 0
+        self.saturated = self._none_clipped    # joints clipped in the last period (read-only)
         self._locked = np.zeros(n, dtype=bool)
         self._any_locked = False
         self._lock_position = self.q.copy()
@@ -73,20 +74,13 @@ class Plant:
 
         The returned torque is what the actuators deliver at the start of the period, after
         saturation and faults (the `effort` of the true joint state). `tau_saturated` is the
-        saturated command held over the period.
+        saturated command held over the period and `saturated` (n,) flags the clipped joints.
         """
-        cmd = np.asarray(tau_cmd, dtype=float)
-        # np.clip on Python floats (same values, NaN propagates and counts as saturated)
-        sat, count = [], self.saturation_count
-        for j, (x, lo, hi) in enumerate(zip(cmd.tolist(), self._neg_limit, self._limit)):
-            y = min(max(x, lo), hi) if x == x else x
-            if y != x or x != x:
-                count[j] += 1
-            sat.append(y)
+        sat = self._saturate(np.asarray(tau_cmd, dtype=float).tolist())
         tau = np.array(sat)
         self.tau_saturated = tau
         if not (self.brakes or self._any_locked or self.faults.has_lock_faults):
-            return self._step_free(tau)
+            return self._step_free(sat)
         self._update_locks()
         applied = self.faults.apply(tau, self.t)
         if self._locked.any():
@@ -112,6 +106,24 @@ class Plant:
         self.t = round((self.t + self.dt) / self.dt) * self.dt
         return applied
 
+    def _saturate(self, cmd):
+        """np.clip of the command list to the torque limits on Python floats, counting the
+        clipped joints in `saturation_count` and flagging them in `saturated` (NaN propagates
+        and counts as clipped). Within the limits, the common case, it is one comparison per
+        joint."""
+        lower, upper = self._neg_limit, self._limit
+        if all([lo <= x <= hi for x, lo, hi in zip(cmd, lower, upper)]):
+            self.saturated = self._none_clipped
+            return cmd
+        sat, clipped = [], []
+        for x, lo, hi in zip(cmd, lower, upper):
+            y = min(max(x, lo), hi) if x == x else x
+            sat.append(y)
+            clipped.append(y != x or x != x)
+        self.saturated = np.array(clipped)
+        self.saturation_count += self.saturated
+        return sat
+
     def _update_locks(self):
         _, _, locked = self.faults.evaluate(self.t)
         locked = locked | self.brakes
@@ -123,35 +135,29 @@ class Plant:
         self._any_locked = bool(locked.any())
 
     def _step_free(self, tau):
-        """`step` without locks and brakes: the same RK4 as below, on Python floats (for n = 3
-        several times faster than numpy calls on 3-element arrays; same IEEE operations in the
-        same order, so the same numbers)."""
-        applied = self.faults.apply(tau, self.t)
+        """`step` without locks and brakes, for the saturated command `tau` (a list): the same
+        RK4 as below, on Python floats (for n = 3 several times faster than numpy calls on
+        3-element arrays; same IEEE operations in the same order, so the same numbers)."""
+        fault, accel = self.faults.apply_list, self.dynamics.forward_dynamics_list
         h = self.dt / self.substeps
         hh, h6 = 0.5 * h, h / 6.0
-        accel, fault = self.dynamics.forward_dynamics, self.faults.apply
-        qb, dqb = self._q_buf, self._dq_buf
-        q_arr, dq_arr = self.q, self.dq
-        q, dq, t = q_arr.tolist(), dq_arr.tolist(), self.t
+        q, dq, t = self.q.tolist(), self.dq.tolist(), self.t
+        tau_start = fault(tau, t)   # Eq. 6 at the stage times: start, middle (twice), end
+        applied = np.array(tau_start)
         for _ in range(self.substeps):
-            k1 = accel(q_arr, dq_arr, fault(tau, t)).tolist()
+            tau_mid, tau_end = fault(tau, t + hh), fault(tau, t + h)
+            k1 = accel(q, dq, tau_start)
             dq1 = [v + hh * a for v, a in zip(dq, k1)]
-            qb[:] = [x + hh * v for x, v in zip(q, dq)]
-            dqb[:] = dq1
-            k2 = accel(qb, dqb, fault(tau, t + hh)).tolist()
+            k2 = accel([x + hh * v for x, v in zip(q, dq)], dq1, tau_mid)
             dq2 = [v + hh * a for v, a in zip(dq, k2)]
-            qb[:] = [x + hh * v for x, v in zip(q, dq1)]
-            dqb[:] = dq2
-            k3 = accel(qb, dqb, fault(tau, t + hh)).tolist()
-            qb[:] = [x + h * v for x, v in zip(q, dq2)]
-            dqb[:] = [v + h * a for v, a in zip(dq, k3)]
-            k4 = accel(qb, dqb, fault(tau, t + h)).tolist()
+            k3 = accel([x + hh * v for x, v in zip(q, dq1)], dq2, tau_mid)
+            dq3 = [v + h * a for v, a in zip(dq, k3)]
+            k4 = accel([x + h * v for x, v in zip(q, dq2)], dq3, tau_end)
             q = [x + h * (v + h6 * (a1 + a2 + a3)) for x, v, a1, a2, a3 in zip(q, dq, k1, k2, k3)]
             dq = [v + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
                   for v, a1, a2, a3, a4 in zip(dq, k1, k2, k3, k4)]
-            q_arr, dq_arr = np.array(q), np.array(dq)
-            t = t + h
-        self.q, self.dq = q_arr, dq_arr
+            t, tau_start = t + h, tau_end   # the next sub-step starts where this one ended
+        self.q, self.dq = np.array(q), np.array(dq)
         self.t = round((self.t + self.dt) / self.dt) * self.dt
         return applied
 

@@ -27,8 +27,11 @@ not an exception.
 
 Speed: per step the work is one RK4 step of the plant (4 forward dynamics), the law's M and H,
 the ESO's forward dynamics and the M of the torque estimate. The loop keeps the Python overhead
-around those calls small (rows collected in preallocated arrays, no per-step copies beyond what
-the components return); see scripts/bench/bench_simulator.py for the figures.
+around those calls small (rows collected in lists and stacked once, no per-step copies beyond
+what the components return). On the 2-core development machine a 500 Hz step takes about 95 us
+(about 20x real time), a third of it in those eight Pinocchio calls and their arguments; the
+rest is the components' per-joint Python arithmetic and the arrays and records their interfaces
+return. See scripts/bench/bench_simulator.py for the figures.
 """
 from __future__ import annotations
 
@@ -112,9 +115,13 @@ def simulate(scenario, controller=None, variant=None):
     n, dt, steps, bound = drive.plant.q.size, sc.dt, sc.steps, sc.divergence_bound
     # Rows are collected in lists (an append is far cheaper than a row assignment into an array)
     # and stacked once at the end; every appended array is a fresh one from the components.
-    rows = {name: [] for name in JOINT_FIELDS + ('detected',)}
-    q_r, dq_r, qm_r, qd_r, dqd_r, tc_r, ta_r, ph_r, pf_r, te_r, tf_r, det_r = (
-        rows[name].append for name in JOINT_FIELDS + ('detected',))
+    # true_fault_torque = sat(tau_cmd) - tau_applied is taken at the end from the rows of
+    # sat(tau_cmd) (the drive's effort), in one array operation.
+    fields = tuple(name for name in JOINT_FIELDS if name != 'true_fault_torque') + (
+        'detected', 'effort')
+    rows = {name: [] for name in fields}
+    q_r, dq_r, qm_r, qd_r, dqd_r, tc_r, ta_r, ph_r, pf_r, te_r, det_r, ef_r = (
+        rows[name].append for name in fields)
     estimate_prev = np.zeros(n)
     diverged_at, reason = None, ''
     sample_fn, command_fn, update_fn, apply_fn = drive.sample, ctrl.command, obs.update, drive.apply
@@ -132,7 +139,7 @@ def simulate(scenario, controller=None, variant=None):
             det_r(est.detected)
             estimate_prev = est.phi_hat_filtered
             # |e_i| <= bound on Python floats; NaN fails the comparison
-            if not all(abs(a - b) <= bound for a, b in zip(cmd.qd.tolist(), q.tolist())):
+            if not all([abs(a - b) <= bound for a, b in zip(cmd.qd.tolist(), q.tolist())]):
                 diverged_at = k
                 error = np.max(np.abs(cmd.qd - q))
                 reason = (f'non-finite state at t = {t:.4f} s'
@@ -148,18 +155,18 @@ def simulate(scenario, controller=None, variant=None):
                 diverged_at = k
                 reason = f'non-finite state at t = {t + dt:.4f} s'
                 break
-            applied = drive.tau_applied
-            ta_r(applied)
-            tf_r(drive.effort - applied)
+            ta_r(drive.tau_applied)
+            ef_r(drive.effort)
     wall = time.perf_counter() - start
     done = steps if diverged_at is None else diverged_at + 1
     if diverged_at is not None:
         # The last row's step was not integrated: no torque was applied (NaN).
         while len(rows['tau_applied']) < done:
             ta_r(np.full(n, np.nan))
-            tf_r(np.full(n, np.nan))
+            ef_r(np.full(n, np.nan))
     arrays = {name: np.array(rows[name], dtype=bool if name == 'detected' else float).reshape(
         done, n) for name in rows}
+    arrays['true_fault_torque'] = arrays.pop('effort') - arrays['tau_applied']
     return SimulationRecord(
         t=dt * np.arange(done),
         joint_names=drive.plant.dynamics.joint_names, dt=dt, controller=comp.law,
