@@ -9,9 +9,12 @@ composed graph). Everything below holds for both.
   parameter exceptions) end the process with one clear line on stderr and exit code 2, not a
   traceback.
 - The node spins on `rclpy.experimental.EventsExecutor`, which costs a third of the CPU of the
-  default executor per wake-up (docs/performance.md). Its `spin()` does not return when rclpy's
-  signal handlers shut the context down on SIGINT or SIGTERM (the process then spins at 100 % CPU
-  for ever, seen with rclpy 7.1.6), so the loop is `spin_once` with a timeout.
+  default executor per wake-up (measured with rclpy 7.1.6 on this machine). Its `spin()` does not
+  return when rclpy's signal handlers shut the context down on SIGINT or SIGTERM (the process then
+  spins at 100 % CPU for ever, seen with rclpy 7.1.6), so the loop is
+  `spin_until_future_complete(stopping, timeout)`: the signal completes the future and wakes the
+  executor, and the timeout bounds how long a stop can go unseen (spin_once per event cost
+  `rclpy.ok()` and a Python round trip for every message).
 - The executor spins in a thread of its own; the main thread waits for SIGINT or SIGTERM, which
   only set a flag that the spin loop checks between callbacks (rclpy's own handlers would shut
   the context down under a running callback, whose next publish then fails). Keeping the main
