@@ -17,7 +17,6 @@ from pathlib import Path
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
-from sensor_msgs.msg import JointState
 
 from fara_bringup.domain import graph_environment
 from fara_bringup.graph import by_step, child_pids, pid_running, wait_until

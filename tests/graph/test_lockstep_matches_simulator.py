@@ -10,7 +10,6 @@ from sensor_msgs.msg import JointState
 
 from fara_bringup.graph import wait_until
 from fara_bringup.scenario_params import graph_parameters
-from ftc_core.faults import FaultSpec
 from ftc_core.scenario import load_scenario
 from ftc_core.simulator import simulate
 from ftc_ros_common.stamps import period_ns, stamp_step

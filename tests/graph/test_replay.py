@@ -25,7 +25,7 @@ from sensor_msgs.msg import JointState
 
 from fara_bringup.domain import graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, stop_all
-from ftc_bag_tools.replay_node import CLOCK, Bag, ReplayPlan, open_plan
+from ftc_bag_tools.replay_node import CLOCK, ReplayPlan, open_plan
 from ftc_interfaces.msg import ActiveFaults, FaultEstimate, FaultSpec
 from ftc_recorder.bag_writer import BagWriter, qos_dict
 from ftc_ros_common import qos, stamps

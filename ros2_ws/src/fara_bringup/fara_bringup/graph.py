@@ -390,21 +390,6 @@ class Graph:
         elif {'driver', 'controller'} <= set(self.config.nodes):
             self.wait_for_status(lambda s: s.step >= 1, left, 'the first closed-loop step')
 
-    def wait_subscribed(self, node_name, topics, timeout=30.0):
-        """Until the node `node_name` subscribes to every topic of `topics` (e.g. the recorder
-        to the graph's topics before a run begins, so that it misses no message)."""
-        deadline = time.monotonic() + timeout
-        while True:
-            missing = [t for t in topics if not any(
-                info.node_name == node_name
-                for info in self.probe.get_subscriptions_info_by_topic(t))]
-            if not missing:
-                return
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'{node_name} did not subscribe to {missing} within '
-                                   f'{timeout} s')
-            time.sleep(0.05)
-
     def flush_recorder(self, timeout=10.0):
         """Call the recorder's ~/flush once: every message it received before the call is
         written and on disk. Returns the Recording (counts per topic)."""
