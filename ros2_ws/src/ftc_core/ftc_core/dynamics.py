@@ -134,10 +134,8 @@ class RobotDynamics:
                        np.array(self._friction_free_torque(tau, dq))).tolist()
 
     def _friction_free_torque(self, tau, dq):
-        """tau - F_f(dq), the torque ABA sees: `_friction_list` written into the subtraction
-        (one comprehension instead of a call and two, half the time; five calls per step)."""
-        return [t - ((1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == x else x) * c + v * x)
-                for t, x, c, v in zip(tau, dq, self._coulomb, self._viscous)]
+        """tau - F_f(dq) on Python floats, the torque ABA sees."""
+        return [t - f for t, f in zip(tau, self._friction_list(dq))]
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """tau = M(q) ddq + H(q, dq) from Eq. 1 (RNEA, which includes the armature, + Eq. 44)."""
