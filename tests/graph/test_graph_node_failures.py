@@ -28,7 +28,10 @@ REPO = Path(__file__).resolve().parents[2]
 # s, lockstep_watchdog_timeout of the driver in the controller test: 0.2 s tripped the brakes
 # with every node alive on this machine under load (load average 6), so 0.5 s
 WATCHDOG = 0.5
-WATCHDOG_SLACK = 1.5  # s a loaded machine may add (timer delivery, the probe); measured 0.02-0.05 s
+# s a loaded machine may add (timer delivery, the probe: measured 0.00-0.05 s), and Fast DDS: after
+# a peer's SIGKILL the driver's next publish blocks 2.0-3.1 s in about one run in ten, and the
+# watchdog timer waits behind it on the same executor (docs/architecture.md, "Killing nodes")
+WATCHDOG_SLACK = 4.0
 DRIVER_DIAG = 'fara_sim_driver: drive'
 CONTROLLER_DIAG = 'ftc_controller: control law'
 
