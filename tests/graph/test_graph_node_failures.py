@@ -76,7 +76,8 @@ def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_
     released = graph.wait_for_status(lambda s: not s.brakes_engaged, 30,
                                      'the brakes released by the restarted controller')
     # While braked the driver steps every dt of wall time, so the new controller's first
-    # answers come after their tick and are rejected as stale, until one is in time.
+    # answers come after their tick and are rejected as stale; the first of them makes the
+    # driver hold the current step, and the answer to it releases the brakes.
     missed, rejected = released.missed_cycles, released.rejected_commands
     resumed = graph.wait_for_status(lambda s: s.step >= released.step + 300, 20,
                                     '300 steps after the restart')

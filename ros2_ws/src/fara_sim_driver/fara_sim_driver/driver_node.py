@@ -17,7 +17,10 @@ Clock modes (parameter `clock_mode`):
   timer republishes state k every `resend_period`; after the first command a steady watchdog
   timer of period dt measures the wall time waited for the current step's command; after
   `lockstep_watchdog_timeout` the brakes engage and the same timer steps the plant every dt of
-  wall time with the brakes on, until a valid command for the current step releases them.
+  wall time with the brakes on, until a valid command for the current step releases them. A
+  valid but stale command while braked shows that a controller answers again (a restarted one
+  catching up): the driver then holds the current step for its answer, up to
+  `lockstep_watchdog_timeout`, so the loop closes again however slowly it runs.
 - realtime: a loop thread ticks on absolute CLOCK_MONOTONIC deadlines every dt (clock_nanosleep
   with TIMER_ABSTIME through ctypes: Python 3.11 has no time.clock_nanosleep). The subscription
   callback only stores the newest valid command answering the current state, under a lock. At
@@ -84,7 +87,8 @@ _PARAMETERS = (
     ('watchdog_cycles', 25, 'realtime: control periods without a valid command before the '
      'brakes engage [periods], >= 1 (25 = 50 ms at 500 Hz)'),
     ('lockstep_watchdog_timeout', 1.0, 'lockstep: wall time waiting for the command of the '
-     'current step before the brakes engage [s], > 0; long enough that a loaded machine does '
+     'current step before the brakes engage, and braked, holding a step for a controller that '
+     'answers again [s], > 0; long enough that a loaded machine does '
      'not trip it, since a braked step breaks the bit-identity of lockstep runs'),
     ('resend_period', 0.1, 'wall time between republications of a state the driver waits on '
      '[s], > 0'),
@@ -250,6 +254,8 @@ class DriverNode(Node):
         self._started = False           # a valid command for step 0 has arrived
         self._finished = False          # the run reached `duration`; no more steps
         self._waiting_since_ns = 0      # lockstep: when the wait for the current command began
+        self._holding_since_ns = None   # lockstep, braked: holding the current step for the
+                                        # answer of a controller that answers again, since then
         self._failed = None             # reason the plant cannot go on (diverged), or None
         self._held = np.zeros(n)        # the command applied (held) over the next period
         self._applied_step = -1         # step of the command last applied
@@ -324,6 +330,9 @@ class DriverNode(Node):
                 return    # the same answer again (to a republished state): already applied
             else:
                 self._reject(reason, step, current, arrival)
+                if (self._drive.brakes and self._holding_since_ns is None and step is not None
+                        and step < current and check_command(tau, self._n) is None):
+                    self._hold_for_release(step, current, arrival)
                 return
         self._lockstep_advance(tau, arrival)
 
@@ -383,16 +392,33 @@ class DriverNode(Node):
                                    f'{self._braked_steps} braked steps')
             self._braked_steps = 0
         self._watchdog.cycle(True)
+        self._holding_since_ns = None
         self._held = tau
         self._applied_step = self._step
         self._advance(False, latency=latency)
         self._waiting_since_ns = time.monotonic_ns()   # the wait for the next command starts
 
+    def _hold_for_release(self, step, current, arrival):
+        """Braked, a valid answer to an old step came (lockstep, under the lock): stop stepping
+        and wait for the answer to the current state, which that controller has been sent."""
+        self._holding_since_ns = arrival
+        self.get_logger().info(
+            f'braked: a valid command answering step {step} shows a controller answering again; '
+            f'holding step {current} for its answer (up to {self._lockstep_timeout_ns / 1e9:g} s)')
+
     def _on_watchdog_period(self):
         """A wall period dt passed with no valid command for the current state (lockstep)."""
         if not self._started or self._failed or self._finished:
             return
-        if not self._drive.brakes:
+        if self._holding_since_ns is not None:
+            waited = time.monotonic_ns() - self._holding_since_ns
+            if waited < self._lockstep_timeout_ns:
+                return
+            self._holding_since_ns = None
+            self.get_logger().warning(
+                f'braked: no answer for step {self._step} within {waited / 1e6:.0f} ms of '
+                'holding it; stepping on the wall clock again with the brakes on')
+        elif not self._drive.brakes:
             waited = time.monotonic_ns() - self._waiting_since_ns
             if waited < self._lockstep_timeout_ns:
                 return
@@ -419,7 +445,8 @@ class DriverNode(Node):
             if self._mode == 'realtime' and self._started:
                 self._resend_timer.cancel()    # the loop publishes every period from now on
                 return
-            if self._drive.brakes or now - self._last_pub_ns < 0.5 * self._resend_period * 1e9:
+            # (braked stepping publishes every dt; a held braked step is resent like any other)
+            if now - self._last_pub_ns < 0.5 * self._resend_period * 1e9:
                 return
             self._republish()
             self._last_pub_ns = now
