@@ -368,25 +368,38 @@ def check_full_bag(bag, n, burst, summary):
     assert validate_crcs(bag) > 0
 
 
+def diagnostic_value(status, key):
+    return int({v.key: v.value for v in status.values}[key])
+
+
 @pytest.mark.timeout(150)
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT], ids=['SIGTERM', 'SIGINT'])
-def test_every_message_recorded_and_finalised_on_signal(tmp_path, ros_env, sig):
+def test_every_message_recorded_and_finalised_on_signal(start_graph, tmp_path, sig):
+    from fara_bringup.domain import graph_environment
     n = 1000 if sig == signal.SIGTERM else 300
     bag = tmp_path / 'bag'
-    recorder = start_recorder(tmp_path, ros_env, bag,
-                              f"metadata:='{json.dumps(RUN_METADATA)}'")
+    graph = start_graph(nodes=('recorder',), params={'recorder': {
+        'output': str(bag), 'topic_regex': '/test/.*|/clock',
+        'metadata': json.dumps(RUN_METADATA)}})
+    graph.wait_ready(timeout=60)
+    publisher = start_publisher(tmp_path, graph_environment(graph.domain.id), '--count', n,
+                                '--burst-count', n, '--start-step', START_STEP)
     try:
-        recorder.wait_for('recording to', 30)
-        publisher = start_publisher(tmp_path, ros_env, '--count', n, '--burst-count', n,
-                                    '--start-step', START_STEP)
         assert publisher.popen.wait(90) == 0, publisher.text()
-        summary = publisher_summary(publisher)
-        assert summary['acked'], summary
-        time.sleep(1.0)        # acked = in the recorder's reader queue; let it take them
     finally:
-        code = recorder.stop(sig)
-    assert code == 0, recorder.text()
-    assert 'closed:' in recorder.text()
+        publisher.stop()
+    summary = publisher_summary(publisher)
+    assert summary['acked'], summary
+    # Acked = in the recorder's reader queues: wait until its diagnostics count every message
+    # written (n each of states and estimates, n + 1 clocks, the burst, the active faults); the
+    # open chunk is still open when the signal comes.
+    total = 3 * n + 1 + n + 1
+    graph.wait_for_diagnostic('ftc_recorder: bag',
+                              lambda st: diagnostic_value(st, 'messages') >= total, timeout=20)
+    recorder = graph.processes['recorder']
+    recorder.send(sig)
+    assert recorder.popen.wait(15) == 0, recorder.output()
+    assert 'closed:' in recorder.output()
     check_full_bag(bag, n, n, summary)
     print(f"\nburst of {n} at {summary['burst_rate']:.0f} msg/s recorded completely")
 

@@ -408,7 +408,8 @@ def test_eso_rerun_with_other_gains_records_one_estimate_per_joint_state(start_g
     assert summary['messages'] == {'/joint_states': len(states)}
     wait_until(lambda: len(seen) >= len(states), 10.0,
                f'{len(states)} estimates from the observer ({len(seen)} came)')
-    time.sleep(0.3)
+    wait_until(lambda: graph.flush_recorder().messages.get('/ftc/fault_estimate', 0)
+               >= len(states), 10.0, f'{len(states)} estimates in the bag')
     assert graph.processes['recorder'].stop() == 0
     with AnyReader([new_bag]) as reader:
         recorded = [(t, reader.deserialize(raw, con.msgtype))
