@@ -1,11 +1,16 @@
 """Node failures in the running graph (lockstep): a killed controller trips the driver's
 watchdog and a restarted one resumes; a killed observer leaves the controller running without
-compensation; SIGINT to the launcher ends every process; the recorder's bag survives a SIGINT
-(finalised) and a SIGKILL (recovered).
+compensation, also when the driver braked first; SIGINT to the launcher ends every process; the
+recorder's bag survives a SIGINT (finalised) and a SIGKILL (recovered).
 
 A SIGKILLed node's DDS participant stays known to its peers for about 20 s and its Fast DDS
 shared-memory files stay in /dev/shm; every test runs on a domain of its own, so no later test
 meets them.
+
+A node SIGKILLed while it holds the lock of its Fast DDS shared-memory port stalls each peer's
+next publish to it for about 2 s, and a peer's shutdown as well (an injector stopped after the
+recorder was killed needed more than the 3 s grace, and ended by SIGTERM); so the graphs of which
+a node is killed here run on UDPv4 only (UDP_ONLY), as docs/architecture.md advises.
 """
 import os
 import re
@@ -29,9 +34,10 @@ REPO = Path(__file__).resolve().parents[2]
 # with every node alive on this machine under load (load average 6), so 0.5 s
 WATCHDOG = 0.5
 # s a loaded machine may add (timer delivery, the probe: measured 0.00-0.05 s), and Fast DDS: after
-# a peer's SIGKILL the driver's next publish blocks 2.0-3.1 s in about one run in ten, and the
+# a peer's SIGKILL the driver's next publish can block 2-3 s (rarely on UDPv4 too), and the
 # watchdog timer waits behind it on the same executor (docs/architecture.md, "Killing nodes")
 WATCHDOG_SLACK = 4.0
+UDP_ONLY = {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}   # no shared-memory lock a kill can leave
 DRIVER_DIAG = 'fara_sim_driver: drive'
 CONTROLLER_DIAG = 'ftc_controller: control law'
 
@@ -53,7 +59,7 @@ def read_bag(bag):
 
 @pytest.mark.timeout(90)
 def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_graph):
-    graph = start_graph(clock_mode='lockstep',
+    graph = start_graph(clock_mode='lockstep', env=UDP_ONLY,
                         params={'driver': {'lockstep_watchdog_timeout': WATCHDOG}})
     graph.wait_ready(timeout=60)
     graph.wait_for_status(lambda s: s.step >= 200 and not s.brakes_engaged, 20,
@@ -93,7 +99,7 @@ def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_
 
 @pytest.mark.timeout(90)
 def test_killed_observer_leaves_the_controller_running_without_compensation(start_graph):
-    graph = start_graph(clock_mode='lockstep')
+    graph = start_graph(clock_mode='lockstep', env=UDP_ONLY)
     graph.wait_ready(timeout=60)
     # (on a loaded machine an estimate can miss its estimate_timeout now and then: wait for a
     # step that used one)
@@ -115,6 +121,37 @@ def test_killed_observer_leaves_the_controller_running_without_compensation(star
     assert not still.estimate_used
     print(f'\nfallback from step {fallback.step}; diagnostics: {diag.message!r}; loop at step '
           f'{later.step}, brakes off')
+
+
+@pytest.mark.timeout(90)
+def test_a_controller_waiting_for_a_killed_observer_releases_the_brakes_it_caused(start_graph):
+    # The controller waits longer for the estimate than the driver for the command: the driver
+    # brakes first and steps every dt; the newer states must not restart the controller's wait.
+    estimate_timeout = 4 * WATCHDOG
+    graph = start_graph(clock_mode='lockstep', env=UDP_ONLY, params={
+        'driver': {'lockstep_watchdog_timeout': WATCHDOG},
+        'controller': {'estimate_timeout': estimate_timeout}})
+    graph.wait_ready(timeout=60)
+    graph.wait_for_status(lambda s: s.step >= 200 and not s.brakes_engaged, 20,
+                          'step 200, brakes off')
+    killed_at = time.monotonic()
+    graph.processes['observer'].send(signal.SIGKILL)
+    graph.expected_exit_codes['observer'] = -signal.SIGKILL
+    braked = status_after(graph, lambda s: s.brakes_engaged, WATCHDOG + WATCHDOG_SLACK + 5,
+                          'the brakes')
+    released = status_after(graph, lambda s: not s.brakes_engaged,
+                            estimate_timeout + WATCHDOG_SLACK + 10, 'the brakes released')
+    after = time.monotonic() - killed_at
+    state = graph.wait_for_message(ControllerState, '/ftc/controller_state',
+                                   lambda m: m.step >= released.step, timeout=10)
+    assert not state.estimate_used
+    resumed = status_after(graph, lambda s: s.step >= released.step + 300, 20,
+                           '300 steps after the release')
+    assert resumed.missed_cycles == released.missed_cycles and not resumed.brakes_engaged
+    assert after >= estimate_timeout
+    print(f'\nbrakes engaged at step {braked.step}, released at step {released.step}, '
+          f'{after:.2f} s after the kill (estimate_timeout {estimate_timeout} s); the controller '
+          'runs without compensation')
 
 
 @pytest.mark.timeout(60)
@@ -150,9 +187,9 @@ RECORDED = ('/joint_states', '/joint_torque_command', '/sim/driver_status',
             '/ftc/fault_estimate', '/clock')
 
 
-def recording_graph(start_graph, bag, **recorder):
+def recording_graph(start_graph, bag, env=None, **recorder):
     """A lockstep graph with the recorder, started once it records the loop's topics."""
-    graph = start_graph(clock_mode='lockstep', autostart=False,
+    graph = start_graph(clock_mode='lockstep', autostart=False, env=env or {},
                         nodes=('driver', 'observer', 'controller', 'injector', 'recorder'),
                         params={'recorder': dict(output=str(bag), **recorder)})
     graph.wait_ready(timeout=60)
@@ -191,7 +228,7 @@ def test_recorder_stopped_by_sigint_finalises_the_bag(start_graph, tmp_path):
 @pytest.mark.timeout(90)
 def test_killed_recorder_leaves_a_bag_that_reads_after_recover(start_graph, tmp_path):
     bag = tmp_path / 'bag'
-    graph = recording_graph(start_graph, bag, chunk_interval=0.5)
+    graph = recording_graph(start_graph, bag, env=UDP_ONLY, chunk_interval=0.5)
     recorder = graph.processes['recorder']
 
     def chunks(status):

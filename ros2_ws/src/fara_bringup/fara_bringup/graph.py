@@ -201,6 +201,10 @@ class GraphConfig:
     # A command prefix per process key (a node's key, or COMPOSED_KEY), as launch_ros's
     # Node(prefix=...): e.g. ['chrt', '-f', '50'] for SCHED_FIFO, ['taskset', '-c', '1'].
     prefix: dict = field(default_factory=dict)
+    # Extra environment variables of every process, as launch's additional_env: e.g.
+    # {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'} for a graph of which nodes will be SIGKILLed
+    # (docs/architecture.md, "Killing nodes").
+    env: dict = field(default_factory=dict)
 
 
 class Graph:
@@ -216,6 +220,8 @@ class Graph:
         if set(config.prefix) - keys:
             raise ValueError(f'prefix for {sorted(set(config.prefix) - keys)}: not a process of '
                              f'this graph ({", ".join(sorted(keys))})')
+        if not all(isinstance(v, str) for item in config.env.items() for v in item):
+            raise ValueError(f'env: names and values must be strings, got {config.env!r}')
         self.config = config
         self.processes = {}
         self.ended = []          # processes replaced by start_node (kept for their output)
@@ -234,7 +240,7 @@ class Graph:
 
     def start(self):
         self.domain = reserve_domain(self.config.domain_id)
-        self._env = graph_environment(self.domain.id)
+        self._env = dict(graph_environment(self.domain.id), **self.config.env)
         self._start_probe()
         if self.config.composed:
             self._start_process(COMPOSED_KEY, self.composed_command())

@@ -10,8 +10,9 @@ step order, 2):
 
 - The estimate: zeros at step 0 (the observer's state at reset). At k >= 1, with
   `wait_for_estimate` (lockstep) the estimate of step k-1 is waited for, up to `estimate_timeout`
-  of wall time; without it (realtime) the newest estimate of a step before k is used if it is at
-  most `max_estimate_age` steps old. Without a usable estimate the controller runs uncompensated
+  of wall time from the start of the wait (a newer state arriving meanwhile replaces the one
+  waiting, and the wait goes on); without it (realtime) the newest estimate of a step before k
+  is used if it is at most `max_estimate_age` steps old. Without a usable estimate the controller runs uncompensated
   (the core's bumpless fallback, PFTC-SMC behaviour), says so (warning log, WARN diagnostics) and
   stops waiting for estimates until one is back (a lockstep run would otherwise crawl at one step
   per timeout); when estimates return, compensation resumes, bumplessly.
@@ -27,6 +28,7 @@ step order, 2):
 - /diagnostics at 1 Hz of graph time and at once on a change of law, preset or estimate use.
 """
 import collections
+import time
 
 import numpy as np
 import rclpy.node
@@ -51,6 +53,7 @@ NODE_NAME = 'ftc_controller'
 DIAGNOSTICS_PERIOD = 1.0  # s of graph time
 WARN_THROTTLE = 1.0       # s between repeated per-step warnings
 ESTIMATES_KEPT = 16       # newest fault estimates kept, by step
+WAIT_CHECKS = 10          # checks of the estimate wait per estimate_timeout (its resolution)
 
 
 def _descriptor(kind, description, read_only=True):
@@ -133,6 +136,7 @@ class ControllerNode(rclpy.node.Node):
         self._last_step = None           # the step last answered
         self._cached = None              # its torque command message
         self._pending = None             # (k, stamp, q, dq) waiting for the estimate of k-1
+        self._wait_since_ns = None       # steady time the wait began (a newer state keeps it)
         self._estimates = collections.deque(maxlen=ESTIMATES_KEPT)  # (step, phi_hat_filtered)
         self._available = True           # False while running without an estimate (fallback)
         self._fallback_steps = 0         # steps answered without an estimate so far
@@ -154,9 +158,12 @@ class ControllerNode(rclpy.node.Node):
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL)
         self.create_service(SetController, '~/set_controller', self._on_set_controller)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._wait_timer = self.create_timer(self.estimate_timeout, self._on_estimate_timeout,
-                                             clock=Clock(clock_type=ClockType.STEADY_TIME),
-                                             autostart=False)
+        if self.wait_for_estimate:
+            # A steady timer checks the age of the wait, which a newer state does not restart: a
+            # timeout restarted by each state never ended while a braked driver stepped every dt
+            # (seen after the observer was killed).
+            self.create_timer(self.estimate_timeout / WAIT_CHECKS, self._on_wait_check,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.get_logger().info(
             f'{law} with preset {preset_name}, trajectory {trajectory_name}, dt={self.dt} s, '
@@ -271,7 +278,6 @@ class ControllerNode(rclpy.node.Node):
         return True, None
 
     def _answer_pending(self, timed_out):
-        self._wait_timer.cancel()
         k, stamp, q, dq = self._pending
         self._pending = None
         decided, phi = self._estimate_for(k)
@@ -281,11 +287,10 @@ class ControllerNode(rclpy.node.Node):
                      why=f'no fault estimate of step {k - 1} within {self.estimate_timeout} s'
                      if timed_out else None)
 
-    def _on_estimate_timeout(self):
-        if self._pending is None:
-            self._wait_timer.cancel()
-            return
-        self._answer_pending(timed_out=True)
+    def _on_wait_check(self):
+        if (self._pending is not None
+                and time.monotonic_ns() - self._wait_since_ns >= self.estimate_timeout * 1e9):
+            self._answer_pending(timed_out=True)
 
     # -- one step ------------------------------------------------------------------------------
 
@@ -298,8 +303,7 @@ class ControllerNode(rclpy.node.Node):
         if self._pending is not None:
             if k == self._pending[0]:
                 return                      # resent while we wait for its estimate
-            self._wait_timer.cancel()       # a newer (or new-run) state replaces it
-            self._pending = None
+            self._pending = None            # a newer (or new-run) state replaces it
         last = self._last_step
         if last is not None:
             if k == last:
@@ -330,7 +334,8 @@ class ControllerNode(rclpy.node.Node):
             self._answer(k, msg.header.stamp, q, dq, phi)
         else:
             self._pending = (k, msg.header.stamp, q, dq)
-            self._wait_timer.reset()
+            if self._wait_since_ns is None:
+                self._wait_since_ns = time.monotonic_ns()
 
     def _answer(self, k, stamp, q, dq, phi, why=None):
         cmd = self.controller.command(k, k * self.dt, q, dq, phi)
@@ -338,6 +343,7 @@ class ControllerNode(rclpy.node.Node):
         out.header.stamp = stamp
         self.pub_torque.publish(out)        # first: the driver waits for it
         self._cached, self._last_step, self._last_command = out, k, cmd
+        self._wait_since_ns = None
         self._publish_extras(k, stamp, cmd)
         available = phi is not None
         if not available:
