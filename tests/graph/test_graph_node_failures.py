@@ -85,6 +85,12 @@ def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_
     # answers come after their tick and are rejected as stale; the first of them makes the
     # driver hold the current step, and the answer to it releases the brakes.
     missed, rejected = released.missed_cycles, released.rejected_commands
+    driver = graph.processes['driver']
+    release = driver.wait_for_line(r'valid command for step \d+: brakes released', 5)
+    released_at = int(re.search(r'step (\d+):', release).group(1))
+    holds = [int(h) for h in re.findall(r'holding step (\d+) for its answer', driver.output())]
+    if rejected > braked.rejected_commands:
+        assert holds and holds[-1] == released_at, (holds, release)
     resumed = graph.wait_for_status(lambda s: s.step >= released.step + 300, 20,
                                     '300 steps after the restart')
     # (answers the new controller queued for braked steps may still arrive, stale, after the
