@@ -57,16 +57,23 @@ def read_bag(bag):
     return out
 
 
-@pytest.mark.timeout(90)
-def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_graph):
-    graph = start_graph(clock_mode='lockstep', env=UDP_ONLY,
-                        params={'driver': {'lockstep_watchdog_timeout': WATCHDOG}})
+def kill_in_a_running_graph(start_graph, key, params):
+    """A lockstep graph on UDP only, run past step 200 with the brakes off, then its node `key`
+    SIGKILLed; returns the graph and the monotonic time of the kill."""
+    graph = start_graph(clock_mode='lockstep', env=UDP_ONLY, params=params)
     graph.wait_ready(timeout=60)
     graph.wait_for_status(lambda s: s.step >= 200 and not s.brakes_engaged, 20,
                           'step 200, brakes off')
     killed_at = time.monotonic()
-    graph.processes['controller'].send(signal.SIGKILL)
-    graph.expected_exit_codes['controller'] = -signal.SIGKILL
+    graph.processes[key].send(signal.SIGKILL)
+    graph.expected_exit_codes[key] = -signal.SIGKILL
+    return graph, killed_at
+
+
+@pytest.mark.timeout(90)
+def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_graph):
+    graph, killed_at = kill_in_a_running_graph(
+        start_graph, 'controller', {'driver': {'lockstep_watchdog_timeout': WATCHDOG}})
     braked = wait_until(lambda: graph.status.brakes_engaged and graph.status, WATCHDOG + 5,
                         'the brakes')
     reaction = time.monotonic() - killed_at
@@ -134,15 +141,9 @@ def test_a_controller_waiting_for_a_killed_observer_releases_the_brakes_it_cause
     # The controller waits longer for the estimate than the driver for the command: the driver
     # brakes first and steps every dt; the newer states must not restart the controller's wait.
     estimate_timeout = 4 * WATCHDOG
-    graph = start_graph(clock_mode='lockstep', env=UDP_ONLY, params={
+    graph, killed_at = kill_in_a_running_graph(start_graph, 'observer', {
         'driver': {'lockstep_watchdog_timeout': WATCHDOG},
         'controller': {'estimate_timeout': estimate_timeout}})
-    graph.wait_ready(timeout=60)
-    graph.wait_for_status(lambda s: s.step >= 200 and not s.brakes_engaged, 20,
-                          'step 200, brakes off')
-    killed_at = time.monotonic()
-    graph.processes['observer'].send(signal.SIGKILL)
-    graph.expected_exit_codes['observer'] = -signal.SIGKILL
     braked = status_after(graph, lambda s: s.brakes_engaged, WATCHDOG + WATCHDOG_SLACK + 5,
                           'the brakes')
     released = status_after(graph, lambda s: not s.brakes_engaged,

@@ -12,10 +12,11 @@ step order, 2):
   `wait_for_estimate` (lockstep) the estimate of step k-1 is waited for, up to `estimate_timeout`
   of wall time from the start of the wait (a newer state arriving meanwhile replaces the one
   waiting, and the wait goes on); without it (realtime) the newest estimate of a step before k
-  is used if it is at most `max_estimate_age` steps old. Without a usable estimate the controller runs uncompensated
-  (the core's bumpless fallback, PFTC-SMC behaviour), says so (warning log, WARN diagnostics) and
-  stops waiting for estimates until one is back (a lockstep run would otherwise crawl at one step
-  per timeout); when estimates return, compensation resumes, bumplessly.
+  is used if it is at most `max_estimate_age` steps old. Without a usable estimate the
+  controller runs uncompensated (the core's bumpless fallback, PFTC-SMC behaviour), says so
+  (warning log, WARN diagnostics) and stops waiting for estimates until one is back (a lockstep
+  run would otherwise crawl at one step per timeout); when estimates return, compensation
+  resumes, bumplessly.
 - A repeated state (the driver resends the step it waits on) is answered with the cached command,
   never a second Controller.command call; a stale one is dropped; step 0 after later steps is a
   new run and resets the controller.
