@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from ftc_core.faults import KINDS, PROFILES, paper_faults
 from ftc_interfaces.msg import ActiveFaults, FaultSpec
 from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults
-from ftc_ros_common import qos
+from ftc_ros_common import diagnostics, qos
 from ftc_ros_common.fault_msgs import spec_from_msg
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -298,7 +298,7 @@ def test_diagnostics_at_1_hz_of_graph_time_list_the_active_faults(injector):
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs]
     assert all(abs(b - a - 1.0) < 0.25 for a, b in zip(stamps, stamps[1:])), stamps
     status = msgs[-1].status[0]
-    values = {kv.key: kv.value for kv in status.values}
+    values = diagnostics.values(status)
     held = injector.listed()
     now = stamps[-1]
     active = [f.id for f in held if f.start <= now and (f.duration == 0.0

@@ -28,6 +28,7 @@ from fara_bringup.graph import by_step
 from ftc_core.gains import PRESETS_FILE
 from ftc_interfaces.msg import ControllerState, FaultSpec
 from ftc_interfaces.srv import InjectFault, ListFaults, SetController
+from ftc_ros_common import diagnostics
 from ftc_ros_common.stamps import period_ns, step_stamp
 
 NAMES = ['joint_1', 'joint_2', 'joint_3']
@@ -80,9 +81,9 @@ def test_invalid_torque_commands_are_rejected_and_nothing_recorded_is_lost(start
         assert counted.rejected_commands == before.rejected_commands + 1, case
         keeps_stepping(graph, f'the {case} command')
         status = graph.wait_for_diagnostic(
-            DRIVER_DIAG, lambda st: reason in dict((v.key, v.value) for v in st.values)
-            .get('last_rejection', ''), timeout=15)
-        values = {v.key: v.value for v in status.values}
+            DRIVER_DIAG, lambda st: reason in diagnostics.values(st).get('last_rejection', ''),
+            timeout=15)
+        values = diagnostics.values(status)
         assert values['rejected_commands'] == str(counted.rejected_commands), values
     assert graph.status.rejected_commands == len(BAD_COMMANDS)
     graph.processes['driver'].wait_for_line(r'command rejected \(', 5)

@@ -28,6 +28,7 @@ from fara_bringup.graph import by_step, child_pids, pid_running, wait_until
 from fara_bringup.processes import ManagedProcess
 from ftc_interfaces.msg import ControllerState, DriverStatus
 from ftc_recorder.bag_writer import recover
+from ftc_ros_common import diagnostics
 
 REPO = Path(__file__).resolve().parents[2]
 # s, lockstep_watchdog_timeout of the driver in the controller test: 0.2 s tripped the brakes
@@ -239,7 +240,7 @@ def test_killed_recorder_leaves_a_bag_that_reads_after_recover(start_graph, tmp_
     recorder = graph.processes['recorder']
 
     def chunks(status):
-        return int({v.key: v.value for v in status.values}['chunks'])
+        return int(diagnostics.values(status)['chunks'])
     graph.wait_for_status(lambda s: s.step >= 1000, 30, 'step 1000')
     closed = chunks(graph.wait_for_diagnostic('ftc_recorder: bag', timeout=5))
     # a chunk closed from now on holds the steps up to 1000 at least

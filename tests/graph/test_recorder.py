@@ -26,6 +26,7 @@ import yaml
 from ftc_recorder import bag_writer
 from ftc_recorder.bag_writer import (BagError, BagWriter, TopicFilter, qos_dict, recover,
                                      run_metadata, subscription_qos)
+from ftc_ros_common import diagnostics
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
@@ -368,10 +369,6 @@ def check_full_bag(bag, n, burst, summary):
     assert validate_crcs(bag) > 0
 
 
-def diagnostic_value(status, key):
-    return int({v.key: v.value for v in status.values}[key])
-
-
 @pytest.mark.timeout(150)
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT], ids=['SIGTERM', 'SIGINT'])
 def test_every_message_recorded_and_finalised_on_signal(start_graph, tmp_path, sig):
@@ -395,7 +392,7 @@ def test_every_message_recorded_and_finalised_on_signal(start_graph, tmp_path, s
     # open chunk is still open when the signal comes.
     total = 3 * n + 1 + n + 1
     graph.wait_for_diagnostic('ftc_recorder: bag',
-                              lambda st: diagnostic_value(st, 'messages') >= total, timeout=20)
+                              lambda st: int(diagnostics.values(st)['messages']) >= total, timeout=20)
     recorder = graph.processes['recorder']
     recorder.send(sig)
     assert recorder.popen.wait(15) == 0, recorder.output()

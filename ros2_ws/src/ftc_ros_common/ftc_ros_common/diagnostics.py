@@ -14,6 +14,11 @@ def status(name, level, message, **values):
                             values=pairs)
 
 
+def values(diagnostic):
+    """The key-value pairs of a DiagnosticStatus as a dict of strings (what status() wrote)."""
+    return {pair.key: pair.value for pair in diagnostic.values}
+
+
 def array(stamp, statuses):
     """A DiagnosticArray stamped `stamp` (builtin_interfaces/Time)."""
     return DiagnosticArray(header=Header(stamp=stamp), status=list(statuses))
