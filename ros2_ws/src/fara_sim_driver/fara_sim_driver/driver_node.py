@@ -1,8 +1,9 @@
 """fara_sim_driver: the simulated 500 Hz FARA-AT2 joint driver (docs/architecture.md).
 
-A thin shell around `ftc_core.drive.SimulatedDrive` (plant with its model error, encoders, end
-stops), `check_command`, `command_order` and `CommandWatchdog`: the node declares parameters,
-converts messages and calls `SimulatedDrive.apply` once per step. Per step k it publishes, stamped
+A thin shell around `ftc_core.drive_loop.DriveLoop` (the step protocol: which command drives
+which period, hold, watchdog, brakes, counters) over `ftc_core.drive.SimulatedDrive` (plant with
+its model error, encoders, end stops): the node declares parameters, converts messages, keeps the
+wall clock (the realtime thread, the lockstep timers) and publishes. Per step k it publishes, stamped
 t_k = k dt, /joint_states (encoder reading, effort = the command applied over the period just
 ended) and /sim/true_joint_states (true q, dq, torque truly applied); /clock every `clock_period`
 and /sim/driver_status every `status_period` and whenever a counter or flag changes. Every
@@ -52,8 +53,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ftc_core.drive import (CommandWatchdog, LoopTiming, SimulatedDrive, check_command,
-                            command_order)
+from ftc_core.drive import LoopTiming, SimulatedDrive, command_order
+from ftc_core.drive_loop import PENDING, REJECTED, REPEAT, DriveLoop, LoopHealth
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet, FaultSpecError
 from ftc_core.robot_model import ModelError, load_robot
@@ -64,6 +65,7 @@ from ftc_ros_common.node_main import ConfigurationError, run
 NODE_NAME = 'fara_sim_driver'
 CLOCK_MODES = ('realtime', 'lockstep')
 _PUB_RING = 256               # publish times kept for the latency of late answers [steps]
+LOOP_HEALTH_WINDOW = 1.0      # s of graph time over which the loop's health is judged
 
 # (name, default or type, description with unit)
 _PARAMETERS = (
@@ -86,6 +88,9 @@ _PARAMETERS = (
      'velocity [Hz], 0 = unfiltered'),
     ('watchdog_cycles', 25, 'realtime: control periods without a valid command before the '
      'brakes engage [periods], >= 1 (25 = 50 ms at 500 Hz)'),
+    ('max_command_age', 2, 'realtime: a command answering a state up to this many periods '
+     'before the current one is still applied (late) instead of holding an older one '
+     '[periods], >= 0; 0 = only an answer to the current state'),
     ('lockstep_watchdog_timeout', 1.0, 'lockstep: wall time waiting for the command of the '
      'current step before the brakes engage, and braked, holding a step for a controller that '
      'answers again [s], > 0; long enough that a loaded machine does '
@@ -239,7 +244,12 @@ class DriverNode(Node):
         self._drive = SimulatedDrive(robot, FaultSet(self._joint_names), encoder, self._dt,
                                      substeps)
         self._drive.reset(q0)
-        self._watchdog = CommandWatchdog(cycles)
+        age = self._param('max_command_age')
+        if age < 0:
+            raise ConfigurationError(f'max_command_age: must be >= 0 periods, got {age}')
+        self._loop = DriveLoop(self._drive, self._mode, watchdog_cycles=cycles,
+                               lockstep_timeout_ns=self._lockstep_timeout_ns,
+                               max_command_age=age, final_step=self._final_step)
 
     def _every(self, name):
         """A publication period parameter [s] as a whole number of control periods >= 1."""
@@ -250,23 +260,14 @@ class DriverNode(Node):
 
     def _init_state(self):
         n = self._n
-        self._step = 0                  # the step whose state is published (the current state)
-        self._started = False           # a valid command for step 0 has arrived
-        self._finished = False          # the run reached `duration`; no more steps
-        self._waiting_since_ns = 0      # lockstep: when the wait for the current command began
-        self._holding_since_ns = None   # lockstep, braked: holding the current step for the
-                                        # answer of a controller that answers again, since then
         self._failed = None             # reason the plant cannot go on (diverged), or None
-        self._held = np.zeros(n)        # the command applied (held) over the next period
-        self._applied_step = -1         # step of the command last applied
-        self._pending = None            # realtime: (tau, arrival_ns) answering the current state
+        self._overruns = 0
         self._pending_faults = None     # realtime: FaultSet to install at the next tick
-        self._late = self._missed = self._rejected = self._overruns = 0
-        self._braked_steps = 0
-        self._last_rejection = ''
+        self._pending_latency = math.nan  # realtime: latency of the command waiting for a tick
         self._pub_ns = np.zeros(_PUB_RING, dtype=np.int64)   # publish time of state k % ring
         self._last_pub_ns = 0
         self._timing = LoopTiming(self._dt)
+        self._health = LoopHealth(round(LOOP_HEALTH_WINDOW / self._dt))
         self._limit_warned = np.zeros(n, dtype=bool)
         self._steps_per_second = max(1, round(1.0 / self._dt))
         self._diag_window = (DiagnosticStatus.OK, '')   # worst since the last publication
@@ -311,40 +312,43 @@ class DriverNode(Node):
         step = stamps.stamp_step(msg.header.stamp, self._dt_ns)
         effort = np.array(msg.effort, dtype=float)
         order, reason = command_order(msg.name, self._joint_names)
+        loop = self._loop
         with self._lock:
-            if self._finished or not self._armed:
+            if loop.finished or not self._armed:
                 return    # held at step 0 until ~/start, or the run is over
-            current = self._step
+            current = loop.step
+            if reason is None and self._failed:
+                reason = f'plant stopped: {self._failed}'
             if reason is None:
-                reason = (self._failed and f'plant stopped: {self._failed}') or check_command(
-                    effort, self._n, step, current)
-            tau = effort if order is None or reason is not None else effort[order]
-            if reason is None:
-                if self._mode == 'realtime':
-                    self._pending = (tau, arrival)     # the newest answer to the current state
-                    if not self._started:
-                        self._started = True
-                        self._start.set()
+                tau = effort if order is None else effort[order]
+                holding = loop.holding_since_ns
+                verdict, reason = loop.offer(tau, step, arrival)
+                if verdict == PENDING:
+                    self._pending_latency = (arrival - int(self._pub_ns[step % _PUB_RING])) / 1e9
+                    self._start.set()
                     return
-            elif step == self._applied_step and np.array_equal(tau, self._held):
-                return    # the same answer again (to a republished state): already applied
+                if verdict == REPEAT:
+                    return
+                if verdict == REJECTED and holding is None and loop.holding_since_ns is not None:
+                    self.get_logger().info(
+                        f'braked: a valid command answering step {step} shows a controller '
+                        f'answering again; holding step {current} for its answer (up to '
+                        f'{self._lockstep_timeout_ns / 1e9:g} s)')
             else:
+                loop.rejected += 1
+                loop.last_rejection = reason
+            if reason is not None:
                 self._reject(reason, step, current, arrival)
-                if (self._drive.brakes and self._holding_since_ns is None and step is not None
-                        and step < current and check_command(tau, self._n) is None):
-                    self._hold_for_release(step, current, arrival)
                 return
         self._lockstep_advance(tau, arrival)
 
     def _reject(self, reason, step, current, arrival):
-        """Count and report an invalid command (under the lock)."""
-        self._rejected += 1
-        self._last_rejection = reason
+        """Report an invalid command (under the lock; the loop counted it)."""
         if step is not None and current - _PUB_RING < step < current:
             # a late answer: its latency still tells how late the loop was
             self._timing.latency((arrival - int(self._pub_ns[step % _PUB_RING])) / 1e9)
-        self.get_logger().warning(f'command rejected ({reason}); {self._rejected} rejected so '
-                                  'far, the previous command stays applied',
+        self.get_logger().warning(f'command rejected ({reason}); {self._loop.rejected} rejected '
+                                  'so far, the previous command stays applied',
                                   throttle_duration_sec=1.0)
 
     def _on_faults(self, msg):
@@ -369,7 +373,7 @@ class DriverNode(Node):
         with self._lock:
             if self._armed:
                 response.success, response.message = False, (
-                    'already started' if self._started else 'already armed (autostart)')
+                    'already started' if self._loop.started else 'already armed (autostart)')
                 return response
             self._armed = True
             self._republish()    # prompt the controller's answer to step 0
@@ -384,52 +388,38 @@ class DriverNode(Node):
         latency = (arrival - self._last_pub_ns) / 1e9
         self._timing.latency(latency)
         self._timing.tick(None, True)
-        if not self._started:
-            self._started = True
+        if not self._loop.started:
             self._watchdog_timer.reset()     # the watchdog runs from the first command on
-        if self._drive.brakes:
-            self.get_logger().info(f'valid command for step {self._step}: brakes released after '
-                                   f'{self._braked_steps} braked steps')
-            self._braked_steps = 0
-        self._watchdog.cycle(True)
-        self._holding_since_ns = None
-        self._held = tau
-        self._applied_step = self._step
-        self._advance(False, latency=latency)
-        self._waiting_since_ns = time.monotonic_ns()   # the wait for the next command starts
+        braked = self._loop.brakes
+        self._step_period(lambda: self._loop.advance(tau, time.monotonic_ns()), latency=latency)
+        if braked:
+            self._log_release()
 
-    def _hold_for_release(self, step, current, arrival):
-        """Braked, a valid answer to an old step came (lockstep, under the lock): stop stepping
-        and wait for the answer to the current state, which that controller has been sent."""
-        self._holding_since_ns = arrival
-        self.get_logger().info(
-            f'braked: a valid command answering step {step} shows a controller answering again; '
-            f'holding step {current} for its answer (up to {self._lockstep_timeout_ns / 1e9:g} s)')
+    def _log_release(self):
+        self.get_logger().info(f'valid command for step {self._loop.applied_step}: brakes '
+                               f'released after {self._loop.braked_streak} braked periods')
 
     def _on_watchdog_period(self):
         """A wall period dt passed with no valid command for the current state (lockstep)."""
-        if not self._started or self._failed or self._finished:
+        loop = self._loop
+        if self._failed:
             return
-        if self._holding_since_ns is not None:
-            waited = time.monotonic_ns() - self._holding_since_ns
-            if waited < self._lockstep_timeout_ns:
-                return
-            self._holding_since_ns = None
+        holding, braked = loop.holding_since_ns is not None, loop.brakes
+        now = time.monotonic_ns()
+        if not loop.watchdog_due(now):
+            return
+        if holding:
             self.get_logger().warning(
-                f'braked: no answer for step {self._step} within {waited / 1e6:.0f} ms of '
-                'holding it; stepping on the wall clock again with the brakes on')
-        elif not self._drive.brakes:
-            waited = time.monotonic_ns() - self._waiting_since_ns
-            if waited < self._lockstep_timeout_ns:
-                return
+                f'braked: no answer for step {loop.step} within '
+                f'{self._lockstep_timeout_ns / 1e6:.0f} ms of holding it; stepping on the wall '
+                'clock again with the brakes on')
+        elif not braked:
             self.get_logger().warning(
-                f'no valid command for step {self._step} within {waited / 1e6:.0f} ms of wall '
-                'time: brakes engaged; stepping on the wall clock until a valid command arrives')
-        self._braked_steps += 1
-        self._late += 1
-        self._missed += 1
+                f'no valid command for step {loop.step} within '
+                f'{(now - loop.waiting_since_ns) / 1e6:.0f} ms of wall time: brakes engaged; '
+                'stepping on the wall clock until a valid command arrives')
         self._timing.tick(None, False)
-        self._advance(True, late=True)
+        self._step_period(loop.tick)
 
     def _republish(self):
         """Publish the current step's clock, states and status again (the driver waits on it)."""
@@ -442,7 +432,7 @@ class DriverNode(Node):
         """Republish the state the driver waits on (wall-clock timer, every resend_period)."""
         now = time.monotonic_ns()
         with self._lock:
-            if self._mode == 'realtime' and self._started:
+            if self._mode == 'realtime' and self._loop.started:
                 self._resend_timer.cancel()    # the loop publishes every period from now on
                 return
             # (braked stepping publishes every dt; a held braked step is resent like any other)
@@ -450,9 +440,9 @@ class DriverNode(Node):
                 return
             self._republish()
             self._last_pub_ns = now
-            self._pub_ns[self._step % _PUB_RING] = now   # latency counts from the latest copy
+            self._pub_ns[self._loop.step % _PUB_RING] = now   # latency counts from the latest copy
             if now - self._last_diag_ns >= stamps.NS_PER_S:
-                self._publish_diagnostics(self._diag_level(late=False))
+                self._publish_diagnostics(self._diag_level())
 
     # -- realtime ----------------------------------------------------------------------------------
 
@@ -469,42 +459,33 @@ class DriverNode(Node):
 
     def _run_realtime(self):
         dt_ns = self._dt_ns
+        loop = self._loop
         deadline = time.monotonic_ns()     # tick 1 at once: the deadline clock starts here
         previous = None
-        while not self._stop.is_set() and not self._failed and not self._finished:
+        while not self._stop.is_set() and not self._failed and not loop.finished:
             sleep_until(deadline)
             now = time.monotonic_ns()
             with self._lock:
-                pending, self._pending = self._pending, None
+                got = loop.pending is not None
+                latency = self._pending_latency if got else math.nan
                 faults, self._pending_faults = self._pending_faults, None
-                if pending is not None:
-                    self._held, arrival = pending
-                    self._applied_step = self._step
-            if faults is not None:
-                self._drive.faults = faults
-            got = pending is not None
-            brakes = self._watchdog.cycle(got)
-            latency = math.nan
-            if got:
-                latency = (arrival - int(self._pub_ns[self._step % _PUB_RING])) / 1e9
-                self._timing.latency(latency)
-                if self._drive.brakes and not brakes:
-                    self.get_logger().info(f'valid command for step {self._step}: brakes '
-                                           f'released after {self._braked_steps} braked periods')
-                    self._braked_steps = 0
-            else:
-                self._late += 1
-                if brakes:
-                    if not self._drive.brakes:
-                        self.get_logger().warning(
-                            f'no valid command for {self._watchdog.limit} periods: brakes '
-                            'engaged until a valid command arrives')
-                    self._missed += 1
-                    self._braked_steps += 1
+                if faults is not None:
+                    self._drive.faults = faults
+                braked = loop.brakes
+                done = self._integrate(loop.tick)
+            if done is None:
+                break
             period = None if previous is None else (now - previous) / 1e9
             previous = now
-            self._timing.tick(period, got)
-            self._advance(brakes, late=not got, latency=latency, period=period or 0.0)
+            if got:
+                self._timing.latency(latency)
+            self._timing.tick(period, not done.late)
+            self._after_period(done, latency, period or 0.0)
+            if loop.brakes and not braked:
+                self.get_logger().warning(f'no valid command for {loop.watchdog.limit} periods: '
+                                          'brakes engaged until a valid command arrives')
+            elif braked and not loop.brakes:
+                self._log_release()
             deadline += dt_ns
             behind = time.monotonic_ns() - deadline
             if behind > dt_ns:    # a whole period lost: skip to the next grid point
@@ -516,43 +497,52 @@ class DriverNode(Node):
 
     # -- one step ----------------------------------------------------------------------------------
 
-    def _advance(self, brakes, late=False, latency=math.nan, period=0.0):
-        """Integrate the current period with the held command (brakes engaged or not), then
-        publish the next state."""
-        drive = self._drive
-        drive.brakes = brakes
+    def _integrate(self, integrate):
+        """Integrate the current period (`integrate`: a DriveLoop method returning the Period);
+        None if the plant diverged (reported)."""
         try:
-            drive.apply(self._held)
+            return integrate()
         except (ValueError, OverflowError) as err:
             # The encoder cannot count a non-finite position: the plant diverged.
-            self._failed = f'plant state not finite at step {drive.step_index}: {err}'
+            self._failed = f'plant state not finite at step {self._drive.step_index}: {err}'
             self.get_logger().fatal(self._failed)
             self._publish_diagnostics((DiagnosticStatus.ERROR, self._failed))
-            return
-        with self._lock:
-            self._step = drive.step_index
-            self._finished = self._step == self._final_step
-        if self._finished:
+            return None
+
+    def _step_period(self, integrate, latency=math.nan):
+        """Lockstep: integrate the current period and publish the next state."""
+        done = self._integrate(integrate)
+        if done is not None:
+            self._after_period(done, latency, 0.0)
+
+    def _after_period(self, done, latency, period):
+        """Publish the state after period `done` (a Period) and report what changed."""
+        self._health.record(done, latency)
+        loop = self._loop
+        if loop.finished:
             if self._watchdog_timer is not None:
                 self._watchdog_timer.cancel()
             self._resend_timer.cancel()
-            self.get_logger().info(f'run finished at step {self._step} '
-                                   f'(duration {self._step * self._dt:g} s); no more steps')
-        self._publish_state(late, latency, period)
+            self.get_logger().info(f'run finished at step {loop.step} '
+                                   f'(duration {loop.step * self._dt:g} s); no more steps')
+        self._publish_state(done, latency, period)
+        drive = self._drive
         newly = drive.position_limit_hit & ~self._limit_warned
         if newly.any():
             self._limit_warned |= newly
             for j in np.flatnonzero(newly):
                 self.get_logger().warning(
-                    f'{self._joint_names[j]} hit its position limit at step {self._step} and was '
+                    f'{self._joint_names[j]} hit its position limit at step {loop.step} and was '
                     'stopped there')
 
-    def _publish_state(self, late=False, latency=math.nan, period=0.0):
-        """Publish state k: /joint_states first (the controller waits on it), then the truth,
-        and /clock and /sim/driver_status every clock_period / status_period (a status also
-        when a counter or flag changed, and for the first and the last step)."""
+    def _publish_state(self, done=None, latency=math.nan, period=0.0):
+        """Publish state k (after period `done`, a Period, or None for the start): /joint_states
+        first (the controller waits on it), then the truth, and /clock and /sim/driver_status
+        every clock_period / status_period (a status also when a counter or flag changed, and
+        for the first and the last step)."""
         sample = self._drive.sample()
         k = sample.step
+        loop = self._loop
         stamp = stamps.step_stamp(k, self._dt_ns)
         state, true, status = self._msg_state, self._msg_true, self._msg_status
         state.header.stamp = stamp
@@ -569,78 +559,91 @@ class DriverNode(Node):
         true.effort = sample.tau_applied.tolist()
         self._pub_true.publish(true)
         self._msg_clock.clock = stamp
-        if k % self._clock_every == 0 or self._finished:
+        if k % self._clock_every == 0 or loop.finished:
             self._pub_clock.publish(self._msg_clock)
         drive = self._drive
-        flags = (self._late, self._missed, self._rejected, drive.brakes, self._started,
-                 self._finished, drive.position_limit_hit.tobytes())
+        late = done is not None and done.late
+        flags = (loop.late, loop.missed, loop.rejected, drive.brakes, loop.started,
+                 loop.finished, drive.position_limit_hit.tobytes())
         status.header.stamp = stamp
         status.step = k
         status.period = float(period)
         status.command_latency = float(latency)
-        status.command_late = bool(late)
-        status.late_cycles = self._late
-        status.missed_cycles = self._missed
-        status.rejected_commands = self._rejected
+        status.command_late = late
+        status.command_age = -1 if done is None else done.command_age
+        status.late_cycles = loop.late
+        status.missed_cycles = loop.missed
+        status.rejected_commands = loop.rejected
         status.saturation_count = drive.saturation_count.tolist()
         status.position_limit_hit = drive.position_limit_hit.tolist()
         status.brakes_engaged = bool(drive.brakes)
-        status.started = self._started
-        status.finished = self._finished
+        status.started = loop.started
+        status.finished = loop.finished
         if k % self._status_every == 0 or flags != self._status_published:
             self._pub_status.publish(status)
             self._status_published = flags
-        self._diagnose(late, periodic=sample.step % self._steps_per_second == 0)
+        self._diagnose(periodic=k % self._steps_per_second == 0)
 
     # -- diagnostics -------------------------------------------------------------------------------
 
-    def _diag_level(self, late):
+    def _diag_level(self):
+        """(level, message) of the drive: the plant, its limits and the actuators' commands."""
         drive, names = self._drive, self._joint_names
         if self._failed:
             return DiagnosticStatus.ERROR, f'plant stopped: {self._failed}'
         if drive.brakes:
-            limit = (f'{self._watchdog.limit} periods' if self._mode == 'realtime' else
+            limit = (f'{self._loop.watchdog.limit} periods' if self._mode == 'realtime' else
                      f'{self._lockstep_timeout_ns / 1e9:g} s')
             return DiagnosticStatus.ERROR, f'brakes engaged: no valid command for {limit} or more'
         if drive.at_limit.any():
             hit = ', '.join(names[j] for j in np.flatnonzero(drive.at_limit))
             return DiagnosticStatus.ERROR, f'position limit hit: {hit}'
-        if late:
-            return DiagnosticStatus.WARN, 'command late: previous command held'
         if drive.saturated.any():
             sat = ', '.join(names[j] for j in np.flatnonzero(drive.saturated))
             return DiagnosticStatus.WARN, f'command saturated: {sat}'
-        if self._finished:
-            return DiagnosticStatus.OK, f'run finished at step {self._step}'
-        if not self._started:
+        if self._loop.finished:
+            return DiagnosticStatus.OK, f'run finished at step {self._loop.step}'
+        if not self._loop.started:
             return DiagnosticStatus.OK, ('waiting for the first command answering step 0'
                                          if self._armed else 'holding step 0 until ~/start')
         return DiagnosticStatus.OK, f'running ({self._mode})'
 
-    def _diagnose(self, late, periodic):
+    def _diagnose(self, periodic):
         """Publish at 1 Hz of graph time (the worst status since the last one) and at once when
-        the status gets worse than the one last published."""
-        level, message = self._diag_level(late)
+        the drive's or the loop's status gets worse than the one last published."""
+        level, message = self._diag_level()
         if level > self._diag_window[0] or not self._diag_window[1]:
             self._diag_window = (level, message)
-        if periodic or self._diag_published is None or level > self._diag_published:
+        loop_level = self._health.level()[0]
+        worst = max(level, loop_level)
+        if periodic or self._diag_published is None or worst > self._diag_published:
             self._publish_diagnostics(self._diag_window)
 
     def _publish_diagnostics(self, level_message):
+        """Two statuses: `fara_sim_driver: drive` (the plant and actuators) and
+        `fara_sim_driver: loop` (loop health: late and braked periods, latency; a loop fault,
+        not an actuator fault)."""
         level, message = level_message
-        drive = self._drive
-        values = dict(step=self._step, clock_mode=self._mode, late_cycles=self._late,
-                      missed_cycles=self._missed, rejected_commands=self._rejected,
-                      last_rejection=self._last_rejection or '-', overruns=self._overruns,
+        drive, loop = self._drive, self._loop
+        values = dict(step=loop.step, clock_mode=self._mode, late_cycles=loop.late,
+                      missed_cycles=loop.missed, rejected_commands=loop.rejected,
+                      last_rejection=loop.last_rejection or '-', overruns=self._overruns,
                       brakes_engaged=bool(drive.brakes),
                       active_faults=len(drive.faults.specs))
         for j, name in enumerate(self._joint_names):
             values[f'saturation_count.{name}'] = int(drive.saturation_count[j])
             values[f'position_limit_hit.{name}'] = bool(drive.position_limit_hit[j])
-        status = diagnostics.status(f'{NODE_NAME}: drive', level, message, **values)
-        self._pub_diag.publish(diagnostics.array(stamps.step_stamp(self._step, self._dt_ns),
-                                                 [status]))
-        self._diag_published = level
+        statuses = [diagnostics.status(f'{NODE_NAME}: drive', level, message, **values)]
+        loop_level, loop_message = self._health.level()
+        if self._failed:
+            loop_level, loop_message = DiagnosticStatus.ERROR, 'stopped: the plant diverged'
+        statuses.append(diagnostics.status(f'{NODE_NAME}: loop', loop_level, loop_message,
+                                           **self._health.values(), late_cycles=loop.late,
+                                           missed_cycles=loop.missed, overruns=self._overruns,
+                                           brakes_engaged=bool(drive.brakes)))
+        self._pub_diag.publish(diagnostics.array(stamps.step_stamp(loop.step, self._dt_ns),
+                                                 statuses))
+        self._diag_published = max(level, loop_level)
         self._diag_window = (DiagnosticStatus.OK, '')
         self._last_diag_ns = time.monotonic_ns()
 
@@ -660,8 +663,9 @@ class DriverNode(Node):
     def summary(self):
         """One line of run statistics (logged on shutdown)."""
         s = self._timing.summary()
-        text = (f'run summary ({self._mode}): {self._step} steps, late {self._late}, missed '
-                f'{self._missed}, rejected {self._rejected}; periods closed in time '
+        loop = self._loop
+        text = (f'run summary ({self._mode}): {loop.step} steps, late {loop.late}, missed '
+                f'{loop.missed}, rejected {loop.rejected}; periods closed in time '
                 f'{100.0 * s["in_time_share"]:.2f} %; command latency p50/p99/max '
                 f'{s["latency_p50"] * 1e3:.3f}/{s["latency_p99"] * 1e3:.3f}/'
                 f'{s["latency_max"] * 1e3:.3f} ms')

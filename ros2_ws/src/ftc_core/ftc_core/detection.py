@@ -54,3 +54,9 @@ class FaultDetector:
                 if self.isolated < 0:
                     self.isolated = new[0]
         return self.detected.copy()
+
+    def hold(self):
+        """A sample that must not count (detection suspended): the runs restart
+        and no joint is newly detected; return the latched flags (n,) bool."""
+        self._run = [0] * self.lower.size
+        return self.detected.copy()

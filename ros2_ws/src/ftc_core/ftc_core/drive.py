@@ -36,7 +36,8 @@ class JointSample:
     t: float
     q_meas: np.ndarray     # encoder position [rad]
     dq_meas: np.ndarray    # count-difference velocity [rad/s]
-    effort: np.ndarray     # command applied over [t_{k-1}, t_k) after saturation [N m]
+    effort: np.ndarray     # command applied over [t_{k-1}, t_k) after saturation [N m]; NaN
+                           # if the holding brakes held the joints over that period
     q: np.ndarray          # true position [rad]
     dq: np.ndarray         # true velocity [rad/s]
     tau_applied: np.ndarray  # torque truly applied over the last period, at its start [N m]
@@ -111,7 +112,10 @@ class SimulatedDrive:
     def apply(self, tau_cmd):
         """Integrate the current period with tau_cmd held; then sample the encoders at t_{k+1}."""
         self.tau_applied = self.plant.step(tau_cmd)
-        self.effort = self.plant.tau_saturated      # = clip(tau_cmd, -limit, limit), fresh
+        # effort = clip(tau_cmd, -limit, limit), fresh; NaN for a braked period: the holding
+        # brakes, not the commanded torque, held the joints (the observer excludes the period)
+        self.effort = self.plant.tau_saturated if not self.plant.brakes else np.full(
+            self.plant.q.size, np.nan)
         self.saturated = self.plant.saturated       # = effort != tau_cmd
         self._end_stops()
         self.step_index += 1

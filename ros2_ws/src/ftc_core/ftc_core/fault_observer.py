@@ -12,13 +12,34 @@ per step k with the encoder position q_k and the torque the drive applied over [
 
 The first sample has no period before it: it homes the ESO at q_0 (x2_hat = 0, phi_hat = 0) and
 the estimate of step 0 is zero.
+
+Loop faults are not actuator faults. The ESO is exact only for a period in which the arm was
+driven by the torque it is given. That holds for a held period (a late command: the drive applied
+the previous one and reports it as the effort) and a saturated one (the effort is the clipped
+command). It does not hold for an *unobserved* period:
+- a braked period: the holding brakes held the joints, no commanded torque acted, and the drive
+  reports its effort as NaN (ftc_core.drive); the brake's torque is not the actuators';
+- a period whose state the observer never received (`period_valid=False`, a gap in the steps).
+Rule: an unobserved period does not advance the ESO or the filter. At the next sample the ESO is
+re-homed at the measurement (x1_hat = q_meas, x2_hat = dq_meas) and keeps phi_hat (the fault it
+estimates has not gone away), and detection is suspended during the unobserved periods and for
+`settle_time` after the last one: the run counters restart and no joint is newly detected, since
+the estimate re-converges and the arm, released, moves faster than in any calibration run.
+Joints already detected stay detected. `Estimate.suspended` says which steps were suspended.
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ftc_core.detection import FaultDetector
 from ftc_core.eso import ExtendedStateObserver, LowPassFilter, torque_equivalent
+
+# s of detection hold-off after an unobserved period: the slowest ESO pole of the experiment
+# gains (-10.7 rad/s, eso.py) decays to 1/e in 93 ms and the filter's 39 ms lag follows; 0.3 s
+# (three slow time constants) covered the worst post-release excursion measured
+# (tests/core/test_fault_observer.py, a 0.5 s brake window on the experiment trajectory).
+DEFAULT_SETTLE_TIME = 0.3
 
 
 @dataclass(frozen=True)
@@ -33,6 +54,7 @@ class Estimate:
     detected: np.ndarray
     detection_time: np.ndarray   # s, NaN while not detected
     isolated_joint: int          # 0-based, -1 if none
+    suspended: bool = False      # detection suspended: an unobserved period or its settle time
 
 
 class FaultObserver:
@@ -42,9 +64,12 @@ class FaultObserver:
     ftc_core.gains.DetectionSettings (thresholds [N m] and persistence); dt: sample time [s].
     """
 
-    def __init__(self, model, eso, detection, dt):
+    def __init__(self, model, eso, detection, dt, settle_time=DEFAULT_SETTLE_TIME):
+        if not (math.isfinite(settle_time) and settle_time >= 0.0):
+            raise ValueError(f'settle_time must be finite and >= 0 s, got {settle_time}')
         n = model.n
         self.model = model
+        self.settle_steps = round(settle_time / dt)
         self.eso = ExtendedStateObserver(eso.alpha, eso.eps, dt, n)
         self.filter = LowPassFilter(eso.v, n)
         self.detector = FaultDetector(detection.lower, detection.upper, detection.persistence)
@@ -55,17 +80,33 @@ class FaultObserver:
         self.filter.reset()
         self.detector.reset()
         self._started = False
+        self._suspended_until = -1      # last step of the current detection hold-off
+        self.unobserved_periods = 0     # periods excluded since reset
 
-    def update(self, step, t, q_meas, tau_prev):
-        """Advance to step k with q_k and the torque applied over [t_{k-1}, t_k)."""
-        if self._started:
-            phi = self.eso.update(q_meas, tau_prev, self.model)
-        else:
+    def update(self, step, t, q_meas, tau_prev, dq_meas=None, period_valid=True):
+        """Advance to step k with q_k and the torque applied over [t_{k-1}, t_k).
+
+        period_valid=False: the period [t_{k-1}, t_k) was not observed (the caller missed
+        states); a non-finite tau_prev (a braked period) counts the same. dq_meas (the measured
+        velocity) re-homes the ESO after such a period (0 if not given).
+        """
+        if not self._started:
             self.eso.reset(q_meas)
             self._started = True
-            phi = self.eso.phi_hat.copy()
-        phi_f = self.filter.update(phi)
+            phi = self.eso.phi_hat
+            phi_f = self.filter.update(phi)
+        elif period_valid and all(map(math.isfinite, np.asarray(tau_prev, dtype=float).tolist())):
+            phi = self.eso.update(q_meas, tau_prev, self.model)
+            phi_f = self.filter.update(phi)
+        else:
+            self.unobserved_periods += 1
+            phi = self.eso.phi_hat
+            self.eso.state = (q_meas, np.zeros(self.model.n) if dq_meas is None else dq_meas, phi)
+            self.eso.q_prev = np.array(q_meas, dtype=float)
+            phi_f = self.filter.y
+            self._suspended_until = step + self.settle_steps
         torque = torque_equivalent(self.model, q_meas, phi_f)
-        detected = self.detector.update(t, torque)
+        suspended = step <= self._suspended_until
+        detected = self.detector.hold() if suspended else self.detector.update(t, torque)
         return Estimate(step, t, phi, phi_f, torque, detected,
-                        self.detector.detection_time.copy(), self.detector.isolated)
+                        self.detector.detection_time.copy(), self.detector.isolated, suspended)

@@ -15,6 +15,9 @@ float64 period                  # s, wall time since the previous tick (realtime
 float64 command_latency         # s, wall time from publishing state k-1 (its latest copy) to the
                                 # arrival of the command applied over [t_{k-1}, t_k); NaN if late
 bool command_late               # the command answering state k-1 did not arrive in time (late)
+int32 command_age               # periods between the state the applied command answers and
+                                # state k-1: 0 in time, >= 1 late (an older answer or the held
+                                # command), -1 before the first command
 uint64 late_cycles              # late periods so far (see above; the previous command was held)
 uint64 missed_cycles            # missed periods so far (see above; brakes engaged by the watchdog)
 uint64 rejected_commands        # invalid commands so far: wrong length, NaN/Inf, unknown joint

@@ -10,3 +10,6 @@ float64[] threshold_upper       # N m
 bool[] detected                 # per-joint detection flags, latched
 float64[] detection_time        # s of graph time, NaN while not detected
 int32 isolated_joint            # 0-based index of the first joint detected, -1 if none
+bool detection_suspended        # a loop fault, not an actuator fault: the period was not observed
+                                # (braked, or its state never arrived) or is within the settle
+                                # time after one; detection is suspended (docs/core_models.md)

@@ -9,8 +9,10 @@ ftc_core/presets/gains.yaml, optionally overridden by parameters). Per joint sta
 
 - A repeated state (the driver resends the step it waits on) is answered with the cached
   estimate, never a second update; a stale one (an older step) is dropped; step 0 after later
-  steps is a new run and resets the observer; a step that skips ahead (realtime: lost samples) is
-  processed as it comes, with a throttled warning giving the gap.
+  steps is a new run and resets the observer; a step that skips ahead (lost samples) is a period
+  the observer did not see, and one whose effort is NaN ran braked: both are unobserved periods,
+  excluded from the estimate and from detection (ftc_core.fault_observer: a loop fault is not an
+  actuator fault), with a throttled warning.
 - /diagnostics at 1 Hz of graph time and at once when a detection flag changes: one status per
   joint, OK, or WARN with the size of the fault (torque estimate) and its detection time.
 """
@@ -124,6 +126,7 @@ class ObserverNode(rclpy.node.Node):
         self._detected = [False] * n
         self._last_estimate = None
         self._skipped = 0                 # steps lost (gaps) so far
+        self._suspended = False           # detection suspended (an unobserved period)
         self._joints = JointOrder(self.joint_names)
         self._msg_template = dict(joint_names=self.joint_names,
                                   threshold_lower=list(self.detection.lower),
@@ -143,12 +146,17 @@ class ObserverNode(rclpy.node.Node):
     # -- conversion ----------------------------------------------------------------------------
 
     def _arrays(self, msg):
-        """(q_meas, effort) in URDF joint order, or None (with the reason logged) if unusable."""
-        arrays, reason = self._joints.pick(msg.name, positions=msg.position, efforts=msg.effort)
+        """(q_meas, effort, dq_meas or None) in URDF joint order, or None (with the reason
+        logged) if unusable; a NaN effort (a braked period) is usable."""
+        fields = dict(positions=msg.position, efforts=msg.effort)
+        if len(msg.velocity):
+            fields['velocities'] = msg.velocity
+        arrays, reason = self._joints.pick(msg.name, nan_ok=('efforts',), **fields)
         if arrays is None:
             self._warn(f'unusable joint state ({reason}); ignored, the observer is not advanced '
                        'with it')
-        return arrays
+            return None
+        return arrays[0], arrays[1], arrays[2] if len(arrays) > 2 else None
 
     def _warn(self, text):
         self.get_logger().warning(text, throttle_duration_sec=WARN_THROTTLE)
@@ -162,6 +170,7 @@ class ObserverNode(rclpy.node.Node):
                        f' is not on the {self.dt} s grid; ignored')
             return
         last = self._last_step
+        observed = True                         # the period [t_{k-1}, t_k) was seen
         if last is not None:
             if k == last:                       # resent while the driver waits: same answer
                 self.pub_estimate.publish(self._cached)
@@ -173,14 +182,28 @@ class ObserverNode(rclpy.node.Node):
                 self.get_logger().info(f'step 0 after step {last}: new run, observer reset')
                 self.observer.reset()
             elif k > last + 1:
+                observed = False
                 self._skipped += k - last - 1
                 self._warn(f'joint states skipped from step {last} to {k} '
-                           f'(gap of {k - last - 1} steps, {self._skipped} lost so far)')
+                           f'(gap of {k - last - 1} steps, {self._skipped} lost so far): '
+                           'unobserved, excluded from the estimate and from detection')
         arrays = self._arrays(msg)
         if arrays is None:
             return
-        est = self.observer.update(k, k * self.dt, arrays[0], arrays[1])
+        q, effort, dq = arrays
+        est = self.observer.update(k, k * self.dt, q, effort, dq, period_valid=observed)
+        if est.suspended != self._suspended:
+            self._suspended = est.suspended
+            if est.suspended:
+                self._warn(f'step {k}: unobserved period ('
+                           + ('braked' if observed else 'states lost')
+                           + '): a loop fault, not an actuator fault; detection suspended for '
+                           f'{self.observer.settle_steps * self.dt:g} s after it')
+            else:
+                self.get_logger().info(f'step {k}: detection resumed')
+            self._publish_diagnostics()
         out = FaultEstimate(step=k, isolated_joint=est.isolated_joint,
+                            detection_suspended=est.suspended,
                             phi_hat=est.phi_hat.tolist(),
                             phi_hat_filtered=est.phi_hat_filtered.tolist(),
                             torque_estimate=est.torque_estimate.tolist(),
@@ -226,10 +249,18 @@ class ObserverNode(rclpy.node.Node):
             else:
                 statuses.append(diagnostics.status(name, diagnostics.OK, 'no fault detected',
                                                    **values))
+        if est is None:
+            level, text = diagnostics.OK, 'waiting for /joint_states'
+        elif est.suspended:
+            level, text = diagnostics.WARN, ('detection suspended: a degraded loop (braked or '
+                                             'lost periods), not an actuator fault')
+        else:
+            level, text = diagnostics.OK, 'running'
         statuses.append(diagnostics.status(
-            f'{NODE_NAME}: estimator', diagnostics.OK,
-            'running' if est is not None else 'waiting for /joint_states',
+            f'{NODE_NAME}: estimator', level, text,
             step=-1 if est is None else est.step, skipped_steps=self._skipped,
+            unobserved_periods=self.observer.unobserved_periods,
+            detection_suspended=bool(est is not None and est.suspended),
             isolated_joint=-1 if est is None else est.isolated_joint))
         self.pub_diag.publish(diagnostics.array(self.get_clock().now().to_msg(), statuses))
 

@@ -30,9 +30,10 @@ class JointOrder:
                 self._index[names] = f'joint names {list(names)} lack {missing}'
         return self._index[names]
 
-    def pick(self, names, **fields):
+    def pick(self, names, nan_ok=(), **fields):
         """(arrays, None) with one float array per field (in keyword order) in URDF order, or
-        (None, reason)."""
+        (None, reason). Non-finite values are refused, except NaN in the fields named in
+        `nan_ok` (a NaN effort: a period the drive's brakes held the joints)."""
         index = self.index(names)
         if isinstance(index, str):
             return None, index
@@ -43,7 +44,8 @@ class JointOrder:
         arrays = [np.array(v, dtype=float) for v in fields.values()]
         if index is not None:
             arrays = [a[index] for a in arrays]
-        bad = [f'{key} {a.tolist()}' for key, a in zip(fields, arrays) if not np.isfinite(a).all()]
+        bad = [f'{key} {a.tolist()}' for key, a in zip(fields, arrays)
+               if not (np.isfinite(a) | (np.isnan(a) if key in nan_ok else False)).all()]
         if bad:
             return None, f'non-finite {", ".join(bad)}'
         return arrays, None
