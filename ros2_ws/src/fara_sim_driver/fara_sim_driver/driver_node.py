@@ -571,6 +571,7 @@ class DriverNode(Node):
         status.command_latency = float(latency)
         status.command_late = late
         status.command_age = -1 if done is None else done.command_age
+        status.command_held = done is not None and done.held
         status.late_cycles = loop.late
         status.missed_cycles = loop.missed
         status.rejected_commands = loop.rejected

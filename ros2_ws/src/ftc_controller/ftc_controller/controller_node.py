@@ -156,7 +156,7 @@ class ControllerNode(rclpy.node.Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.create_subscription(FaultEstimate, '/ftc/fault_estimate', self._on_estimate,
                                  qos.CONTROL)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.NEWEST)
         self.create_service(SetController, '~/set_controller', self._on_set_controller)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.wait_for_estimate:

@@ -17,7 +17,7 @@ Admission (`offer`), in both clock modes:
   Braked, a valid stale answer shows a controller answering again (a restarted one catching up):
   the loop then holds state k for its answer, up to the lockstep timeout (`watchdog_due`);
 - realtime: the newest answer to a state in [k - max_command_age, k] is kept and applied at the
-  next tick; an older one is stale.
+  next tick; an older one, or one older than the command applied, is stale.
 
 A period (`tick` in realtime, `advance` or a braked `tick` in lockstep) integrates
 [t_k, t_{k+1}) with:
@@ -54,11 +54,18 @@ class Period:
     released: bool          # the brakes were on in the period before and are off now
     saturated: np.ndarray   # (n,) bool: the command was clipped to the torque limit
 
+    max_command_age: int = 0   # the loop's admission window
+
     @property
     def command_age(self):
         """Periods between the state the command answers and this period (0: in time)."""
         return self.step - self.command_step if self.command_step >= 0 else -1
 
+    @property
+    def held(self):
+        """No answer within the admission window came: an older command was held (a loop
+        fault: the controller did not answer for more than max_command_age + 1 periods)."""
+        return self.command_age > self.max_command_age
 
 class DriveLoop:
     """The driver's periods: admission of commands, hold, watchdog, brakes, counters.
@@ -128,12 +135,16 @@ class DriveLoop:
                     return REPEAT, None
                 reason = (f'a second, different answer to step {step}: the first answer to a '
                           'step is applied (one commander)')
-        if reason is None and step < current - self.max_command_age:
+        if reason is None and step < self.applied_step:
+            reason = (f'stale stamp: answers step {step}, the command applied answers step '
+                      f'{self.applied_step}')
+        elif reason is None and step < current - self.max_command_age:
             reason = (f'stale stamp: answers step {step}, the current step is {current}'
                       + (f' (at most {self.max_command_age} periods old)'
                          if self.max_command_age else ''))
-            if (self.mode == 'lockstep' and self.brakes and self.holding_since_ns is None):
-                self.holding_since_ns = now_ns
+        if (reason is not None and reason.startswith('stale') and self.mode == 'lockstep'
+                and self.brakes and self.holding_since_ns is None):
+            self.holding_since_ns = now_ns     # a controller answers again: hold for it
         if reason is not None:
             self.rejected += 1
             self.last_rejection = reason
@@ -192,7 +203,8 @@ class DriveLoop:
             self.braked_streak += 1
         self.drive.apply(self.held)    # may raise for a non-finite plant (the caller's to report)
         self.finished = self.final_step is not None and self.step >= self.final_step
-        return Period(k, self.applied_step, late, brakes, released, self.drive.saturated.copy())
+        return Period(k, self.applied_step, late, brakes, released, self.drive.saturated.copy(),
+                      self.max_command_age)
 
     def watchdog_due(self, now_ns):
         """Lockstep: True when a braked period must be taken now (no answer to state k within the

@@ -14,9 +14,9 @@ The first sample has no period before it: it homes the ESO at q_0 (x2_hat = 0, p
 the estimate of step 0 is zero.
 
 Loop faults are not actuator faults. The ESO is exact only for a period in which the arm was
-driven by the torque it is given. That holds for a held period (a late command: the drive applied
-the previous one and reports it as the effort) and a saturated one (the effort is the clipped
-command). It does not hold for an *unobserved* period:
+driven by the torque it is given. That holds for a late period (the drive applied a late answer
+or the previous command and reports it as the effort) and a saturated one (the effort is the
+clipped command). It does not hold for an *unobserved* period:
 - a braked period: the holding brakes held the joints, no commanded torque acted, and the drive
   reports its effort as NaN (ftc_core.drive); the brake's torque is not the actuators';
 - a period whose state the observer never received (`period_valid=False`, a gap in the steps).
@@ -26,6 +26,18 @@ estimates has not gone away), and detection is suspended during the unobserved p
 `settle_time` after the last one: the run counters restart and no joint is newly detected, since
 the estimate re-converges and the arm, released, moves faster than in any calibration run.
 Joints already detected stay detected. `Estimate.suspended` says which steps were suspended.
+
+A late period is accounted for exactly in the estimate: the effort is the torque the drive
+applied, whether a late answer (up to the driver's max_command_age, 2 periods by default) or the
+previous command held. A late answer only adds a period or two of loop delay, which left
+detection untouched offline (tests/core/test_fault_observer.py). A *held* period is different:
+the controller did not answer for longer than that (starved of CPU), and when its answer comes
+the arm has drifted, so the sliding mode law acts hard and saturates. Over such a violent,
+saturated transient the ESO's model of the period (f_hat held at its start) is not exact, and
+its estimate left the bands on healthy joints (9 N m on joint_1, band 3 N m, seen in a realtime
+run on a loaded machine). So a held or braked period reported by the drive
+(`note_loop_fault(step)`, from its DriverStatus: command_held, brakes_engaged) suspends
+detection for `settle_time` as well; the ESO runs on.
 """
 import math
 from dataclasses import dataclass
@@ -36,9 +48,10 @@ from ftc_core.detection import FaultDetector
 from ftc_core.eso import ExtendedStateObserver, LowPassFilter, torque_equivalent
 
 # s of detection hold-off after an unobserved period: the slowest ESO pole of the experiment
-# gains (-10.7 rad/s, eso.py) decays to 1/e in 93 ms and the filter's 39 ms lag follows; 0.3 s
-# (three slow time constants) covered the worst post-release excursion measured
-# (tests/core/test_fault_observer.py, a 0.5 s brake window on the experiment trajectory).
+# gains (-10.7 rad/s, eso.py) decays to 1/e in 93 ms and the filter's 39 ms lag follows. On the
+# exp_single_fault trajectory with AFTC-SSMC and no fault, a 0.5 s brake window at t = 2, 5 s
+# peaked after the hold-off at 1.08 / 0.59 of the band with 0.1 s, 0.76 / 0.59 with 0.2 s and
+# 0.68 / 0.59 with 0.3 s (tests/core/test_fault_observer.py checks 0.3 s).
 DEFAULT_SETTLE_TIME = 0.3
 
 
@@ -82,6 +95,13 @@ class FaultObserver:
         self._started = False
         self._suspended_until = -1      # last step of the current detection hold-off
         self.unobserved_periods = 0     # periods excluded since reset
+        self.loop_faults = 0            # degraded periods noted since reset
+
+    def note_loop_fault(self, step):
+        """The period ending at state `step` was a loop fault (held or braked, as the drive
+        reports it): suspend detection until `settle_time` after it."""
+        self.loop_faults += 1
+        self._suspended_until = max(self._suspended_until, step + self.settle_steps)
 
     def update(self, step, t, q_meas, tau_prev, dq_meas=None, period_valid=True):
         """Advance to step k with q_k and the torque applied over [t_{k-1}, t_k).

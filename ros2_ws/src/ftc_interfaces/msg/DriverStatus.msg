@@ -18,6 +18,9 @@ bool command_late               # the command answering state k-1 did not arrive
 int32 command_age               # periods between the state the applied command answers and
                                 # state k-1: 0 in time, >= 1 late (an older answer or the held
                                 # command), -1 before the first command
+bool command_held               # no answer to any of the last max_command_age + 1 states had
+                                # arrived: the previous command was held (command_age above the
+                                # driver's admission window); a loop fault, like a missed period
 uint64 late_cycles              # late periods so far (see above; the previous command was held)
 uint64 missed_cycles            # missed periods so far (see above; brakes engaged by the watchdog)
 uint64 rejected_commands        # invalid commands so far: wrong length, NaN/Inf, unknown joint

@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from ftc_core.fault_observer import FaultObserver
 from ftc_core.gains import PRESETS_FILE, DetectionSettings, EsoGains, GainError, load_preset
 from ftc_core.robot_model import load_robot
-from ftc_interfaces.msg import FaultEstimate
+from ftc_interfaces.msg import DriverStatus, FaultEstimate
 from ftc_ros_common import diagnostics, qos, stamps
 from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
@@ -136,6 +136,10 @@ class ObserverNode(rclpy.node.Node):
                                                   qos.CONTROL)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL)
+        # The drive's own account of each degraded period (every late or braked period is
+        # published): a loop fault suspends detection (ftc_core.fault_observer).
+        self.create_subscription(DriverStatus, '/sim/driver_status', self._on_driver_status,
+                                 qos.CONTROL)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.get_logger().info(
             f'preset {preset_name} (overridden: {", ".join(overridden) or "none"}): '
@@ -195,9 +199,8 @@ class ObserverNode(rclpy.node.Node):
         if est.suspended != self._suspended:
             self._suspended = est.suspended
             if est.suspended:
-                self._warn(f'step {k}: unobserved period ('
-                           + ('braked' if observed else 'states lost')
-                           + '): a loop fault, not an actuator fault; detection suspended for '
+                self._warn(f'step {k}: a degraded loop (late, braked or lost periods) is a loop '
+                           'fault, not an actuator fault; detection suspended until '
                            f'{self.observer.settle_steps * self.dt:g} s after it')
             else:
                 self.get_logger().info(f'step {k}: detection resumed')
@@ -224,6 +227,14 @@ class ObserverNode(rclpy.node.Node):
                 self.get_logger().info('detection flags cleared')
             self._detected = list(detected)
             self._publish_diagnostics()
+
+    def _on_driver_status(self, msg):
+        """A late or braked period of this run (a status of an earlier run, or one whose
+        suspension would be over, is ignored)."""
+        last, settle = self._last_step, self.observer.settle_steps
+        if (msg.started and (msg.command_held or msg.brakes_engaged)
+                and (last is None or last - settle <= msg.step <= last + settle)):
+            self.observer.note_loop_fault(msg.step)
 
     # -- diagnostics ---------------------------------------------------------------------------
 
@@ -260,6 +271,7 @@ class ObserverNode(rclpy.node.Node):
             f'{NODE_NAME}: estimator', level, text,
             step=-1 if est is None else est.step, skipped_steps=self._skipped,
             unobserved_periods=self.observer.unobserved_periods,
+            loop_faults=self.observer.loop_faults,
             detection_suspended=bool(est is not None and est.suspended),
             isolated_joint=-1 if est is None else est.isolated_joint))
         self.pub_diag.publish(diagnostics.array(self.get_clock().now().to_msg(), statuses))

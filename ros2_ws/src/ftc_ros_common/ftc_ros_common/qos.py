@@ -6,6 +6,9 @@
   sample that a reader has not yet taken: the recorder takes about 28 us per message and must
   ride out bursts of a lockstep run (8 topics per step) without losing one; the depth costs no
   latency. Volatile, because a late joiner has no use for old steps.
+- NEWEST: the controller's joint states. Reliable keep-last 1: a controller that falls behind in
+  realtime must answer the newest state, not work through a backlog of states whose answers the
+  driver would refuse as stale (in lockstep only one state is outstanding, so nothing is lost).
 - LATCHED: the set of active faults. Reliable and transient local with depth 1, so a driver that
   starts or restarts after the injector still receives the current set.
 - CLOCK: /clock as rclpy's time source subscribes to it (best effort, depth 1); a publisher
@@ -17,6 +20,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)
+NEWEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -1,0 +1,171 @@
+"""DriveLoop: the driver's step protocol (admission, hold, late answers, watchdog, brakes) and
+LoopHealth, on a real SimulatedDrive and an injected clock; no ROS, no wall time."""
+import numpy as np
+import pytest
+
+from ftc_core.drive import SimulatedDrive
+from ftc_core.drive_loop import (APPLY, ERROR, OK, PENDING, REJECTED, REPEAT, WARN, DriveLoop,
+                                 LoopHealth)
+from ftc_core.encoder import Encoder
+from ftc_core.faults import FaultSet
+from ftc_core.robot_model import load_robot
+
+DT = 0.002
+MS = 1_000_000   # ns
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return load_robot()
+
+
+def make_loop(robot, mode='realtime', **kwargs):
+    train = robot.drive_train
+    drive = SimulatedDrive(robot, FaultSet(robot.joint_names),
+                           Encoder(train.encoder_lines, train.gear_ratio, DT), DT)
+    drive.reset(np.zeros(3))
+    return DriveLoop(drive, mode, **kwargs)
+
+
+def hold_pose(robot, loop):
+    return robot.gravity(loop.drive.plant.q)
+
+
+def test_realtime_in_time_late_and_held_periods(robot):
+    loop = make_loop(robot, max_command_age=2)
+    tau = hold_pose(robot, loop)
+    assert loop.offer(tau, 0) == (PENDING, None)
+    p = loop.tick()
+    assert (p.step, p.command_step, p.late, p.braked, p.command_age) == (0, 0, False, False, 0)
+    assert loop.step == 1
+    # no answer to state 1 by its tick: the command of state 0 is held
+    p = loop.tick()
+    assert p.late and p.command_age == 2 - 1 and loop.late == 1
+    # the answer to state 1 arrives during period 2: still applied (age 1), counted late
+    assert loop.offer(tau + 1.0, 1)[0] == PENDING
+    p = loop.tick()
+    assert p.late and p.command_step == 1 and p.command_age == 1 and loop.late == 2
+    np.testing.assert_array_equal(loop.drive.effort, tau + 1.0)
+    # an answer older than max_command_age is stale
+    verdict, reason = loop.offer(tau, 0)
+    assert verdict == REJECTED and reason.startswith('stale stamp: answers step 0') \
+        and loop.rejected == 1
+
+
+def test_max_command_age_zero_accepts_only_the_current_state(robot):
+    loop = make_loop(robot, max_command_age=0)
+    tau = hold_pose(robot, loop)
+    loop.offer(tau, 0)
+    loop.tick()
+    loop.tick()                              # no answer to state 1 by its tick
+    verdict, reason = loop.offer(tau, 1)     # it comes during period 2: stale
+    assert verdict == REJECTED and reason == 'stale stamp: answers step 1, the current step is 2'
+
+
+@pytest.mark.parametrize('tau, step, reason', [
+    ([1.0, 2.0], 0, 'expected 3 efforts, got 2'),
+    ([1.0, float('nan'), 0.0], 0, 'non-finite effort'),
+    ([1.0, 2.0, 3.0], None, 'stamp is not on the control grid'),
+    ([1.0, 2.0, 3.0], 5, 'stamp from the future: step 5, the current step is 0'),
+])
+def test_invalid_commands_are_rejected_and_counted(robot, tau, step, reason):
+    loop = make_loop(robot)
+    verdict, why = loop.offer(tau, step)
+    assert verdict == REJECTED and why.startswith(reason) and loop.rejected == 1
+    assert loop.last_rejection == why and loop.pending is None
+
+
+def test_one_answer_per_step_a_second_commander_is_rejected(robot):
+    for mode in ('realtime', 'lockstep'):
+        loop = make_loop(robot, mode)
+        tau = hold_pose(robot, loop)
+        first = loop.offer(tau, 0)[0]
+        if first == APPLY:
+            loop.advance(tau)
+        assert loop.offer(tau, 0) == (REPEAT, None)          # the same answer again: ignored
+        assert loop.rejected == 0
+        verdict, reason = loop.offer(tau + 5.0, 0)           # another answer to step 0
+        assert verdict == REJECTED and 'second, different answer to step 0' in reason
+        if mode == 'realtime':
+            loop.tick()
+        np.testing.assert_array_equal(loop.drive.effort, tau)   # the first answer was applied
+
+
+def test_realtime_watchdog_brakes_then_the_first_command_releases(robot):
+    loop = make_loop(robot, watchdog_cycles=3)
+    tau = hold_pose(robot, loop)
+    loop.offer(tau, 0)
+    loop.tick()
+    periods = [loop.tick() for _ in range(4)]
+    assert [p.braked for p in periods] == [False, False, True, True]
+    assert loop.missed == 2 and loop.late == 4 and loop.brakes
+    assert np.isnan(loop.drive.effort).all()       # a braked period: no commanded torque acted
+    q = loop.drive.plant.q.copy()
+    loop.tick()
+    np.testing.assert_array_equal(loop.drive.plant.q, q)   # held by the brakes
+    assert loop.offer(tau, loop.step)[0] == PENDING
+    p = loop.tick()
+    assert p.released and not p.braked and not p.late and not loop.brakes
+    np.testing.assert_array_equal(loop.drive.effort, tau)
+
+
+def test_lockstep_applies_only_the_current_answer_and_brakes_on_timeout(robot):
+    loop = make_loop(robot, 'lockstep', lockstep_timeout_ns=500 * MS)
+    tau = hold_pose(robot, loop)
+    assert not loop.watchdog_due(10_000 * MS)                # not started: no watchdog
+    assert loop.offer(tau, 0, 0) == (APPLY, None)
+    p = loop.advance(tau, now_ns=1 * MS)
+    assert not p.late and loop.step == 1
+    assert loop.offer(tau, 0, 2 * MS)[0] == REPEAT
+    assert loop.offer(tau - 1.0, 0, 2 * MS)[0] == REJECTED
+    assert not loop.watchdog_due(500 * MS)                   # 499 ms waited
+    assert loop.watchdog_due(501 * MS)
+    p = loop.tick()                                          # a braked period
+    assert p.braked and p.late and loop.missed == 1
+    assert loop.watchdog_due(503 * MS)                       # braked: a period every dt
+    loop.tick()
+    # braked, a valid answer to an old state: a controller answers again; hold for it
+    verdict, reason = loop.offer(tau, 1, 600 * MS)
+    assert verdict == REJECTED and 'stale' in reason and loop.holding_since_ns == 600 * MS
+    assert not loop.watchdog_due(1099 * MS)
+    assert loop.offer(tau, loop.step, 1050 * MS)[0] == APPLY
+    p = loop.advance(tau, now_ns=1050 * MS)
+    assert p.released and not loop.brakes and loop.holding_since_ns is None
+    # holding that times out steps braked again
+    loop.tick()
+    loop.offer(tau, 1, 2000 * MS)
+    assert not loop.watchdog_due(2499 * MS) and loop.watchdog_due(2500 * MS)
+
+
+def test_the_run_finishes_at_final_step(robot):
+    loop = make_loop(robot, final_step=2)
+    tau = hold_pose(robot, loop)
+    loop.offer(tau, 0)
+    loop.tick()
+    assert not loop.finished
+    loop.tick()
+    assert loop.finished and loop.offer(tau, 2) == (REJECTED, 'the run is finished')
+
+
+def test_loop_health_levels(robot):
+    loop = make_loop(robot, watchdog_cycles=5)
+    health = LoopHealth(window=100, warn_share=0.01, error_share=0.10)
+    assert health.level()[0] == OK
+    tau = hold_pose(robot, loop)
+    for _ in range(100):
+        loop.offer(tau, loop.step)
+        health.record(loop.tick(), 0.0005)
+    assert health.level()[0] == OK and health.values()['late_share'] == 0.0
+    assert health.values()['latency_p99'] == pytest.approx(0.0005)
+    for _ in range(2):                       # 2 of 100 late: degraded
+        health.record(loop.tick())
+    level, text = health.level()
+    assert level == WARN and text.startswith('loop degraded: 2.0 % of the last 100 periods late')
+    for _ in range(10):                      # the watchdog trips: a loop fault
+        health.record(loop.tick())
+    level, text = health.level()
+    assert level == ERROR and 'brakes engaged' in text and health.values()['braked_share'] > 0
+    for _ in range(100):                     # a window of periods in time again
+        loop.offer(tau, loop.step)
+        health.record(loop.tick(), 0.0005)
+    assert health.level()[0] == OK
