@@ -3,13 +3,14 @@
 
     .venv/bin/python scripts/launch_graph.py [--controller aftc_ssmc] [--preset paper_experiment]
         [--clock lockstep|realtime] [--duration S] [--scenario NAME|FILE] [--domain N]
-        [--composed] [--fifo]
+        [--composed] [--no-fifo]
 
 Each node runs in a process of its own, or, with --composed, all of them in one container
 process under one executor (fara_bringup.container, as a ROS 2 component container runs
-components). --fifo runs the driver and the controller (or the container) with SCHED_FIFO
-(`chrt -f 50`; needs root or CAP_SYS_NICE), which a real-time loop on a loaded machine needs
-(docs/performance.md).
+components). In realtime mode the driver and the controller (or the container) ask for
+SCHED_FIFO priority 50, as ros2_control's controller manager does, which a real-time loop on a
+loaded machine needs (docs/performance.md); where the system refuses (no root, CAP_SYS_NICE or
+rtprio limit) each says so in one warning and runs on. --no-fifo keeps the default scheduler.
 
 The graph runs on a private ROS_DOMAIN_ID (one is reserved unless --domain is given) with
 discovery kept on localhost; the launcher prints the domain, waits until every node is up and the
@@ -24,7 +25,7 @@ import tempfile
 import threading
 import time
 
-from fara_bringup.graph import Graph, GraphConfig, fifo_prefix
+from fara_bringup.graph import Graph, GraphConfig
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.control_laws import LAWS
 from ftc_core.scenario import ScenarioError, load_scenario
@@ -46,8 +47,9 @@ def parse_args(argv):
     parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free private one)')
     parser.add_argument('--composed', action='store_true',
                         help='run every node in one process under one executor')
-    parser.add_argument('--fifo', action='store_true',
-                        help='run the driver and the controller with SCHED_FIFO (chrt -f 50)')
+    parser.add_argument('--no-fifo', dest='fifo', action='store_false',
+                        help='realtime: keep the default scheduler for the driver and the '
+                        'controller (default: they ask for SCHED_FIFO 50)')
     parser.add_argument('--ready-timeout', type=float, default=60.0,
                         help='seconds to wait for the graph to come up (default 60)')
     return parser.parse_args(argv)
@@ -66,7 +68,7 @@ def main(argv=None):
     params['driver']['duration'] = duration
     graph = Graph(GraphConfig(clock_mode=args.clock, params=params, domain_id=args.domain,
                               autostart=False, composed=args.composed,
-                              prefix=fifo_prefix(args.composed) if args.fifo else {}))
+                              fifo=args.fifo))
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -75,7 +77,8 @@ def main(argv=None):
     graph.start()
     print(f'launch_graph: ROS_DOMAIN_ID={graph.domain.id}, scenario {scenario.name}, '
           f'{controller}, {args.clock}{", composed" if args.composed else ""}'
-          f'{", SCHED_FIFO" if args.fifo else ""}', flush=True)
+          f'{", SCHED_FIFO requested" if args.fifo and args.clock == "realtime" else ""}',
+          flush=True)
     died = None
     try:
         graph.wait_ready(args.ready_timeout)

@@ -3,7 +3,7 @@
 
     .venv/bin/python scripts/run_scenario.py SCENARIO [--controller LAW [LAW ...]]
         [--clock lockstep|realtime] [--out DIR] [--variant LABEL] [--domain N]
-        [--composed] [--fifo]
+        [--composed] [--no-fifo]
 
 For each controller (default: every law the scenario compares) the graph is started with the
 recorder on a private ROS domain; the scenario's faults are applied through the injector's
@@ -13,7 +13,8 @@ to the final state and has written everything it received (Graph.flush_recording
 process is stopped (the recorder finalises the bag) and the bags are analysed and compared.
 Bags go to DIR/<scenario>_<law>/.
 --composed runs every node, the recorder included, in one process (scripts/launch_graph.py);
---fifo runs the driver and the controller (or that process) with SCHED_FIFO.
+In realtime the driver and the controller (or that process) ask for SCHED_FIFO 50 (as
+scripts/launch_graph.py; refused: one warning each); --no-fifo keeps the default scheduler.
 """
 import argparse
 import json
@@ -27,7 +28,7 @@ from pathlib import Path
 
 import yaml
 
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig, fifo_prefix
+from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.analysis import analyze, compare, format_report
 from ftc_bag_tools.bag_reader import read_bag
@@ -54,8 +55,9 @@ def parse_args(argv):
     parser.add_argument('--plot', metavar='DIR', help='write the figures of the runs to DIR')
     parser.add_argument('--composed', action='store_true',
                         help='run every node in one process under one executor')
-    parser.add_argument('--fifo', action='store_true',
-                        help='run the driver and the controller with SCHED_FIFO (chrt -f 50)')
+    parser.add_argument('--no-fifo', dest='fifo', action='store_false',
+                        help='realtime: keep the default scheduler for the driver and the '
+                        'controller (default: they ask for SCHED_FIFO 50)')
     parser.add_argument('--quiet', action='store_true', help="do not echo the nodes' logs")
     return parser.parse_args(argv)
 
@@ -113,7 +115,7 @@ class Progress:
             sys.stderr.write('\n')
 
 
-def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=False):
+def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=True):
     """One recorded run of `law`; returns the exit codes of the nodes."""
     with tempfile.TemporaryDirectory(prefix='run_scenario_') as workdir:
         params = graph_parameters(scenario, law, workdir=workdir)
@@ -123,7 +125,7 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                               'metadata': json.dumps(run_metadata(scenario, law, clock_mode))}
         graph = Graph(GraphConfig(clock_mode=clock_mode, params=params, domain_id=domain,
                                   nodes=GRAPH_NODES + ('recorder',), autostart=False, echo=echo,
-                                  composed=composed, prefix=fifo_prefix(composed) if fifo else {}))
+                                  composed=composed, fifo=fifo))
         graph.start()
         try:
             graph.wait_ready(timeout=60)

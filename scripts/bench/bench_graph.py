@@ -12,7 +12,8 @@ repeat, from the driver's first step to its last (`duration` of graph time):
   tick period jitter p99, late and missed cycles);
 - both: CPU per control step of each process (user + system, all threads, from /proc), and the
   bag checked for loss: every step of the run must be a row of `read_bag` (no topic missing).
-`--fifo` starts the driver and the controller (or the container) under `chrt -f 50` (SCHED_FIFO;
+`--fifo` makes the driver and the controller (or the container) ask for SCHED_FIFO 50 (as the
+launchers do by default; without it the benchmark measures the default scheduler;
 root or CAP_SYS_NICE). Not part of the tests; `make bench` runs it through bench_all.py.
 """
 import argparse
@@ -26,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig, fifo_prefix
+from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.bag_reader import read_bag
 from ftc_core.scenario import load_scenario
@@ -57,9 +58,8 @@ def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='af
         if recorder:
             params['recorder'] = {'output': str(bag), 'metadata': json.dumps(
                 {'controller': law, 'dt': scenario.dt})}
-        prefix = fifo_prefix(composed) if fifo else {}
         graph = Graph(GraphConfig(clock_mode=clock, params=params, nodes=nodes, echo=False,
-                                  autostart=False, composed=composed, prefix=prefix))
+                                  autostart=False, composed=composed, fifo=fifo))
         graph.start()
         try:
             graph.wait_ready(timeout=60)

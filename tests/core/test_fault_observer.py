@@ -167,3 +167,24 @@ def test_late_and_held_periods_raise_no_fault_and_a_real_one_is_detected(starve)
     est, _ = run_late_loop(seed=1, starve=starve, fault=fault)
     assert est.detected.tolist() == [False, True, False] and est.isolated_joint == 1
     assert est.detection_time[1] > 4.0
+
+
+def test_a_loop_that_stays_degraded_still_detects_a_persistent_fault(robot):
+    """Held periods noted every 20 steps keep detection suspended; a -8 N m bias from 0.5 s is
+    still detected once it has stayed outside the band for the suspended persistence (0.5 s)."""
+    faults = FaultSet(robot.joint_names)
+    faults.add(FaultSpec('bias', 1, 0.5, profile='constant', amplitude=-8.0))
+    dtr = robot.drive_train
+    drive = SimulatedDrive(load_robot(), faults,
+                           Encoder(dtr.encoder_lines, dtr.gear_ratio, DT, ideal=True), DT)
+    drive.reset(np.zeros(3))
+    obs = observer(robot)
+    for k in range(1000):   # 2 s
+        if k % 20 == 0:
+            obs.note_loop_fault(k)
+        s = drive.sample()
+        est = obs.update(k, k * DT, s.q_meas, s.effort)
+        assert est.suspended or k < 1
+        drive.apply(robot.gravity(s.q_meas) - 20.0 * s.dq_meas)
+    assert est.detected.tolist() == [False, True, False]
+    assert 0.5 + 0.5 <= est.detection_time[1] < 0.5 + 0.8

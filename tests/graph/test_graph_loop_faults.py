@@ -35,7 +35,7 @@ def loaded_cores():
 
 
 def run_loaded(start_graph, fault=None):
-    graph = start_graph(clock_mode='realtime', autostart=False,
+    graph = start_graph(clock_mode='realtime', autostart=False, fifo=False,
                         params={'driver': {'duration': RUN}})
     graph.wait_ready(timeout=60)
     estimates = graph.collect(FaultEstimate, '/ftc/fault_estimate')
@@ -45,8 +45,6 @@ def run_loaded(start_graph, fault=None):
         assert reply.success, reply.message
     graph.begin()
     end = graph.wait_for_status(lambda s: s.finished, RUN + 60, f'the end of the {RUN} s run')
-    graph.wait_for_message(FaultEstimate, '/ftc/fault_estimate', lambda m: True, timeout=5) \
-        if not estimates else None
     steps = round(RUN / 0.002)
     suspended = sum(m.detection_suspended for m in estimates)
     print(f'\nloaded realtime {RUN} s: {end.late_cycles} of {steps} periods late, '

@@ -68,8 +68,8 @@ NODES = (
              'RecorderNode'),
 )
 COMPOSED_KEY = 'container'   # the one process of a composed graph
-FIFO_PREFIX = ('chrt', '-f', '50')   # SCHED_FIFO priority 50 for a process and all its threads
-FIFO_NODES = ('driver', 'controller')   # the critical path: state k -> command k -> tick k+1
+FIFO_PRIORITY = 50                      # SCHED_FIFO of a realtime graph's critical path, as
+FIFO_NODES = ('driver', 'controller')   # ros2_control's: state k -> command k -> tick k+1
 NODE_BY_KEY = {spec.key: spec for spec in NODES}
 GRAPH_NODES = ('driver', 'observer', 'controller', 'injector')   # the graph without a recorder
 # Every topic the graph's nodes publish (docs/interfaces.md), what a recording must hold.
@@ -151,13 +151,6 @@ def pid_running(pid):
     return stat[stat.rindex(')') + 2:].split()[0] != 'Z'
 
 
-def fifo_prefix(composed=False):
-    """GraphConfig.prefix that runs the critical path (driver and controller, or the composed
-    container) under SCHED_FIFO (root or CAP_SYS_NICE; otherwise the process fails to start and
-    says so)."""
-    return {key: FIFO_PREFIX for key in ((COMPOSED_KEY,) if composed else FIFO_NODES)}
-
-
 def parameter_argument(name, value):
     """`name:=value` for --ros-args -p. rcl parses the value as YAML; JSON is YAML, and a JSON
     string stays a string even when it looks like a number, a list or a mapping."""
@@ -205,6 +198,9 @@ class GraphConfig:
     # {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'} for a graph of which nodes will be SIGKILLed
     # (docs/architecture.md, "Killing nodes").
     env: dict = field(default_factory=dict)
+    # Realtime graphs: the driver and the controller ask for SCHED_FIFO FIFO_PRIORITY
+    # (their realtime_priority parameter; refused: one warning each, and they run on).
+    fifo: bool = True
 
 
 class Graph:
@@ -287,6 +283,8 @@ class Graph:
             params['autostart'] = self.config.autostart
         if spec.key == 'controller':
             params['wait_for_estimate'] = self.config.clock_mode == 'lockstep'
+        if spec.key in FIFO_NODES and self.config.fifo and self.config.clock_mode == 'realtime':
+            params['realtime_priority'] = FIFO_PRIORITY
         params.update(self.config.params.get(spec.key, {}))
         params_file = self.config.params_files.get(spec.key) or config_file(spec.package,
                                                                               spec.node_name)

@@ -24,10 +24,11 @@ Clock modes (parameter `clock_mode`):
   `lockstep_watchdog_timeout`, so the loop closes again however slowly it runs.
 - realtime: a loop thread ticks on absolute CLOCK_MONOTONIC deadlines every dt (clock_nanosleep
   with TIMER_ABSTIME through ctypes: Python 3.11 has no time.clock_nanosleep). The subscription
-  callback only stores the newest valid command answering the current state, under a lock. At
-  tick k+1 that command is applied if it arrived, else the previous one is held (a late cycle).
-  For a loop that closes in time on a loaded machine, run the driver (and the controller) with
-  SCHED_FIFO, e.g. `chrt -f 50`, which the launchers' `--fifo` does (docs/performance.md).
+  callback only stores the newest valid command answering one of the last max_command_age + 1
+  states, under a lock. At tick k+1 the newest is applied (late if it does not answer state k),
+  else the previous one is held (a held period, a loop fault; the watchdog counts it).
+  For a loop that closes in time on a loaded machine the driver (and the controller) run with
+  SCHED_FIFO (parameter realtime_priority, which the launchers set to 50 in realtime).
 
 Both modes hold step 0 (resending it) until the first valid command answering it arrives. The
 arithmetic never depends on wall time: the plant sees only the commands and t_k = k dt.

@@ -40,14 +40,16 @@ class FaultDetector:
         """Per joint, the consecutive samples outside the band up to now (n,) int."""
         return np.array(self._run)
 
-    def update(self, t, estimate):
-        """Feed the estimate of the sample at time t [s]; return the latched flags (n,) bool."""
+    def update(self, t, estimate, persistence=None):
+        """Feed the estimate of the sample at time t [s]; return the latched flags (n,) bool.
+        persistence: the run that detects at this sample (default: self.persistence)."""
+        persistence = self.persistence if persistence is None else persistence
         # Per joint on Python floats (n = 3: far cheaper than ten numpy calls on 3 elements).
         self._run = run = [0 if lo <= x <= hi else r + 1  # NaN counts as outside
                            for x, lo, hi, r in zip(np.asarray(estimate, dtype=float).tolist(),
                                                    self._lower, self._upper, self._run)]
-        if max(run) >= self.persistence:
-            new = [j for j, r in enumerate(run) if r >= self.persistence and not self.detected[j]]
+        if max(run) >= persistence:
+            new = [j for j, r in enumerate(run) if r >= persistence and not self.detected[j]]
             if new:
                 self.detection_time[new] = t
                 self.detected[new] = True

@@ -37,7 +37,11 @@ saturated transient the ESO's model of the period (f_hat held at its start) is n
 its estimate left the bands on healthy joints (9 N m on joint_1, band 3 N m, seen in a realtime
 run on a loaded machine). So a held or braked period reported by the drive
 (`note_loop_fault(step)`, from its DriverStatus: command_held, brakes_engaged) suspends
-detection for `settle_time` as well; the ESO runs on.
+detection for `settle_time` as well; the ESO runs on. A loop that stays degraded (a starved
+controller holds every few tens of periods) would keep detection suspended for good, so during
+a suspension that follows observed periods a joint is still detected once its estimate has
+stayed outside the band for `suspended_persistence_time` (0.5 s, against 10 ms normally): the
+transients after held periods are shorter, a real fault is not.
 """
 import math
 from dataclasses import dataclass
@@ -53,6 +57,7 @@ from ftc_core.eso import ExtendedStateObserver, LowPassFilter, torque_equivalent
 # peaked after the hold-off at 1.08 / 0.59 of the band with 0.1 s, 0.76 / 0.59 with 0.2 s and
 # 0.68 / 0.59 with 0.3 s (tests/core/test_fault_observer.py checks 0.3 s).
 DEFAULT_SETTLE_TIME = 0.3
+DEFAULT_SUSPENDED_PERSISTENCE_TIME = 0.5   # s outside the band that detects while suspended
 
 
 @dataclass(frozen=True)
@@ -77,9 +82,14 @@ class FaultObserver:
     ftc_core.gains.DetectionSettings (thresholds [N m] and persistence); dt: sample time [s].
     """
 
-    def __init__(self, model, eso, detection, dt, settle_time=DEFAULT_SETTLE_TIME):
-        if not (math.isfinite(settle_time) and settle_time >= 0.0):
-            raise ValueError(f'settle_time must be finite and >= 0 s, got {settle_time}')
+    def __init__(self, model, eso, detection, dt, settle_time=DEFAULT_SETTLE_TIME,
+                 suspended_persistence_time=DEFAULT_SUSPENDED_PERSISTENCE_TIME):
+        for name, value in (('settle_time', settle_time),
+                            ('suspended_persistence_time', suspended_persistence_time)):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'{name} must be finite and >= 0 s, got {value}')
+        self.suspended_persistence = max(detection.persistence,
+                                         round(suspended_persistence_time / dt))
         n = model.n
         self.model = model
         self.settle_steps = round(settle_time / dt)
@@ -94,6 +104,7 @@ class FaultObserver:
         self.detector.reset()
         self._started = False
         self._suspended_until = -1      # last step of the current detection hold-off
+        self._unobserved_until = -1     # last step of the hold-off after an unobserved period
         self.unobserved_periods = 0     # periods excluded since reset
         self.loop_faults = 0            # degraded periods noted since reset
 
@@ -124,9 +135,15 @@ class FaultObserver:
             self.eso.state = (q_meas, np.zeros(self.model.n) if dq_meas is None else dq_meas, phi)
             self.eso.q_prev = np.array(q_meas, dtype=float)
             phi_f = self.filter.y
-            self._suspended_until = step + self.settle_steps
+            self._suspended_until = max(self._suspended_until, step + self.settle_steps)
+            self._unobserved_until = step + self.settle_steps
         torque = torque_equivalent(self.model, q_meas, phi_f)
         suspended = step <= self._suspended_until
-        detected = self.detector.hold() if suspended else self.detector.update(t, torque)
+        if not suspended:
+            detected = self.detector.update(t, torque)
+        elif self._unobserved_until < step:    # observed, but after a held or braked period
+            detected = self.detector.update(t, torque, self.suspended_persistence)
+        else:                                  # unobserved, or re-converging after one
+            detected = self.detector.hold()
         return Estimate(step, t, phi, phi_f, torque, detected,
                         self.detector.detection_time.copy(), self.detector.isolated, suspended)

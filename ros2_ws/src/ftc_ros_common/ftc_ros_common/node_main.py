@@ -34,11 +34,14 @@ import threading
 
 import rclpy
 import rclpy.logging
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+
+from ftc_ros_common import scheduling
 
 RCLError = rclpy._rclpy_pybind11.RCLError
 
@@ -66,6 +69,32 @@ def _refuse_unknown_parameters(node):
         raise ConfigurationError(f'unknown parameter(s) {", ".join(unknown)} for node {name}')
 
 
+def _declare_realtime_priority(node):
+    """Every node process takes `realtime_priority` (ftc_ros_common.scheduling)."""
+    if not node.has_parameter('realtime_priority'):
+        node.declare_parameter('realtime_priority', 0, ParameterDescriptor(
+            read_only=True, description='SCHED_FIFO priority of this process [1..99], 0 = the '
+            'default scheduler; the launcher sets 50 for the driver and the controller of a '
+            'realtime graph; refused by the system: one warning, and the node runs on'))
+    priority = node.get_parameter('realtime_priority').value
+    if not (isinstance(priority, int) and 0 <= priority <= scheduling.MAX_PRIORITY):
+        raise ConfigurationError(f'realtime_priority: must be 0 (off) or 1..'
+                                 f'{scheduling.MAX_PRIORITY}, got {priority!r}')
+
+
+def _apply_scheduling(nodes):
+    """Request SCHED_FIFO at the highest realtime_priority of the process's nodes, and say at
+    start-up which scheduling the process got."""
+    priority = max(node.get_parameter('realtime_priority').value for node in nodes)
+    logger = nodes[0].get_logger()
+    if not priority:
+        policy, _ = scheduling.scheduling()
+        logger.info(f'scheduling: {policy} (realtime_priority 0)')
+        return
+    granted, message = scheduling.request_fifo(priority)
+    (logger.info if granted else logger.warning)(f'scheduling: {message}')
+
+
 def run(node_class, args=None, name=None):
     """Run `node_class()` in this process until SIGINT/SIGTERM; exit 2 on a configuration error."""
     run_nodes([(name or node_class.__name__, node_class, {})], args, prog=name)
@@ -90,6 +119,7 @@ def run_nodes(nodes, args=None, prog=None):
     for name, node_class, node_kwargs in nodes:
         try:
             node = node_class(**node_kwargs)
+            _declare_realtime_priority(node)
             _refuse_unknown_parameters(node)
         except (ConfigurationError, ParameterException, ValueError, RCLError) as err:
             # RCLError: the node's own cli_args (composed) could not be parsed.
@@ -101,6 +131,7 @@ def run_nodes(nodes, args=None, prog=None):
             print(f'{name}: {what}: {_first_line(err)}', file=sys.stderr)
             sys.exit(EXIT_CONFIGURATION)
         created.append(node)
+    _apply_scheduling(created)
     stop = threading.Event()
     stopping = Future()
     executor = EventsExecutor()
