@@ -104,7 +104,9 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
             put('/joint_states', k, js(k, record.q_meas[k], zeros, sat))
             put('/sim/driver_status', k, T['ftc_interfaces/msg/DriverStatus'](
                 header=stamp(k), step=k, clock_mode='lockstep', period=0.0,
-                command_latency=0.001, command_late=k in late_steps, late_cycles=late,
+                command_latency=0.001, command_late=k in late_steps,
+                command_age=-1 if k == 0 else int(k in late_steps), command_held=False,
+                late_cycles=late,
                 missed_cycles=late, rejected_commands=0,
                 saturation_count=np.zeros(n, dtype=np.uint64),
                 position_limit_hit=np.zeros(n, dtype=bool), brakes_engaged=False,
@@ -115,7 +117,8 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
                 torque_estimate=record.torque_estimate[k], threshold_lower=lower,
                 threshold_upper=upper, detected=np.asarray(detected, dtype=bool),
                 detection_time=detection_time.copy(),
-                isolated_joint=int(first[0]) if first.size else -1))
+                isolated_joint=int(first[0]) if first.size else -1,
+                detection_suspended=False))
             put('/joint_torque_command', k, js(k, effort=record.tau_cmd[k]))
         put('/desired_joint_states', k, js(k, record.qd[k], record.dqd[k]))
         put('/ftc/controller_state', k, T['ftc_interfaces/msg/ControllerState'](
