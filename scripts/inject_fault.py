@@ -2,11 +2,13 @@
 """Command-line client of the fault injector's services (there is no `ros2 service call` here).
 
     inject_fault.py inject joint_2 bias --profile sine --amplitude 60 --frequency 0.25 --in 1
-    inject_fault.py list
+    inject_fault.py inject 2 bias --profile constant --amplitude 30     # joint by its number
+    inject_fault.py list              # every fault held: scheduled, active or over
     inject_fault.py clear 3 | --all
 
-Exit codes: 0 accepted, 1 refused by the node (its message is printed), 2 usage error,
-3 service (or, for --in, /clock) not available in time.
+Exit codes (ftc_ros_common.exit_codes): 0 accepted, 2 usage error or a request the node refused
+(its reason is printed in one line), 3 service (or, for --in, /clock) not available in time,
+130 interrupted.
 """
 import argparse
 import math
@@ -17,8 +19,9 @@ import time
 
 from ftc_core.faults import (KIND_DESCRIPTIONS, KINDS, PROFILE_DESCRIPTIONS, PROFILE_PARAMETERS,
                              PROFILES)
+from ftc_ros_common.cli import domain_id
+from ftc_ros_common.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
 
-EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_UNAVAILABLE = 0, 1, 2, 3
 _PARAMS = ('amplitude', 'offset', 'frequency', 'phase', 'rise_time')
 
 
@@ -41,7 +44,8 @@ def _catalogue(width=90):
     lines += [textwrap.fill(
         'Times are graph time, the driver\'s /clock [s]. A start earlier than the injector\'s '
         'current graph time acts from now on, for its whole duration. Exit codes: 0 accepted, '
-        '1 refused by the node, 2 usage error, 3 service (or /clock) not available in time.',
+        '2 usage error or refused by the node, 3 service (or /clock) not available in time, '
+        '130 interrupted.',
         width)]
     return '\n'.join(lines)
 
@@ -60,13 +64,6 @@ def _positive(text):
     return value
 
 
-def _domain(text):
-    value = int(text)
-    if not 0 <= value <= 232:
-        raise argparse.ArgumentTypeError(f'must be a ROS domain id in 0..232, got {text}')
-    return value
-
-
 def build_parser():
     formatter = argparse.RawDescriptionHelpFormatter
     parser = argparse.ArgumentParser(
@@ -79,14 +76,15 @@ def build_parser():
     parser.add_argument('--timeout', type=_positive, default=5.0,
                         help='seconds of wall time to wait for the service (and /clock) '
                              '(default: %(default)s)')
-    parser.add_argument('--domain', type=_domain, default=None,
+    parser.add_argument('--domain', type=domain_id, default=None,
                         help='ROS_DOMAIN_ID to use (default: the caller\'s ROS_DOMAIN_ID)')
     commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
 
     inject = commands.add_parser(
         'inject', formatter_class=formatter, epilog=_catalogue(),
         help='add one fault', description='Add one fault; the node validates it.')
-    inject.add_argument('joint', metavar='JOINT', help='joint name, e.g. joint_2')
+    inject.add_argument('joint', metavar='JOINT',
+                        help='joint name or number: joint_1..joint_3 or 1..3')
     inject.add_argument('kind', metavar='KIND', help=f'fault kind: {", ".join(KINDS)}')
     inject.add_argument('--profile', default='',
                         help=f'{", ".join(PROFILES)} (bias and loss_of_effectiveness only)')
@@ -112,25 +110,28 @@ def build_parser():
     target.add_argument('id', nargs='?', type=int, metavar='ID', help='the fault\'s id')
     target.add_argument('--all', action='store_true', help='remove every fault')
 
-    commands.add_parser('list', help='show every fault held, active or scheduled',
-                        description='Show every fault the injector holds, active or scheduled.')
+    commands.add_parser('list', help='show every fault held: scheduled, active or over',
+                        description='Show every fault the injector holds and its state at the '
+                                    "injector's graph time: scheduled (its window has not "
+                                    'opened), active (inside it) or over (after it).')
     return parser
 
 
-def _format_table(faults):
+def _format_table(faults, states, graph_time):
     if not faults:
-        return 'no faults held'
-    header = ('id', 'joint', 'kind', 'profile', 'start [s]', 'duration [s]', 'parameters')
+        return f'no faults held (graph time {graph_time:g} s)'
+    header = ('id', 'state', 'joint', 'kind', 'profile', 'start [s]', 'duration [s]',
+              'parameters')
     rows = []
-    for f in faults:
+    for f, state in zip(faults, states):
         used = PROFILE_PARAMETERS.get(f.profile, ())
-        rows.append((str(f.id), f.joint, f.kind, f.profile or '-', f'{f.start:g}',
+        rows.append((str(f.id), state, f.joint, f.kind, f.profile or '-', f'{f.start:g}',
                      'until cleared' if f.duration == 0.0 or math.isinf(f.duration)
                      else f'{f.duration:g}',
                      ' '.join(f'{name}={getattr(f, name):g}' for name in used) or '-'))
     widths = [max(len(r[i]) for r in rows + [header]) for i in range(len(header))]
     lines = ['  '.join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in [header] + rows]
-    lines.append('units: amplitude and offset N m (bias) or dimensionless (loss_of_effectiveness);'
+    lines.append(f'state at the injector\'s graph time {graph_time:g} s; units: amplitude and offset N m (bias) or dimensionless (loss_of_effectiveness);'
                  ' frequency Hz; phase rad; rise_time s')
     return '\n'.join(lines)
 
@@ -149,8 +150,14 @@ class Client:
         rclpy.init(args=[], context=self.context, **init)
         self.node = Node('inject_fault_cli', context=self.context,
                          start_parameter_services=False)
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
 
     def close(self):
+        # The executor first: left to the garbage collector after the context's shutdown, its
+        # guard condition is already invalid ("Exception ignored in Executor.__del__").
+        self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
 
@@ -180,13 +187,9 @@ class Client:
         return stamps[0].sec + stamps[0].nanosec * 1e-9
 
     def _spin_until(self, condition):
-        from rclpy.executors import SingleThreadedExecutor
-        executor = SingleThreadedExecutor(context=self.context)
-        executor.add_node(self.node)
         deadline = time.monotonic() + self.timeout
         while not condition() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        executor.remove_node(self.node)
+            self.executor.spin_once(timeout_sec=0.05)
 
 
 def _inject(client, args):
@@ -198,7 +201,7 @@ def _inject(client, args):
     response = client.call(InjectFault, 'inject_fault', InjectFault.Request(fault=fault))
     if not response.success:
         print(f'refused: {response.message}', file=sys.stderr)
-        return EXIT_REFUSED
+        return EXIT_USAGE
     print(f'accepted: {response.message}')
     return EXIT_OK
 
@@ -209,7 +212,7 @@ def _clear(client, args):
     response = client.call(ClearFaults, 'clear_faults', request)
     if not response.success:
         print(f'refused: {response.message}', file=sys.stderr)
-        return EXIT_REFUSED
+        return EXIT_USAGE
     print(response.message)
     return EXIT_OK
 
@@ -217,7 +220,7 @@ def _clear(client, args):
 def _list(client, args):
     from ftc_interfaces.srv import ListFaults
     response = client.call(ListFaults, 'list_faults', ListFaults.Request())
-    print(_format_table(response.faults))
+    print(_format_table(response.faults, response.states, response.graph_time))
     return EXIT_OK
 
 
@@ -234,7 +237,10 @@ def main(argv=None):
         return {'inject': _inject, 'clear': _clear, 'list': _list}[args.command](client, args)
     except Unavailable as err:
         print(f'unavailable: {err}', file=sys.stderr)
-        return EXIT_UNAVAILABLE
+        return EXIT_UNREACHABLE
+    except KeyboardInterrupt:
+        print('inject_fault: interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
     finally:
         client.close()
 

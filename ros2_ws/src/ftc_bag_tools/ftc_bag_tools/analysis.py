@@ -3,7 +3,9 @@
 `analyze(run, settle)` -> a JSON-able dict: the metrics of compute (per joint: RMS and max
 tracking error before and after the fault onset, max synchronisation error, fault-estimation
 error against the true fault, detection delay, torque RMS and peak; the isolated joint), plus
-what the bag says beyond the record (late and missed cycles of the driver, steps, notes). A
+what the bag says beyond the record (late and missed cycles of the driver, steps, notes, and the
+run's verdict, `ftc_core.run_verdict` on the last recorded /sim/driver_status: did the run last
+its planned duration, the metadata's `duration`, with a healthy loop; None without a status). A
 metric whose inputs the bag lacks is None ("absent"), and the bag's notes say why in one line:
 
     tracking, synchronisation    q (true, else encoder) and qd: always there (else BagError)
@@ -21,6 +23,7 @@ import math
 
 from ftc_core import metrics
 from ftc_core.plots import law_name
+from ftc_core.run_verdict import run_verdict
 
 from ftc_bag_tools.bag_reader import BagRun
 
@@ -59,6 +62,12 @@ def analyze(run: BagRun, settle=metrics.DEFAULT_SETTLE):
     if 'detected' in run.unavailable:
         result['isolated_joint'] = None
     absent = [key for key, _, _ in metrics.ROWS if key in absent]
+    verdict = None
+    if run.last_step is not None:
+        planned = run.metadata.get('duration')
+        v = run_verdict(run.last_step, run.late_cycles, run.missed_cycles, run.finished,
+                        planned if isinstance(planned, (int, float)) else None, rec.dt)
+        verdict = {'failed': v.failed, 'reasons': list(v.reasons), 'line': v.line()}
     result.update({
         'bag': str(run.path),
         'label': law_name(rec.controller) or run.path.name,
@@ -68,6 +77,7 @@ def analyze(run: BagRun, settle=metrics.DEFAULT_SETTLE):
         'late_cycles': run.late_cycles,
         'missed_cycles': run.missed_cycles,
         'dropped_duplicates': run.dropped_duplicates,
+        'verdict': verdict,
         'absent': absent,
         'notes': list(run.notes),
         'topics': dict(run.topics),
@@ -120,16 +130,19 @@ def _table(rows):
 
 
 def format_bag(result):
-    """One bag: where it comes from, the metrics table of ftc_core.metrics, the run counters
-    and the notes."""
-    late = '-' if result['late_cycles'] is None else result['late_cycles']
-    missed = '-' if result['missed_cycles'] is None else result['missed_cycles']
+    """One bag: where it comes from, the metrics table of ftc_core.metrics, the verdict line
+    (with the driver's late and missed periods) and the notes."""
     lines = [f"== {result['bag']}: {result['label']}, {result['steps']} steps "
              f"(t = {result['start_time']:g} .. {result['end_time']:g} s, dt = "
              f"{result['dt'] * 1e3:g} ms)",
-             metrics.format_table(result),
-             f'late cycles: {late}   missed cycles: {missed}   resent copies dropped: '
-             f"{result['dropped_duplicates']}"]
+             metrics.format_table(result)]
+    verdict = result['verdict']
+    lines.append(verdict['line'] if verdict else
+                 'verdict: unknown (no /sim/driver_status in the bag)')
+    if result['dropped_duplicates']:
+        lines.append(f"note: {result['dropped_duplicates']} repeated copies of a step ignored "
+                     '(the driver resends the state it waits on and the nodes answer each copy; '
+                     'the first copy of each step is used)')
     lines += [f'note: {note}' for note in result['notes']]
     if result['absent']:
         lines.append('absent metrics: ' + ', '.join(result['absent']))

@@ -11,7 +11,8 @@ schemas, else `Stores.ROS2_JAZZY` plus the `.msg` files of the installed `ftc_in
     /ftc/fault_estimate      phi_hat, phi_hat_filtered, torque_estimate, detected, thresholds
     /ftc/active_faults       fault onset = the earliest `start` of any fault it held
     /ftc/controller_state    the law(s) that ran (else the `controller` of the run metadata)
-    /sim/driver_status       late and missed cycles (the counters of the last step)
+    /sim/driver_status       late and missed cycles, the last step and whether the run
+                             finished (the counters of the last status: the run's verdict)
 
 Alignment: a message belongs to step k = stamp / dt (header stamps, t_k = k dt); dt is the
 run metadata's `dt`, else the smallest stamp difference of the joint states. A step published
@@ -85,6 +86,8 @@ class BagRun:
     unavailable: set = field(default_factory=set)     # RunRecord columns without data
     late_cycles: int | None = None
     missed_cycles: int | None = None
+    last_step: int | None = None                      # of the newest /sim/driver_status
+    finished: bool | None = None                      # the driver reported the run finished
     thresholds: tuple | None = None                   # (lower, upper) (n,) N m, last estimate
     metadata: dict = field(default_factory=dict)      # the ftc_run record, decoded
     topics: dict = field(default_factory=dict)        # topic -> messages in the bag
@@ -279,6 +282,34 @@ def _first_line(err):
     return text.splitlines()[0] if text else type(err).__name__
 
 
+RECOVER_HINT = 'if the recorder was killed, ftc_bag_recover <bag> rebuilds it'
+
+
+def describe_read_error(err):
+    """What is wrong with an MCAP file, in words, from the exception its reader raised (rosbags'
+    and mcap's messages name a Python detail: `ord() expected a character`, a bare `'nsec'`, an
+    EndOfFile). Used by read_bag and by the replay (ftc_bag_tools.replay_node)."""
+    text = _first_line(err)
+    name = type(err).__name__
+    if name in ('EndOfFile', 'EOFError') or 'ord() expected' in text \
+            or text.startswith('Truncated record') or 'summary offset' in text:
+        return f'the file ends inside a record: it is truncated or its index is damaged; ' \
+               f'{RECOVER_HINT}'
+    if name == 'RecordLengthLimitExceeded' or 'exceeds limit' in text:
+        return 'a record claims an impossible length: the file is damaged'
+    if 'checksum' in text.lower() or 'crc' in text.lower():
+        return f'a chunk fails its CRC checksum: the file is damaged ({text})'
+    if isinstance(err, KeyError):
+        return (f'the summary names a field {text} that is missing (the channel or schema '
+                'records are damaged)')
+    if 'hash mismatch' in text or 'Could not parse' in text:
+        return ('a message definition (schema) in the file is unreadable or does not match '
+                'its type: the file is damaged')
+    if name in ('UnicodeDecodeError', 'ScannerError', 'ParserError') or 'YAML' in text:
+        return f'text in the file (a name or the QoS metadata) is garbled: the file is damaged'
+    return f'{text}; {RECOVER_HINT}'
+
+
 def _open_raw(path, topics):
     """(connections by topic, {topic: [raw, ...]}, ftc_run metadata) of a bag; BagError."""
     from rosbags.highlevel import AnyReader
@@ -293,12 +324,12 @@ def _open_raw(path, topics):
         hint = (' (an MCAP file without it: a recorder killed before it wrote it? run '
                 'ftc_bag_recover on the bag)') if list(path.glob('*.mcap')) else ''
         raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml){hint}')
-    hint = '; if the recorder was killed, ftc_bag_recover <bag> rebuilds it'
+    files = ', '.join(str(f) for f in sorted(path.glob('*.mcap'))) or str(path)
     try:
         reader = AnyReader([path], default_typestore=typestore())
         reader.open()
     except Exception as err:  # rosbags raises many kinds for broken files  # noqa: BLE001
-        raise BagError(f'{path}: cannot read the bag: {_first_line(err)}{hint}') from None
+        raise BagError(f'{files}: cannot read the bag: {describe_read_error(err)}') from None
     try:
         connections = {}
         for con in reader.connections:
@@ -312,7 +343,7 @@ def _open_raw(path, topics):
     except BagError:
         raise
     except Exception as err:  # noqa: BLE001
-        raise BagError(f'{path}: cannot read the bag: {_first_line(err)}{hint}') from None
+        raise BagError(f'{files}: cannot read the bag: {describe_read_error(err)}') from None
     finally:
         reader.close()
     counts = {c.topic: c.msgcount for c in connections.values()}
@@ -640,10 +671,12 @@ def _read_status(run, store, raws):
     if not raws:
         run.notes.append(f'no {DRIVER_STATUS}: late and missed cycles unknown')
         return
-    paths = ('step', 'late_cycles', 'missed_cycles')
+    paths = ('step', 'late_cycles', 'missed_cycles', 'finished')
     groups = decode(store, TOPIC_TYPES[DRIVER_STATUS], raws, paths)
     step = np.concatenate([g.values['step'] for g in groups])
     late = np.concatenate([g.values['late_cycles'] for g in groups])
     missed = np.concatenate([g.values['missed_cycles'] for g in groups])
+    finished = np.concatenate([g.values['finished'] for g in groups])
     last = int(np.argmax(step))       # counters of the newest step (they only grow)
     run.late_cycles, run.missed_cycles = int(late[last]), int(missed[last])
+    run.last_step, run.finished = int(step[last]), bool(finished.any())

@@ -3,13 +3,12 @@ import pathlib
 
 import numpy as np
 
-from ftc_core.plots import LAW_STYLE, VARIANT_COLORS, Curve, estimation_figure, lines_figure
+from ftc_core.plots import (FORMATS, LAW_STYLE, VARIANT_COLORS, Curve, estimation_axes,
+                            lines_axes, save)
 
 
-def make_plots(runs, results, outdir):
-    """The four figures of the given bags in `outdir`; returns the file names."""
-    outdir = pathlib.Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+def figures(runs, results):
+    """The figures of the given bags, not yet written: [(file stem, matplotlib Figure)]."""
     labels = [r['label'] for r in results]
     laws = [run.record.controller for run in runs]
     by_law = len(set(laws)) == len(laws) and all(law in LAW_STYLE for law in laws)
@@ -32,10 +31,9 @@ def make_plots(runs, results, outdir):
             truths.append(Curve(rec.t, rec.true_fault_torque, f'true fault torque ({label})',
                                 dict(color=style['color'], lw=0.8, ls='--')))
     if estimates or truths:
-        made.append(estimation_figure(
-            outdir / 'fault_estimation.png',
+        made.append(('fault_estimation', estimation_axes(
             f'Fault estimation -M phi_hat with the detection thresholds (as Figs. 10, 13): {names}',
-            estimates, truths, onset, runs[0].thresholds, settle=settle))
+            estimates, truths, onset, runs[0].thresholds, settle=settle)))
     e_curves, sync_curves, tau_curves = [], [], []
     for run, label, style in zip(runs, labels, styles):
         rec = run.record
@@ -44,13 +42,23 @@ def make_plots(runs, results, outdir):
         sync_curves.append(Curve(rec.t, e - np.roll(e, -1, axis=1), label, style))
         if 'tau_cmd' not in run.unavailable:
             tau_curves.append(Curve(rec.t, rec.tau_cmd, label, style))
-    made.append(lines_figure(outdir / 'tracking_error.png',
-                             f'Tracking error e = q_d - q (as Figs. 11, 14): {names}',
-                             e_curves, onset, 'error [rad]', settle))
-    made.append(lines_figure(outdir / 'sync_error.png',
-                             f'Synchronisation error eps_i = e_i - e_(i+1) (as Figs. 12, 15): '
-                             f'{names}', sync_curves, onset, 'sync. error [rad]', settle))
+    made.append(('tracking_error', lines_axes(
+        f'Tracking error e = q_d - q (as Figs. 11, 14): {names}', e_curves, onset,
+        'error [rad]', settle)))
+    made.append(('sync_error', lines_axes(
+        f'Synchronisation error eps_i = e_i - e_(i+1) (as Figs. 12, 15): {names}', sync_curves,
+        onset, 'sync. error [rad]', settle)))
     if tau_curves:
-        made.append(lines_figure(outdir / 'torque.png', f'Commanded torque tau: {names}',
-                                 tau_curves, onset, 'torque [N m]', settle))
+        made.append(('torque', lines_axes(f'Commanded torque tau: {names}', tau_curves, onset,
+                                          'torque [N m]', settle)))
     return made
+
+
+def make_plots(runs, results, outdir, fmt='png'):
+    """The four figures of the given bags in `outdir`, as `fmt` (ftc_core.plots.FORMATS);
+    returns the file names."""
+    if fmt not in FORMATS:
+        raise ValueError(f'figure format {fmt!r} is not one of {", ".join(FORMATS)}')
+    outdir = pathlib.Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    return [save(fig, outdir / f'{stem}.{fmt}') for stem, fig in figures(runs, results)]

@@ -83,6 +83,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from ftc_bag_tools.bag_reader import describe_read_error
 from ftc_recorder.bag_writer import subscription_qos
 from ftc_recorder.recorder_node import message_class
 from ftc_ros_common import qos, stamps
@@ -144,9 +145,8 @@ class Bag:
             except OSError as err:
                 raise ReplayError(f'{file}: cannot read: {err.strerror}') from None
             except (McapError, ValueError, EOFError, KeyError, IndexError) as err:
-                raise ReplayError(f'{file}: corrupt MCAP file ({type(err).__name__}: '
-                                  f'{_one_line(err)}); if a recorder was killed, '
-                                  f'run ftc_bag_recover on the bag') from None
+                raise ReplayError(f'{file}: corrupt MCAP file: '
+                                  f'{describe_read_error(err)}') from None
             if summary is None or summary.statistics is None:
                 raise ReplayError(f'{file}: incomplete MCAP file (no summary: a recorder that '
                                   'was killed?); run ftc_bag_recover on the bag first')
@@ -155,9 +155,15 @@ class Bag:
                 schema = summary.schemas.get(channel.schema_id)
                 topic = self.topics.get(channel.topic)
                 if topic is None:
+                    try:
+                        profiles = _offered_profiles(channel.metadata.get('offered_qos_profiles',
+                                                                          ''))
+                    except yaml.YAMLError as err:
+                        raise ReplayError(f'{file}: corrupt MCAP file: {channel.topic}: '
+                                          f'{describe_read_error(err)}') from None
                     topic = self.topics[channel.topic] = BagTopic(
                         channel.topic, schema.name if schema else '', channel.message_encoding,
-                        _offered_profiles(channel.metadata.get('offered_qos_profiles', '')))
+                        profiles)
                 topic.message_count += counts.get(channel.id, 0)
             if summary.statistics.message_count:
                 starts.append(summary.statistics.message_start_time)

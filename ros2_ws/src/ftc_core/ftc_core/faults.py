@@ -149,6 +149,12 @@ class FaultSpec:
         """End of the window, start + duration (exclusive)."""
         return self.start + self.duration
 
+    def state(self, t):
+        """'scheduled' before the window, 'active' inside [start, end), 'over' after it."""
+        if t < self.start:
+            return 'scheduled'
+        return 'active' if t < self.end else 'over'
+
     def starting_from(self, now):
         """This fault with its window opened no earlier than `now` [s].
 

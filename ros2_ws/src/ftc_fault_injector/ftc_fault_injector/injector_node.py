@@ -11,7 +11,8 @@ windows. Times are graph time (the driver's /clock, use_sim_time true).
   past acts from now on, for its whole duration. start = 0 therefore means "now". The request's
   `fault.id` is ignored (the node assigns ids 1, 2, ..., never reused).
 - `~/clear_faults` (ftc_interfaces/ClearFaults): one id, or all; an unknown id is refused.
-- `~/list_faults` (ftc_interfaces/ListFaults): every fault held, with its id, in id order.
+- `~/list_faults` (ftc_interfaces/ListFaults): every fault held, with its id, in id order, and
+  its state at the node's graph time (scheduled, active or over; `FaultSpec.state`).
 - Parameter `schedule`: faults loaded at start (a paper preset or a YAML file of fault mappings,
   `ftc_core.faults.load_fault_schedule`), subject to the same rule for a start in the past.
 - `/diagnostics`: at 1 Hz of graph time and after every change, OK with the number of faults
@@ -147,7 +148,10 @@ class InjectorNode(Node):
         return response
 
     def _on_list(self, request, response):
+        now = self._now()
         response.faults = self._fault_msgs()
+        response.states = [spec.state(now) for _, spec in sorted(self._faults.specs.items())]
+        response.graph_time = now
         return response
 
 

@@ -12,7 +12,7 @@ string PROFILE_RAMP=ramp
 string PROFILE_SINE=sine
 
 uint32 id            # assigned by the injector; 0 in a request
-string joint         # joint name, e.g. joint_2
+string joint         # joint name, e.g. joint_2, or its 1-based number as text, e.g. 2
 string kind          # one of KIND_*
 string profile       # one of PROFILE_*; empty for lock_in_place and total_failure
 float64 amplitude    # N m for bias, dimensionless (rho) for loss_of_effectiveness

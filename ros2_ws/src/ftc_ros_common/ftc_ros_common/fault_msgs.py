@@ -1,6 +1,7 @@
 """ftc_interfaces/FaultSpec messages <-> ftc_core.faults.FaultSpec.
 
-The message always carries every field; unset numbers are 0 and an unset profile is ''. The core
+The message always carries every field; unset numbers are 0 and an unset profile is ''; the joint
+is a name ('joint_2') or its 1-based number as text ('2'), as in a scenario file. The core
 validates the fields (ftc_core.faults.FaultSpec.from_dict), so a message is accepted by the
 injector exactly when the core accepts it. duration = 0 in a message means until cleared
 (FaultSpec.msg), so an unset duration is not a fault that never acts.
@@ -17,7 +18,9 @@ def spec_from_msg(msg, joint_names):
     """Validated core FaultSpec from a message; raises FaultSpecError with the reason."""
     fields = {name: float(getattr(msg, name)) for name in _NUMBERS}
     fields['duration'] = math.inf if msg.duration == 0.0 else float(msg.duration)
-    fields.update(kind=msg.kind, joint=msg.joint, profile=msg.profile or None)
+    joint = msg.joint.strip()     # a name, or the joint's 1-based number as text ('2')
+    fields.update(kind=msg.kind, joint=int(joint) if joint.isdigit() else msg.joint,
+                  profile=msg.profile or None)
     return FaultSpec.from_dict(fields, joint_names)
 
 
