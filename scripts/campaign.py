@@ -18,17 +18,20 @@ ended with an error, 2 bad input, 130 interrupted.
 table or --list) as a scenario file: ftc_core.simulator.simulate(FILE) reruns it offline and
 scripts/run_scenario.py FILE through the node graph.
 """
-import argparse
 import pathlib
 import sys
 
-from ftc_core.campaign import (CampaignError, export_case, load_campaign, make_figures,
-                               run_campaign, summary_markdown)
+from ftc_core.campaign import (CampaignError, campaign_names, export_case, load_campaign,
+                               make_figures, run_campaign, summary_markdown)
+from ftc_ros_common.cli import ArgumentParser
+from ftc_ros_common.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('campaign', help='campaign preset name or YAML file')
+    parser = ArgumentParser(description=__doc__.split('\n\n')[0],
+                            epilog=f'campaign presets (ftc_core/campaigns/, docs/campaigns.md): '
+                                   f'{", ".join(campaign_names())}')
+    parser.add_argument('campaign', help='campaign preset name (listed below) or YAML file')
     parser.add_argument('--out', help='output directory (table, summary, figures)')
     parser.add_argument('--jobs', type=int, help='local worker processes (default: all cores)')
     parser.add_argument('--scheduler', metavar='ADDRESS',
@@ -65,12 +68,12 @@ def main(argv=None):
         campaign = load_campaign(args.campaign)
         if args.list:
             list_cases(campaign)
-            return 0
+            return EXIT_OK
         if args.export_case:
             case = export_case(campaign, args.export_case[0], args.export_case[1])
             print(f'campaign: case {case.id} ({case.inputs["controller"]}, '
                   f'{case.inputs["fault_kind"]}) written to {args.export_case[1]}')
-            return 0
+            return EXIT_OK
         out = pathlib.Path(args.out)
         where = f'the cluster at {args.scheduler}' if args.scheduler else \
             f'{args.jobs or "all"} local worker(s)'
@@ -81,7 +84,7 @@ def main(argv=None):
                            retry_errors=args.retry_errors)
     except CampaignError as err:
         print(f'campaign: {err}', file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     summary = out / 'summary.md'
     summary.write_text(summary_markdown(campaign, run.rows, run), encoding='utf-8')
     figures = [] if args.no_figures or not run.rows else make_figures(run.rows, out / 'figures')
@@ -96,8 +99,8 @@ def main(argv=None):
           file=sys.stderr)
     if run.interrupted:
         print('campaign: interrupted; run the same command again to resume', file=sys.stderr)
-        return 130
-    return 1 if counts['error'] else 0
+        return EXIT_INTERRUPTED
+    return EXIT_RUN_FAILED if counts['error'] else EXIT_OK
 
 
 if __name__ == '__main__':
@@ -106,4 +109,4 @@ if __name__ == '__main__':
     except KeyboardInterrupt:          # after the run: while writing the summary or figures
         print('campaign: interrupted after the run; the table is complete, run the same command '
               'again for the summary and figures', file=sys.stderr)
-        sys.exit(130)
+        sys.exit(EXIT_INTERRUPTED)

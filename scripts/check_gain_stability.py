@@ -8,17 +8,16 @@ region, ZOH plant, the discrete ESO, the Eq. 54 filter and the one-step estimate
 xi integral), linearised at M(q) over a 3-point grid per joint of the joint range and at q = 0.
 A radius >= 1 is unstable: the controller refuses such a set at that sample time.
 """
-import argparse
-
 import yaml
 
 from ftc_core.gains import (PRESETS_FILE, closed_loop_stability, configuration_grid,
                             load_preset, mass_matrices_at)
 from ftc_core.robot_model import load_robot
+from ftc_ros_common.cli import ArgumentParser
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--dt', type=float, nargs='+', default=[0.002, 0.001, 0.0005],
                         help='sample times [s] (default 0.002 0.001 0.0005)')
     args = parser.parse_args()

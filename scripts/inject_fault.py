@@ -19,7 +19,7 @@ import time
 
 from ftc_core.faults import (KIND_DESCRIPTIONS, KINDS, PROFILE_DESCRIPTIONS, PROFILE_PARAMETERS,
                              PROFILES)
-from ftc_ros_common.cli import domain_id
+from ftc_ros_common.cli import ArgumentParser, domain_id
 from ftc_ros_common.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
 
 _PARAMS = ('amplitude', 'offset', 'frequency', 'phase', 'rise_time')
@@ -66,7 +66,7 @@ def _positive(text):
 
 def build_parser():
     formatter = argparse.RawDescriptionHelpFormatter
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog='inject_fault.py', formatter_class=formatter, epilog=_catalogue(),
         description='Inject, clear and list actuator faults (paper Eq. 4-6) through the '
                     'ftc_fault_injector services.')

@@ -16,8 +16,14 @@ discovery kept on localhost; the launcher prints the domain, waits until every n
 first closed-loop step has happened, prefixes each node's log lines with its name, and runs until
 the graph time reaches --duration or until Ctrl-C / SIGTERM, then stops every child within 5 s.
 If a node dies, the launcher stops the others, says which node died and exits 1.
+
+Exit codes (ftc_ros_common.exit_codes): 0 the run lasted its --duration with a healthy loop, or
+(--duration 0) ran until Ctrl-C; 1 a node died, or the verdict on the driver's last
+/sim/driver_status failed (ftc_core.run_verdict: it ended early, a period was missed with the
+brakes engaged, or more than 1 % of the periods were late), said in one line; 2 bad arguments or
+an unknown scenario; 3 the graph did not come up within --ready-timeout; 130 interrupted (Ctrl-C
+or SIGTERM) before the planned duration.
 """
-import argparse
 import signal
 import sys
 import tempfile
@@ -27,14 +33,20 @@ import time
 from fara_bringup.graph import Graph, GraphConfig, fifo_prefix
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.control_laws import LAWS
-from ftc_core.scenario import ScenarioError, load_scenario
+from ftc_core.run_verdict import status_verdict
+from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
+from ftc_ros_common.cli import ArgumentParser, domain_id
+from ftc_ros_common.exit_codes import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED,
+                                       EXIT_UNREACHABLE, EXIT_USAGE)
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--scenario', help='scenario preset name or YAML file (faults, model '
-                        'error, trajectory, gains, duration); default exp_single_fault')
+    parser = ArgumentParser(description=__doc__.split('\n\n')[0],
+                            epilog=f'scenario presets (ftc_core/scenarios/, docs/scenarios.md): '
+                                   f'{", ".join(scenario_names())}')
+    parser.add_argument('--scenario', help='scenario preset name (listed below) or YAML file '
+                        '(faults, model error, trajectory, gains, duration); default '
+                        'exp_single_fault')
     parser.add_argument('--controller', choices=LAWS,
                         help="control law (default: the scenario's first)")
     parser.add_argument('--preset', help="gain preset (default: the scenario's)")
@@ -43,7 +55,8 @@ def parse_args(argv):
     parser.add_argument('--duration', type=float,
                         help="graph seconds to run (default: the scenario's; 0 = until Ctrl-C); "
                         'the driver stops stepping exactly there')
-    parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free private one)')
+    parser.add_argument('--domain', type=domain_id,
+                        help='ROS_DOMAIN_ID, 0..232 (default: a free private one)')
     parser.add_argument('--composed', action='store_true',
                         help='run every node in one process under one executor')
     parser.add_argument('--fifo', action='store_true',
@@ -53,12 +66,18 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
+def fail(code, message):
+    """One line on stderr; returns the exit code."""
+    print(f'launch_graph: {message}', file=sys.stderr, flush=True)
+    return code
+
+
 def main(argv=None):
     args = parse_args(argv)
     try:
         scenario = load_scenario(args.scenario or 'exp_single_fault')
     except ScenarioError as err:
-        sys.exit(f'launch_graph: {err}')
+        return fail(EXIT_USAGE, err)
     controller = args.controller or scenario.controllers[0]
     duration = scenario.duration if args.duration is None else args.duration
     workdir = tempfile.TemporaryDirectory(prefix='launch_graph_')
@@ -72,13 +91,20 @@ def main(argv=None):
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
 
-    graph.start()
+    try:
+        graph.start()
+    except RuntimeError as err:          # the --domain asked for is in use
+        return fail(EXIT_USAGE, err)
     print(f'launch_graph: ROS_DOMAIN_ID={graph.domain.id}, scenario {scenario.name}, '
           f'{controller}, {args.clock}{", composed" if args.composed else ""}'
           f'{", SCHED_FIFO" if args.fifo else ""}', flush=True)
-    died = None
+    died = unreachable = None
     try:
-        graph.wait_ready(args.ready_timeout)
+        try:
+            graph.wait_ready(args.ready_timeout)
+        except TimeoutError as err:
+            unreachable = err
+            raise
         graph.begin()
         print('launch_graph: graph ready, loop closed', flush=True)
         started = time.monotonic()
@@ -92,18 +118,26 @@ def main(argv=None):
                   f'({elapsed:.1f} s of wall time)', flush=True)
     except (TimeoutError, RuntimeError) as err:
         print(f'launch_graph: {err}', file=sys.stderr, flush=True)
-        died = died or graph.dead() or 'startup'
+        if unreachable is None:
+            died = died or graph.dead() or 'startup'
     finally:
         started_stop = time.monotonic()
         codes = graph.stop()
         print(f'launch_graph: all nodes stopped in {time.monotonic() - started_stop:.1f} s, '
               f'exit codes {codes}', flush=True)
+    if unreachable is not None:
+        return EXIT_UNREACHABLE
     if died:
         if died in graph.processes:
-            print(f'launch_graph: node {died} died with exit code {codes[died]}',
-                  file=sys.stderr, flush=True)
-        return 1
-    return 0
+            fail(EXIT_RUN_FAILED, f'node {died} died with exit code {codes[died]}')
+        return EXIT_RUN_FAILED
+    status = graph.status
+    if stop.is_set() and duration and not status.finished:
+        return fail(EXIT_INTERRUPTED, f'interrupted before the planned {duration:g} s')
+    verdict = status_verdict(status, duration, scenario.dt)
+    print(f'launch_graph: {verdict.line()}', file=sys.stderr if verdict.failed else sys.stdout,
+          flush=True)
+    return EXIT_RUN_FAILED if verdict.failed else EXIT_OK
 
 
 if __name__ == '__main__':

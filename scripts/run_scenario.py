@@ -3,7 +3,7 @@
 
     .venv/bin/python scripts/run_scenario.py SCENARIO [--controller LAW [LAW ...]]
         [--clock lockstep|realtime] [--out DIR] [--variant LABEL] [--domain N]
-        [--composed] [--fifo]
+        [--plot DIR [--format png|svg|pdf]] [--composed] [--fifo]
 
 For each controller (default: every law the scenario compares) the graph is started with the
 recorder on a private ROS domain; the scenario's faults are applied through the injector's
@@ -11,11 +11,18 @@ InjectFault service before the run begins; the run lasts exactly the scenario's 
 time (the driver stops there), with a progress bar; once the recorder holds the nodes' answers
 to the final state and has written everything it received (Graph.flush_recording), every
 process is stopped (the recorder finalises the bag) and the bags are analysed and compared.
-Bags go to DIR/<scenario>_<law>/.
+Bags go to DIR/<scenario>_<law>/, the analysis to DIR/<scenario>_<law>[_<law> ...]_summary.yaml
+(named by the laws it compares; like the bags, never overwritten).
 --composed runs every node, the recorder included, in one process (scripts/launch_graph.py);
 --fifo runs the driver and the controller (or that process) with SCHED_FIFO.
+
+Exit codes (ftc_ros_common.exit_codes): 0 every run lasted its duration with a healthy loop;
+1 a run FAILED: a node exited with an error, or its verdict from the recorded /sim/driver_status
+(ftc_core.run_verdict: it ended early, a period was missed with the brakes engaged, or more than
+1 % of the periods were late) failed, said in one line; 2 bad arguments, an unknown scenario or
+a fault the injector refused, or an output that exists; 3 the graph did not come up in time;
+130 interrupted (Ctrl-C or SIGTERM), the bag so far kept.
 """
-import argparse
 import json
 import signal
 import subprocess
@@ -33,25 +40,35 @@ from ftc_bag_tools.analysis import analyze, compare, format_report
 from ftc_bag_tools.bag_reader import read_bag
 from ftc_bag_tools.figures import make_plots
 from ftc_core.control_laws import LAWS
+from ftc_core.plots import FORMATS
 from ftc_core.robot_model import load_robot
-from ftc_core.scenario import ScenarioError, load_scenario
+from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
 from ftc_interfaces.srv import InjectFault
+from ftc_ros_common.cli import ArgumentParser, domain_id
+from ftc_ros_common.exit_codes import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED,
+                                       EXIT_UNREACHABLE, EXIT_USAGE)
 from ftc_ros_common.fault_msgs import spec_to_msg
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('scenario', help='scenario preset name or YAML file')
+    parser = ArgumentParser(
+        description=__doc__.split('\n\n')[0],
+        epilog=f'scenario presets (ftc_core/scenarios/, docs/scenarios.md): '
+               f'{", ".join(scenario_names())}')
+    parser.add_argument('scenario', help='scenario preset name (listed below) or YAML file')
     parser.add_argument('--controller', nargs='+', choices=LAWS,
                         help="laws to run, one recorded run each (default: the scenario's)")
     parser.add_argument('--clock', choices=('lockstep', 'realtime'), default='lockstep',
                         help='driver clock mode (default lockstep: deterministic)')
     parser.add_argument('--out', default='runs', help='output directory (default runs/)')
     parser.add_argument('--variant', help='variant label of the scenario, if it has variants')
-    parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: a free private one)')
+    parser.add_argument('--domain', type=domain_id,
+                        help='ROS_DOMAIN_ID, 0..232 (default: a free private one)')
     parser.add_argument('--plot', metavar='DIR', help='write the figures of the runs to DIR')
+    parser.add_argument('--format', choices=FORMATS, default='png',
+                        help='file format of the figures (default png, 200 dpi)')
     parser.add_argument('--composed', action='store_true',
                         help='run every node in one process under one executor')
     parser.add_argument('--fifo', action='store_true',
@@ -89,6 +106,14 @@ def run_metadata(scenario, law, clock_mode):
     }
 
 
+class BadInput(Exception):
+    """Nothing was run: the injector refused a fault of the scenario, or the domain is taken."""
+
+
+class Unreachable(Exception):
+    """The graph did not come up in time."""
+
+
 class Progress:
     """A progress bar of graph time on stderr (a line every 10 % when stderr is not a tty)."""
 
@@ -124,18 +149,24 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
         graph = Graph(GraphConfig(clock_mode=clock_mode, params=params, domain_id=domain,
                                   nodes=GRAPH_NODES + ('recorder',), autostart=False, echo=echo,
                                   composed=composed, prefix=fifo_prefix(composed) if fifo else {}))
-        graph.start()
         try:
-            graph.wait_ready(timeout=60)
+            graph.start()
+        except RuntimeError as err:        # the --domain asked for is in use
+            raise BadInput(str(err)) from None
+        try:
+            try:
+                graph.wait_ready(timeout=60)
+            except TimeoutError as err:
+                raise Unreachable(str(err)) from None
             joint_names = load_robot().joint_names
             for spec in scenario.faults:
                 response = graph.call_service(
                     InjectFault, '/ftc_fault_injector/inject_fault',
                     InjectFault.Request(fault=spec_to_msg(spec, joint_names)))
                 if not response.success:
-                    raise RuntimeError(f'the injector refused a fault of the scenario: '
-                                       f'{response.message}')
-                print(f'run_scenario: fault {response.id}: {response.message}', flush=True)
+                    raise BadInput(f'the injector refused a fault of the scenario: '
+                                   f'{response.message}')
+                print(f'run_scenario: {response.message}', flush=True)   # 'fault N: ...'
             graph.wait_recording(GRAPH_TOPICS)   # every topic recorded, publishers matched
             graph.begin()
             progress = Progress(f'{scenario.name} {law}', scenario.duration)
@@ -158,20 +189,33 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
     return codes
 
 
+def summary_path(out, scenario, laws):
+    """DIR/<scenario>[_<variant>]_<law>[_<law> ...]_summary.yaml: named by what it compares."""
+    variant = f'_{scenario.variant}' if scenario.variant else ''
+    return out / f'{scenario.name}{variant}_{"_".join(laws)}_summary.yaml'
+
+
+def fail(code, message):
+    """One line on stderr; returns the exit code."""
+    print(f'run_scenario: {message}', file=sys.stderr, flush=True)
+    return code
+
+
 def main(argv=None):
     args = parse_args(argv)
     try:
         scenario = load_scenario(args.scenario).resolve(args.variant)
     except ScenarioError as err:
-        sys.exit(f'run_scenario: {err}')
+        return fail(EXIT_USAGE, err)
     laws = args.controller or list(scenario.controllers)
     out = Path(args.out)
     bags = [out / f'{scenario.name}{"_" + scenario.variant if scenario.variant else ""}_{law}'
             for law in laws]
-    existing = [str(b) for b in bags if b.exists()]
+    summary = summary_path(out, scenario, laws)
+    existing = [str(p) for p in bags + [summary] if p.exists()]
     if existing:
-        sys.exit(f'run_scenario: refusing to overwrite {", ".join(existing)}; choose another '
-                 '--out or remove them')
+        return fail(EXIT_USAGE, f'refusing to overwrite {", ".join(existing)}; choose another '
+                    '--out or remove them')
     out.mkdir(parents=True, exist_ok=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -183,26 +227,32 @@ def main(argv=None):
         try:
             codes = run_one(scenario, law, args.clock, bag, args.domain, not args.quiet, stop,
                             args.composed, args.fifo)
+        except BadInput as err:
+            return fail(EXIT_USAGE, f'{law}: {err}')
+        except Unreachable as err:
+            return fail(EXIT_UNREACHABLE, f'{law}: {err}')
         except (RuntimeError, TimeoutError) as err:
-            sys.exit(f'run_scenario: {law}: {err}')
-        if any(code != 0 for code in codes.values()):
-            sys.exit(f'run_scenario: {law}: a node exited with an error: {codes}')
+            return fail(EXIT_RUN_FAILED, f'{law}: {err}')
         if stop.is_set():
-            sys.exit(f'run_scenario: interrupted; the bag so far is in {bag}')
+            return fail(EXIT_INTERRUPTED, f'interrupted; the bag so far is in {bag}')
+        if any(code != 0 for code in codes.values()):
+            return fail(EXIT_RUN_FAILED, f'{law}: a node exited with an error: {codes}')
     print(f'run_scenario: {len(bags)} run(s) in {time.monotonic() - started:.1f} s of wall '
           'time', flush=True)
     runs = [read_bag(bag) for bag in bags]
     results = [analyze(run) for run in runs]
     comparison = compare(results)
     print(format_report(results, comparison))
-    summary = out / f'{scenario.name}_summary.yaml'
     summary.write_text(yaml.safe_dump({'bags': results, 'comparison': comparison},
                                       sort_keys=False))
     print(f'run_scenario: bags in {out}/, analysis in {summary}')
     if args.plot:
-        figures = make_plots(runs, results, args.plot)
+        figures = make_plots(runs, results, args.plot, args.format)
         print(f'run_scenario: figures in {args.plot}/: {", ".join(figures)}')
-    return 0
+    failed = [r for r in results if r['verdict'] and r['verdict']['failed']]
+    for r in failed:
+        fail(EXIT_RUN_FAILED, f"{r['bag']}: {r['verdict']['line']}")
+    return EXIT_RUN_FAILED if failed else EXIT_OK
 
 
 if __name__ == '__main__':

@@ -34,7 +34,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from fara_bringup.domain import graph_environment, reserve_domain
-from fara_bringup.processes import ManagedProcess, stop_all
+from fara_bringup.processes import ManagedProcess, forward_line, stop_all
 from diagnostic_msgs.msg import DiagnosticArray
 from ftc_interfaces.msg import DriverStatus
 from ftc_interfaces.srv import FlushRecording
@@ -305,7 +305,7 @@ class Graph:
 
     @staticmethod
     def _echo(key, line):
-        print(f'[{key}] {line}', flush=True)
+        forward_line(f'[{key}] {line}')
 
     # -- the probe ------------------------------------------------------------------------------
     def _start_probe(self):

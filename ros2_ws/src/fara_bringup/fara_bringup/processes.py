@@ -1,5 +1,10 @@
 """One child process of a graph: started in its own session, its output captured line by line.
 
+Each child's output is read line by line by a thread of its own; `forward_line` writes a whole
+line to the launcher's stdout in one write under one lock, so the lines of children printing at
+the same time never run together (print() writes the text and the newline separately, and two
+threads' writes interleave between them).
+
 Each child runs in a new session (`start_new_session`), so a Ctrl-C in the terminal reaches only
 the launcher, which then stops its children itself, by their PIDs: SIGINT first (the nodes shut
 down cleanly), SIGTERM after a grace time, SIGKILL as the last resort. Nothing else is signalled.
@@ -7,8 +12,20 @@ down cleanly), SIGTERM after a grace time, SIGKILL as the last resort. Nothing e
 import re
 import signal
 import subprocess
+import sys
 import threading
 import time
+
+_OUTPUT_LOCK = threading.Lock()
+
+
+def forward_line(text, stream=None):
+    """Write `text` and its newline to `stream` (default sys.stdout) as one write under one lock
+    shared by every forwarding thread, and flush: the line is whole on the launcher's output."""
+    stream = stream or sys.stdout
+    with _OUTPUT_LOCK:
+        stream.write(text + '\n')
+        stream.flush()
 
 
 class ManagedProcess:

@@ -87,12 +87,13 @@ from ftc_bag_tools.bag_reader import describe_read_error
 from ftc_recorder.bag_writer import subscription_qos
 from ftc_recorder.recorder_node import message_class
 from ftc_ros_common import qos, stamps
+from ftc_ros_common.cli import ArgumentParser, domain_id
+from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_replay'
 CLOCK_TOPIC = '/clock'
 NS_PER_S = 1_000_000_000
-EXIT_OK, EXIT_DAMAGED, EXIT_USAGE = 0, 1, 2
 
 
 class ReplayError(Exception):
@@ -579,7 +580,8 @@ class ReplayNode(Node):
         counts, rate = self.counts, plan.rate
         period = self._p['progress_period']
         bag_s = plan.bag.duration_ns / NS_PER_S
-        self._say(f'playing {plan.bag.path} ({plan.bag.message_count} messages, '
+        self._say(f'playing {plan.bag.path} on ROS_DOMAIN_ID='
+                  f'{self.context.get_domain_id()} ({plan.bag.message_count} messages, '
                   f'{bag_s:.3f} s) from {plan.start_offset:g} s at rate {rate:g}: '
                   f'{len(pubs)} topic(s){", /clock from the bag time" if clock_pub else ""}'
                   f'{", looping" if plan.loop else ""}')
@@ -648,7 +650,7 @@ class ReplayNode(Node):
         if error is not None:
             print(f'{NODE_NAME}: {plan.bag.path}: damaged bag: {type(error).__name__}: '
                   f'{_one_line(error)}', file=sys.stderr, flush=True)
-            _EXIT['code'] = EXIT_DAMAGED
+            _EXIT['code'] = EXIT_RUN_FAILED
 
     def destroy_node(self):
         self._stop.set()
@@ -663,12 +665,6 @@ class ReplayNode(Node):
 # Command line
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):        # one line, exit 2 (argparse prints the usage too)
-        print(f'{self.prog}: error: {message}', file=sys.stderr)
-        sys.exit(EXIT_USAGE)
-
-
 def _float(text):
     try:
         value = float(text)
@@ -677,25 +673,20 @@ def _float(text):
     return value
 
 
-def _domain(text):
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= 232:
-        raise argparse.ArgumentTypeError(f'must be a ROS domain id in 0..232, got {text!r}')
-    return value
-
-
 def build_parser(prog='replay_bag.py'):
-    parser = _Parser(
+    parser = ArgumentParser(
         prog=prog, description='Replay a rosbag2 MCAP bag of the graph (ros2 bag play): the '
         'recorded CDR bytes, with their timing (log_time / rate, on the wall clock) and QoS. '
         'Exit codes: 0 played, 1 the bag turned out damaged while playing, 2 usage or '
         'configuration error.',
-        epilog='Options that take several values (--topics, --remap) go after BAG. Anything '
-               'after --ros-args goes to the node (e.g. -p queue_depth:=100). The node\'s '
-               'parameters are in ftc_bag_tools/config/ftc_replay.yaml.')
+        epilog='The replay plays on ROS_DOMAIN_ID of the environment (0 when unset) or on '
+               '--domain N, and prints the domain it plays on. A graph or a viewer sees it on '
+               'that domain only: start it with ROS_DOMAIN_ID=N in its environment (and '
+               'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, as the graph uses), e.g. '
+               '`ROS_DOMAIN_ID=N rviz2`; the scripts take --domain N. Options that take '
+               'several values (--topics, --remap) go after BAG. Anything after --ros-args goes '
+               'to the node (e.g. -p queue_depth:=100). The node\'s parameters are in '
+               'ftc_bag_tools/config/ftc_replay.yaml.')
     parser.add_argument('bag', metavar='BAG', help='the bag directory (or one .mcap file)')
     parser.add_argument('--rate', type=_float, default=1.0,
                         help='speed factor, > 0 (default %(default)s)')
@@ -714,8 +705,9 @@ def build_parser(prog='replay_bag.py'):
                              'replayed')
     parser.add_argument('--clock-rate', type=_float, default=100.0, metavar='HZ',
                         help='least /clock rate in gaps, Hz of bag time (default %(default)s)')
-    parser.add_argument('--domain', type=_domain, default=None, metavar='N',
-                        help='ROS domain id (default: ROS_DOMAIN_ID of the environment)')
+    parser.add_argument('--domain', type=domain_id, default=None, metavar='N',
+                        help='ROS domain id, 0..232 (default: ROS_DOMAIN_ID of the environment, '
+                             'else 0); printed when playing starts')
     parser.add_argument('--remap', nargs='+', default=[], metavar='OLD:=NEW',
                         help='publish bag topic OLD on NEW')
     parser.add_argument('--delay', type=_float, default=0.0, metavar='S',

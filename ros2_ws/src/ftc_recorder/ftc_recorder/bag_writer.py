@@ -859,6 +859,8 @@ def main(argv=None):
     """`python -m ftc_recorder.bag_writer recover <bag>`: rebuild a bag left by a killed
     recorder (also installed as the console script `ftc_bag_recover`)."""
     import argparse
+
+    from ftc_ros_common.exit_codes import EXIT_USAGE
     parser = argparse.ArgumentParser(description=main.__doc__.split('\n')[0])
     parser.add_argument('command', choices=['recover'])
     parser.add_argument('bag', help='bag directory or its .mcap file')
@@ -867,7 +869,7 @@ def main(argv=None):
         report = recover(args.bag)
     except (BagError, OSError) as err:
         print(f'ftc_bag_recover: {err}', file=sys.stderr)
-        return 1
+        return EXIT_USAGE       # ftc_ros_common.exit_codes: not a bag it can read
     state = 'was complete (metadata.yaml rebuilt)' if report.complete else 'recovered'
     print(f'{report.path}: {state}: {report.messages} messages in {len(report.topics)} topics, '
           f'{report.chunks} chunks, {report.dropped_bytes} bytes dropped')

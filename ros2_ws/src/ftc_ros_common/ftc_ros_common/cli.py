@@ -1,8 +1,10 @@
-"""What the command-line tools share: the --domain argument.
+"""What the command-line tools share: their argument parser and the --domain argument.
 
 Their exit codes are those of ftc_ros_common.exit_codes (README, "Exit codes").
 """
 import argparse
+
+from ftc_ros_common.exit_codes import EXIT_USAGE
 
 DOMAIN_MAX = 232   # the largest ROS_DOMAIN_ID Fast DDS accepts (its port formula)
 
@@ -18,3 +20,11 @@ def domain_id(text):
         raise argparse.ArgumentTypeError(f'must be a ROS domain id in 0..{DOMAIN_MAX}, '
                                          f'got {text!r}')
     return value
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser whose usage errors are one line on stderr, `PROG: error: MESSAGE (see
+    --help)`, with exit code EXIT_USAGE (2), instead of the usage block and the message."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f'{self.prog}: error: {message} (see --help)\n')

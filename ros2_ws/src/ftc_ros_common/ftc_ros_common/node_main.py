@@ -19,7 +19,7 @@ composed graph). Everything below holds for both.
   only set a flag that the spin loop checks between callbacks (rclpy's own handlers would shut
   the context down under a running callback, whose next publish then fails). Keeping the main
   thread in Python means a signal is handled at once whatever the executor does; if the executor
-  has not come back STOP_TIMEOUT s later, the process leaves with exit code 3 instead of hanging.
+  has not come back STOP_TIMEOUT s later, the process leaves with exit code 1 instead of hanging.
 - After set-up, `gc.collect(); gc.freeze()` moves every object made so far out of the garbage
   collector's reach, which removes the 10-20 ms full-collection pauses seen in 500 Hz nodes.
 - SIGINT and SIGTERM end the process with exit code 0 after the node is destroyed, within the
@@ -40,10 +40,12 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from ftc_ros_common.exit_codes import EXIT_RUN_FAILED, EXIT_USAGE
+
 RCLError = rclpy._rclpy_pybind11.RCLError
 
-EXIT_CONFIGURATION = 2
-EXIT_STUCK = 3
+EXIT_CONFIGURATION = EXIT_USAGE        # ftc_ros_common.exit_codes: bad input, nothing was run
+EXIT_STUCK = EXIT_RUN_FAILED            # the executor did not come back after a stop request
 SPIN_TIMEOUT = 0.1  # s: the spin loop's checks of the stop flag and the context
 STOP_TIMEOUT = 2.0  # s the executor may take to finish its callback after SIGINT/SIGTERM
 
