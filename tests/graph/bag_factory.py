@@ -40,13 +40,15 @@ THRESHOLDS = ((-3.0, -13.0, -9.0), (3.0, 13.0, 9.0))
 
 
 def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(),
-              metadata=None, law=None, close=True, chunk_interval=1e9, thresholds=THRESHOLDS):
+              metadata=None, law=None, close=True, chunk_interval=1e9, thresholds=THRESHOLDS,
+              finished=True):
     """Write `record` (a RunRecord with t = k dt from 0) as a bag at `path`; returns the writer
     (still open when `close` is False: a recorder killed after its last flush).
 
     faults: core FaultSpecs of /ftc/active_faults; topics: which topics to write;
     late_steps: steps whose driver status counts a late (and missed) cycle; law: the
-    controller_state law (default record.controller)."""
+    controller_state law (default record.controller); finished: the last driver status says
+    the run finished (False: a run that stopped early)."""
     from ftc_bag_tools.bag_reader import typestore
     store = typestore()
     T = store.types
@@ -108,7 +110,7 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
                 missed_cycles=late, rejected_commands=0,
                 saturation_count=np.zeros(n, dtype=np.uint64),
                 position_limit_hit=np.zeros(n, dtype=bool), brakes_engaged=False,
-                started=k > 0, finished=k == N - 1))
+                started=k > 0, finished=finished and k == N - 1))
             put('/ftc/fault_estimate', k, T['ftc_interfaces/msg/FaultEstimate'](
                 header=stamp(k), step=k, joint_names=names, phi_hat=record.phi_hat[k],
                 phi_hat_filtered=record.phi_hat_filtered[k],

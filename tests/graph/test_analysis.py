@@ -20,6 +20,7 @@ from ftc_core.run_record import JOINT_FIELDS, RunRecord
 from ftc_core.scenario import load_scenario
 from ftc_core.simulator import simulate
 from ftc_recorder.bag_writer import recover
+from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bag_factory import ALL_TOPICS, write_bag  # noqa: E402
@@ -253,12 +254,14 @@ def test_cli_json_csv_and_plots(bags, tmp_path, capsys):
     figs = tmp_path / 'figs'
     code, out, err = cli(capsys, bags['aftc_smc'], bags['aftc_ssmc'], '--json', '--csv',
                          out_csv, '--plot', figs, '--settle', SETTLE)
-    assert code == 0, err
+    assert code == EXIT_RUN_FAILED, err     # the bags have missed (braked) periods
     doc = json.loads(out)
     assert [b['label'] for b in doc['bags']] == ['AFTC-SMC', 'AFTC-SSMC']
     for b in doc['bags']:
         assert b['fault_onset'] == ONSET and b['settle'] == SETTLE
         assert b['late_cycles'] == len(LATE) and b['missed_cycles'] == len(LATE)
+        assert b['verdict']['failed'] and f'{len(LATE)} missed' in b['verdict']['line']
+        assert f"analyze_bag: {b['bag']}: verdict: RUN FAILED" in err
         assert set(b['joints']) == {'joint_1', 'joint_2', 'joint_3'}
         assert set(b['joints']['joint_2']) == {k for k, _, _ in metrics.ROWS}
     assert doc['comparison'][0]['label'] == 'AFTC-SSMC / AFTC-SMC'
@@ -274,6 +277,118 @@ def test_cli_json_csv_and_plots(bags, tmp_path, capsys):
     for name in names:
         data = (figs / name).read_bytes()
         assert data.startswith(b'\x89PNG') and len(data) > 10_000
+
+
+# ---------------------------------------------------------------------------------------------
+# Verdicts, errors in words, figures (what a new user reads and sees)
+
+def _one_stderr_line(proc):
+    assert 'Traceback' not in proc.stderr, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    return lines[0]
+
+
+def test_verdict_ok_ended_early_and_degraded(sims, tmp_path):
+    sc, recs = sims
+    rec = recs['aftc_ssmc']
+    planned = {'duration': float(rec.t[-1])}
+    ok, early, degraded = tmp_path / 'ok', tmp_path / 'early', tmp_path / 'degraded'
+    write_bag(rec, ok, faults=sc.faults, metadata=planned)
+    write_bag(rec, early, faults=sc.faults, metadata={'duration': 40.0}, finished=False)
+    late = tuple(range(200, 200 + int(0.02 * rec.t.size)))      # 2 % of the periods
+    write_bag(rec, degraded, faults=sc.faults, metadata=planned, late_steps=late)
+
+    proc = run_cli(ok)
+    assert proc.returncode == EXIT_OK and proc.stderr == '', proc.stderr
+    assert f'verdict: ok ({rec.t.size - 1} periods, 0 late, 0 missed' in proc.stdout
+
+    proc = run_cli(early)
+    assert proc.returncode == EXIT_RUN_FAILED
+    line = [l for l in proc.stderr.splitlines() if 'verdict' in l]
+    assert line == [f'analyze_bag: {early}: verdict: RUN FAILED: ended early, at '
+                    f'{(rec.t.size - 1) * rec.dt:g} s of a planned 40 s ({rec.t.size - 1} '
+                    'periods, 0 late, 0 missed (braked))'], proc.stderr
+    assert 'verdict: RUN FAILED: ended early' in proc.stdout and 'Traceback' not in proc.stderr
+
+    proc = run_cli(degraded)
+    assert proc.returncode == EXIT_RUN_FAILED and 'Traceback' not in proc.stderr
+    assert f'{len(late)} missed period(s): the brakes were engaged' in proc.stdout
+    assert 'periods (limit 1 %)' in proc.stdout
+
+
+def test_repeated_copies_are_explained_where_they_are_printed(bags):
+    proc = run_cli(bags['aftc_ssmc'])
+    assert 'resent copies dropped' not in proc.stdout
+    assert ('note: 8 repeated copies of a step ignored (the driver resends the state it waits '
+            'on') in proc.stdout
+
+
+@pytest.mark.parametrize('case', ['magic_only', 'cut_in_summary'])
+def test_a_damaged_mcap_file_is_one_line_naming_the_file_and_what_is_wrong(bags, tmp_path, case):
+    path = tmp_path / case
+    shutil.copytree(bags['aftc_ssmc'], path)
+    (mcap,) = path.glob('*.mcap')
+    data = mcap.read_bytes()
+    # magic only: rosbags fails on `ord()` of the empty read; a cut in the summary section
+    # (the footer kept): a truncated record
+    mcap.write_bytes(data[:8] if case == 'magic_only' else data[:-200] + data[-37:])
+    proc = run_cli(path)
+    assert proc.returncode == EXIT_USAGE and proc.stdout == ''
+    line = _one_stderr_line(proc)
+    assert line.startswith(f'analyze_bag: {mcap}: cannot read the bag: ')
+    assert 'truncated or its index is damaged' in line and 'ord()' not in line
+
+
+def test_figures_keep_both_laws_visible_and_the_bands_in_range(bags, tmp_path):
+    from ftc_bag_tools.figures import figures
+    runs = [read_bag(bags[law]) for law in ('aftc_smc', 'aftc_ssmc')]
+    results = [analyze(run, SETTLE) for run in runs]
+    made = dict(figures(runs, results))
+    lower, upper = runs[0].thresholds
+    for name in ('fault_estimation', 'torque'):
+        fig = made[name]
+        for j, ax in enumerate(fig.axes):
+            lines = {line.get_label(): line for line in ax.get_lines()}
+            if name == 'fault_estimation':
+                first, second = lines['estimate (AFTC-SMC)'], lines['estimate (AFTC-SSMC)']
+                lo, hi = ax.get_ylim()
+                assert lo < lower[j] and upper[j] < hi, (j, ax.get_ylim(), lower[j], upper[j])
+            else:
+                first, second = lines['AFTC-SMC'], lines['AFTC-SSMC']
+            assert len(first.get_ydata()) == len(second.get_ydata()) == runs[0].record.t.size
+            # the one drawn first is wider, so it shows around the one on top of it
+            assert first.get_linewidth() > 1.5 * second.get_linewidth()
+            assert first.get_color() != second.get_color()
+            assert ax.get_legend() is None            # one legend, below the panels
+        (legend,) = fig.legends
+        fig.canvas.draw()
+        bottom = min(ax.get_position().y0 for ax in fig.axes)
+        assert legend.get_window_extent().transformed(fig.transFigure.inverted()).y1 <= bottom
+    # a start-up peak above the range is said on its panel
+    tau = made['torque']
+    clipped = [t.get_text() for ax in tau.axes for t in ax.texts]
+    peaks = np.max(np.abs(runs[0].record.tau_cmd), axis=0)
+    for ax, peak in zip(tau.axes, peaks):
+        lo, hi = ax.get_ylim()
+        if peak > max(abs(lo), abs(hi)):
+            assert any(t.get_text().startswith('off-scale: ') and t.get_text().endswith(
+                '(clipped)') for t in ax.texts), clipped
+
+
+def test_figure_formats_and_resolution(bags, tmp_path):
+    import struct
+    proc = run_cli(bags['aftc_ssmc'], '--plot', tmp_path / 'svg', '--format', 'svg')
+    assert proc.returncode == EXIT_RUN_FAILED and 'Traceback' not in proc.stderr
+    svg = tmp_path / 'svg' / 'fault_estimation.svg'
+    assert svg.read_text().lstrip().startswith('<?xml') and '<svg' in svg.read_text()
+    proc = run_cli(bags['aftc_ssmc'], '--plot', tmp_path / 'png', '--format', 'pdf')
+    assert (tmp_path / 'png' / 'torque.pdf').read_bytes().startswith(b'%PDF')
+    proc = run_cli(bags['aftc_ssmc'], '--plot', tmp_path / 'png')
+    width, height = struct.unpack('>II', (tmp_path / 'png' / 'torque.png').read_bytes()[16:24])
+    assert width >= 1500 and height >= 1500
+    proc = run_cli(bags['aftc_ssmc'], '--format', 'tiff')
+    assert proc.returncode == EXIT_USAGE and "invalid choice: 'tiff'" in _one_stderr_line(proc)
 
 
 # ---------------------------------------------------------------------------------------------
