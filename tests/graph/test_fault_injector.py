@@ -358,16 +358,61 @@ def test_cli_injects_lists_and_clears(injector):
     result = run_cli(injector, 'list')
     assert result.returncode == 0, result.stderr
     row = next(line for line in result.stdout.splitlines() if line.startswith(f'{fault_id} '))
-    assert row.split()[:4] == [str(fault_id), 'joint_3', 'loss_of_effectiveness', 'step']
+    assert row.split()[0] == str(fault_id) and row.split()[1] in ('scheduled', 'active', 'over')
+    assert row.split()[2:5] == ['joint_3', 'loss_of_effectiveness', 'step']
     assert 'amplitude=0.3 offset=0 rise_time=0.5' in row
 
     result = run_cli(injector, 'inject', 'joint_2', 'bias', '--profile', 'constant',
                      '--amplitude', 'nan')
-    assert result.returncode == 1 and 'amplitude must be finite' in result.stderr
+    assert result.returncode == 2 and 'amplitude must be finite' in result.stderr
 
     result = run_cli(injector, 'clear', str(fault_id))
     assert result.returncode == 0 and f'cleared 1 fault(s): {fault_id}' in result.stdout
     assert fault_id not in [f.id for f in injector.listed()]
+
+
+def test_cli_takes_joint_numbers_and_refuses_in_one_line(injector):
+    result = run_cli(injector, 'inject', '2', 'bias', '--profile', 'constant', '--amplitude', '4')
+    assert result.returncode == 0 and 'Traceback' not in result.stderr, result.stderr
+    assert re.match(r'accepted: fault \d+: bias on joint_2: constant A=4 N m', result.stdout)
+    refused = {
+        ('7', 'bias', '--profile', 'constant', '--amplitude', '1'):
+            'unknown joint 7; valid joints: joint_1, joint_2, joint_3 or their numbers 1..3',
+        ('joint_1', 'bias', '--profile', 'constant', '--amplitude', 'nan'):
+            'amplitude must be finite',
+        ('joint_1', 'bias', '--profile', 'constant', '--amplitude', 'inf'):
+            'amplitude must be finite',
+        ('joint_1', 'loss_of_effectiveness', '--profile', 'constant', '--amplitude', '3'):
+            'loss_of_effectiveness must stay in [-1, 1]',
+        ('joint_1', 'bias', '--amplitude', '1'): 'bias needs a profile',
+        ('joint_1', 'stuck'): "unknown fault kind 'stuck'",
+    }
+    for args, reason in refused.items():
+        result = run_cli(injector, 'inject', *args)
+        assert result.returncode == 2, (args, result.stderr)
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith('refused: ') and reason in lines[0], \
+            (args, result.stderr)      # no 'Exception ignored in: Executor.__del__' after it
+
+
+def test_cli_list_says_which_faults_are_scheduled_active_or_over(injector):
+    ids = {}
+    for state, args in (('scheduled', ('--in', '1000')), ('active', ()),
+                        ('over', ('--duration', '0.05'))):
+        result = run_cli(injector, 'inject', 'joint_1', 'bias', '--profile', 'constant',
+                         '--amplitude', '1', *args)
+        assert result.returncode == 0, result.stderr
+        ids[state] = re.match(r'accepted: fault (\d+)', result.stdout).group(1)
+    over_end = {f.id: f for f in injector.listed()}[int(ids['over'])]
+    wait_for(lambda: injector.clock_now() > over_end.start + over_end.duration + 0.2,
+             what='the short fault to be over')
+    result = run_cli(injector, 'list')
+    assert result.returncode == 0 and result.stderr == '', result.stderr
+    rows = {line.split()[0]: line.split()[1] for line in result.stdout.splitlines()
+            if line.split() and line.split()[0].isdigit()}
+    assert {rows[i] for i in ids.values()} == set(ids) and all(rows[i] == s for s, i in
+                                                               ids.items())
+    assert re.search(r"state at the injector's graph time \d+(\.\d+)? s", result.stdout)
 
 
 def test_cli_exits_3_without_the_service(injector):
