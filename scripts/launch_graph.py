@@ -31,6 +31,7 @@ import threading
 import time
 
 from fara_bringup.graph import Graph, GraphConfig, fifo_prefix
+from fara_bringup.processes import forward_line
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.control_laws import LAWS
 from ftc_core.run_verdict import status_verdict
@@ -95,9 +96,10 @@ def main(argv=None):
         graph.start()
     except RuntimeError as err:          # the --domain asked for is in use
         return fail(EXIT_USAGE, err)
-    print(f'launch_graph: ROS_DOMAIN_ID={graph.domain.id}, scenario {scenario.name}, '
-          f'{controller}, {args.clock}{", composed" if args.composed else ""}'
-          f'{", SCHED_FIFO" if args.fifo else ""}', flush=True)
+    # while the nodes run, a line of the launcher's own is one write among theirs
+    forward_line(f'launch_graph: ROS_DOMAIN_ID={graph.domain.id}, scenario {scenario.name}, '
+                 f'{controller}, {args.clock}{", composed" if args.composed else ""}'
+                 f'{", SCHED_FIFO" if args.fifo else ""}')
     died = unreachable = None
     try:
         try:
@@ -106,7 +108,7 @@ def main(argv=None):
             unreachable = err
             raise
         graph.begin()
-        print('launch_graph: graph ready, loop closed', flush=True)
+        forward_line('launch_graph: graph ready, loop closed')
         started = time.monotonic()
         while not stop.wait(0.1):
             died = graph.dead()
@@ -114,8 +116,8 @@ def main(argv=None):
                 break
         if not died:
             elapsed = time.monotonic() - started
-            print(f'launch_graph: stopping at graph time {graph.graph_time():.3f} s '
-                  f'({elapsed:.1f} s of wall time)', flush=True)
+            forward_line(f'launch_graph: stopping at graph time {graph.graph_time():.3f} s '
+                         f'({elapsed:.1f} s of wall time)')
     except (TimeoutError, RuntimeError) as err:
         print(f'launch_graph: {err}', file=sys.stderr, flush=True)
         if unreachable is None:

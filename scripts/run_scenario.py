@@ -35,6 +35,7 @@ from pathlib import Path
 import yaml
 
 from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig, fifo_prefix
+from fara_bringup.processes import forward_line, show_status
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.analysis import analyze, compare, format_report
 from ftc_bag_tools.bag_reader import read_bag
@@ -115,7 +116,8 @@ class Unreachable(Exception):
 
 
 class Progress:
-    """A progress bar of graph time on stderr (a line every 10 % when stderr is not a tty)."""
+    """A progress bar of graph time on stderr, kept below the nodes' lines (a line every 10 %
+    when stderr is not a tty)."""
 
     def __init__(self, label, total):
         self.label, self.total = label, total
@@ -126,16 +128,15 @@ class Progress:
         share = min(1.0, t / self.total) if self.total else 1.0
         if self.tty:
             bar = '#' * int(30 * share)
-            sys.stderr.write(f'\r{self.label} [{bar:<30}] {t:6.2f}/{self.total:g} s')
-            sys.stderr.flush()
+            show_status(f'{self.label} [{bar:<30}] {t:6.2f}/{self.total:g} s', sys.stderr)
         elif int(share * 10) > self.reported:
             self.reported = int(share * 10)
-            print(f'{self.label}: {100 * share:3.0f} % ({t:.2f}/{self.total:g} s)',
-                  file=sys.stderr, flush=True)
+            forward_line(f'{self.label}: {100 * share:3.0f} % ({t:.2f}/{self.total:g} s)',
+                         sys.stderr)
 
     def done(self):
         if self.tty:
-            sys.stderr.write('\n')
+            show_status('', sys.stderr)
 
 
 def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=False):
@@ -166,7 +167,7 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                 if not response.success:
                     raise BadInput(f'the injector refused a fault of the scenario: '
                                    f'{response.message}')
-                print(f'run_scenario: {response.message}', flush=True)   # 'fault N: ...'
+                forward_line(f'run_scenario: {response.message}')   # 'fault N: ...'
             graph.wait_recording(GRAPH_TOPICS)   # every topic recorded, publishers matched
             graph.begin()
             progress = Progress(f'{scenario.name} {law}', scenario.duration)
@@ -183,7 +184,7 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
             progress.done()
             if graph.status.finished:      # the last messages in the bag before the stop
                 recording = graph.flush_recording()
-                print(f'run_scenario: {recording.message_count} messages recorded', flush=True)
+                forward_line(f'run_scenario: {recording.message_count} messages recorded')
         finally:
             codes = graph.stop()
     return codes

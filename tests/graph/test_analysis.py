@@ -369,11 +369,16 @@ def test_figures_keep_both_laws_visible_and_the_bands_in_range(bags, tmp_path):
     tau = made['torque']
     clipped = [t.get_text() for ax in tau.axes for t in ax.texts]
     peaks = np.max(np.abs(runs[0].record.tau_cmd), axis=0)
+    beyond = 0
     for ax, peak in zip(tau.axes, peaks):
         lo, hi = ax.get_ylim()
         if peak > max(abs(lo), abs(hi)):
+            beyond += 1
             assert any(t.get_text().startswith('off-scale: ') and t.get_text().endswith(
                 '(clipped)') for t in ax.texts), clipped
+        else:
+            assert not ax.texts, clipped
+    assert beyond, 'no start-up peak off-scale in these runs: the check checked nothing'
 
 
 def test_figure_formats_and_resolution(bags, tmp_path):

@@ -211,6 +211,8 @@ def test_same_messages_in_order_at_the_asked_rate(replay, basic_bag):
     wait_until(lambda: len(got) >= COUNT, 5.0, f'{COUNT} joint states ({len(got)} came)')
     assert [msg for _, msg in got] == [joint_state(k, START_NS + k * PERIOD_NS)
                                        for k in range(COUNT)]
+    assert f'ftc_replay: playing {basic_bag} on ROS_DOMAIN_ID={graph.domain.id} (' \
+        in process.output()
     span = got[-1][0] - got[0][0]
     # The bag spans 2 s: at rate 2 about 1 s (1 s ignoring the rate would be 2 s, no timing 0).
     assert 0.7 < span < 1.6, f'{COUNT} messages over {span:.3f} s, expected about 1 s'

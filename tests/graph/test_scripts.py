@@ -60,12 +60,16 @@ def test_bad_input_exits_2_with_one_line(script, args, said):
     assert said in one_line(proc)
 
 
-def test_help_lists_the_presets_of_the_package_folders():
+def test_help_lists_the_presets_and_says_where_the_replay_plays():
     for script in ('run_scenario.py', 'launch_graph.py'):
         proc = run(script, '--help')
         assert proc.returncode == EXIT_OK
         text = ' '.join(proc.stdout.split())
         assert all(name in text for name in scenario_names()), (script, proc.stdout)
+    proc = run('replay_bag.py', '--help')
+    assert proc.returncode == EXIT_OK
+    text = ' '.join(proc.stdout.split())
+    assert 'prints the domain it plays on' in text and 'ROS_DOMAIN_ID=N' in text, proc.stdout
     proc = run('campaign.py', '--help')
     assert proc.returncode == EXIT_OK
     assert all(name in proc.stdout for name in campaign_names()), proc.stdout
