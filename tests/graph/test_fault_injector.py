@@ -373,7 +373,7 @@ def test_cli_injects_lists_and_clears(injector):
 
 def test_cli_takes_joint_numbers_and_refuses_in_one_line(injector):
     result = run_cli(injector, 'inject', '2', 'bias', '--profile', 'constant', '--amplitude', '4')
-    assert result.returncode == 0 and 'Traceback' not in result.stderr, result.stderr
+    assert result.returncode == 0 and result.stderr == '', result.stderr   # no __del__ noise
     assert re.match(r'accepted: fault \d+: bias on joint_2: constant A=4 N m', result.stdout)
     refused = {
         ('7', 'bias', '--profile', 'constant', '--amplitude', '1'):
