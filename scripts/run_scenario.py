@@ -3,11 +3,7 @@
 
     .venv/bin/python scripts/run_scenario.py SCENARIO [--controller LAW [LAW ...]]
         [--clock lockstep|realtime] [--out DIR] [--variant LABEL] [--domain N]
-<<<<<<< HEAD
-        [--composed] [--no-fifo]
-=======
-        [--plot DIR [--format png|svg|pdf]] [--composed] [--fifo]
->>>>>>> issue15
+        [--plot DIR [--format png|svg|pdf]] [--composed] [--no-fifo]
 
 For each controller (default: every law the scenario compares) the graph is started with the
 recorder on a private ROS domain; the scenario's faults are applied through the injector's
@@ -18,11 +14,8 @@ process is stopped (the recorder finalises the bag) and the bags are analysed an
 Bags go to DIR/<scenario>_<law>/, the analysis to DIR/<scenario>_<law>[_<law> ...]_summary.yaml
 (named by the laws it compares; like the bags, never overwritten).
 --composed runs every node, the recorder included, in one process (scripts/launch_graph.py);
-<<<<<<< HEAD
 In realtime the driver and the controller (or that process) ask for SCHED_FIFO 50 (as
 scripts/launch_graph.py; refused: one warning each); --no-fifo keeps the default scheduler.
-=======
---fifo runs the driver and the controller (or that process) with SCHED_FIFO.
 
 Exit codes (ftc_ros_common.exit_codes): 0 every run lasted its duration with a healthy loop;
 1 a run FAILED: a node exited with an error, or its verdict from the recorded /sim/driver_status
@@ -30,7 +23,6 @@ Exit codes (ftc_ros_common.exit_codes): 0 every run lasted its duration with a h
 1 % of the periods were late) failed, said in one line; 2 bad arguments, an unknown scenario or
 a fault the injector refused, or an output that exists; 3 the graph did not come up in time;
 130 interrupted (Ctrl-C or SIGTERM), the bag so far kept.
->>>>>>> issue15
 """
 import json
 import signal
@@ -43,12 +35,8 @@ from pathlib import Path
 
 import yaml
 
-<<<<<<< HEAD
 from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
-=======
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig, fifo_prefix
 from fara_bringup.processes import forward_line, show_status
->>>>>>> issue15
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.analysis import analyze, compare, format_report
 from ftc_bag_tools.bag_reader import read_bag
@@ -163,12 +151,7 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                               'metadata': json.dumps(run_metadata(scenario, law, clock_mode))}
         graph = Graph(GraphConfig(clock_mode=clock_mode, params=params, domain_id=domain,
                                   nodes=GRAPH_NODES + ('recorder',), autostart=False, echo=echo,
-<<<<<<< HEAD
                                   composed=composed, fifo=fifo))
-        graph.start()
-=======
-                                  composed=composed, prefix=fifo_prefix(composed) if fifo else {}))
->>>>>>> issue15
         try:
             graph.start()
         except RuntimeError as err:        # the --domain asked for is in use
