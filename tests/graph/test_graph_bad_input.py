@@ -271,3 +271,34 @@ def test_gain_set_violating_theorem_2_is_refused_at_run_time(start_graph, tmp_pa
     assert not response.success
     assert 'Theorem 2: k3 > kappa' in response.message
     keeps_stepping(graph, 'the refused gain set')
+
+
+# -- well-formed but hostile joint states --------------------------------------------------------
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize('offset', [10_000_000, 300])
+def test_a_forged_joint_state_stamp_does_not_take_over_or_freeze_the_loop(start_graph, offset):
+    """A /joint_states message stamped far ahead (a loop fault, ignored) or inside the gate's
+    window (taken, then given up once 10 real states came: in lockstep the driver's resends and,
+    after its 1 s watchdog, its braked steps) must not stop the loop: the driver keeps stepping
+    with its brakes released and the controller answers the real steps."""
+    graph = start_graph(clock_mode='lockstep', autostart=False)
+    graph.wait_ready(timeout=60)
+    forger = graph.publisher(JointState, '/joint_states', subscribers=2)
+    graph.begin()
+    keeps_stepping(graph, 'the start')
+    before = graph.status
+    forged = JointState(name=NAMES, position=[0.0] * 3, velocity=[0.0] * 3, effort=[0.0] * 3)
+    forged.header.stamp = step_stamp(before.step + offset, DT_NS)
+    forger.publish(forged)
+    keeps_stepping(graph, f'a state forged at step {before.step + offset}', steps=1000)
+    after = graph.status
+    assert not after.brakes_engaged
+    braked = after.missed_cycles - before.missed_cycles
+    if offset > 500:     # beyond the gate's window: ignored, nothing happens
+        assert braked == 0, f'{braked} braked periods after a far-future state'
+    else:                # taken, until 10 real states (resent, or braked steps) give it up
+        assert braked <= 50, f'{braked} braked periods after a forged state'
+    state = graph.wait_for_message(ControllerState, '/ftc/controller_state',
+                                   lambda m: m.step > after.step, timeout=10)
+    print(f'\nforged step +{offset}: {braked} braked periods; controller at step {state.step}')

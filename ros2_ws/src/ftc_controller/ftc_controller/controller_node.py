@@ -17,9 +17,11 @@ step order, 2):
   (warning log, WARN diagnostics) and stops waiting for estimates until one is back (a lockstep
   run would otherwise crawl at one step per timeout); when estimates return, compensation
   resumes, bumplessly.
-- A repeated state (the driver resends the step it waits on) is answered with the cached command,
-  never a second Controller.command call; a stale one is dropped; step 0 after later steps is a
-  new run and resets the controller.
+- Which state to act on is the core's step gate (ftc_core.step_gate): a repeated state (the
+  driver resends the step it waits on) is answered with the cached command, never a second
+  Controller.command call; a stale one is dropped; a far-future one is a loop fault, dropped,
+  never a new reference (a forged stamp cannot freeze the loop); step 0 after the run's states
+  stopped is a new run and resets the controller.
 - Switching at run time: the service ~/set_controller and the parameters `controller` / `preset`
   (set_parameters) go through one parameter callback: the core validates the new set
   (Controller.configure); a refused one answers success=false with the core's reason and changes
@@ -42,6 +44,7 @@ from sensor_msgs.msg import JointState
 from ftc_core.control_laws import LAWS
 from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, Controller
 from ftc_core.gains import PRESETS_FILE, GainError, load_preset
+from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, StepGate
 from ftc_core.robot_model import load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 from ftc_interfaces.msg import ControllerState, FaultEstimate
@@ -134,6 +137,7 @@ class ControllerNode(rclpy.node.Node):
         self.preset_name = preset_name
 
         # per-step state
+        self._gate = StepGate()          # which states to act on (ftc_core.step_gate)
         self._last_step = None           # the step last answered
         self._cached = None              # its torque command message
         self._pending = None             # (k, stamp, q, dq) waiting for the estimate of k-1
@@ -304,25 +308,30 @@ class ControllerNode(rclpy.node.Node):
         if self._pending is not None:
             if k == self._pending[0]:
                 return                      # resent while we wait for its estimate
-            self._pending = None            # a newer (or new-run) state replaces it
-        last = self._last_step
-        if last is not None:
-            if k == last:
+        verdict = self._gate.admit(k, time.monotonic_ns())
+        if verdict == REPEAT:
+            if self._cached is not None:
                 self.pub_torque.publish(self._cached)
                 # and the rest again, for a recorder or a test that joined while the driver waits
                 self._publish_extras(k, self._cached.header.stamp, self._last_command)
-                return
-            if k < last:
-                if k != 0:
-                    self._warn(f'stale joint state of step {k} after step {last}; ignored')
-                    return
-                self.get_logger().info(f'step 0 after step {last}: new run, controller reset')
-                self.controller.reset()
-                self._estimates.clear()
-                self._available = True
-            elif k > last + 1:
-                self._warn(f'joint states skipped from step {last} to {k} (gap of '
-                           f'{k - last - 1} steps)')
+            return
+        if verdict in (STALE, JUMP):
+            self._warn(f'{"stale" if verdict == STALE else "far-future"} joint state of step {k} '
+                       f'after step {self._gate.last}; ignored'
+                       + ('' if verdict == STALE else ' (a loop fault: not a step of this run)'))
+            return
+        self._pending = None                # a newer (or new-run) state replaces it
+        if verdict == NEW_RUN:
+            self.get_logger().info('step 0: new run, controller reset')
+            self.controller.reset()
+            self._estimates.clear()
+            self._available = True
+        elif verdict == REANCHOR:
+            self.get_logger().warning(
+                f'loop fault: {self._gate.stale_limit} states older than the reference came in a '
+                f'row; the reference was not the driver\'s; following step {k} again')
+        elif self._gate.gap:
+            self._warn(f'joint states skipped before step {k} (gap of {self._gate.gap} steps)')
         arrays = self._joint_arrays(msg)
         if arrays is None:
             return

@@ -7,16 +7,18 @@ ftc_core/presets/gains.yaml, optionally overridden by parameters). Per joint sta
     /joint_states (k: q_meas_k, effort = sat(tau_{k-1}))  ->  FaultObserver.update  ->
     /ftc/fault_estimate (estimate of step k, used by the controller at step k+1)
 
-- A repeated state (the driver resends the step it waits on) is answered with the cached
-  estimate, never a second update; a stale one (an older step) is dropped; step 0 after later
-  steps is a new run and resets the observer; a step that skips ahead (lost samples) is a period
-  the observer did not see, and one whose effort is NaN ran braked: both are unobserved periods,
+- Which state to act on is the core's step gate (ftc_core.step_gate): a repeated state (the
+  driver resends the step it waits on) is answered with the cached estimate, never a second
+  update; a stale one is dropped; a far-future one is a loop fault, dropped, never a new
+  reference; step 0 after the run's states stopped is a new run and resets the observer; a step
+  that skips ahead (lost samples) is a period the observer did not see, and one whose effort is NaN ran braked: both are unobserved periods,
   excluded from the estimate and from detection (ftc_core.fault_observer: a loop fault is not an
   actuator fault), with a throttled warning.
 - /diagnostics at 1 Hz of graph time and at once when a detection flag changes: one status per
   joint, OK, or WARN with the size of the fault (torque estimate) and its detection time.
 """
 import math
+import time
 
 import numpy as np
 import rclpy.node
@@ -27,6 +29,7 @@ from sensor_msgs.msg import JointState
 from ftc_core.fault_observer import FaultObserver
 from ftc_core.gains import PRESETS_FILE, DetectionSettings, EsoGains, GainError, load_preset
 from ftc_core.robot_model import load_robot
+from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, StepGate
 from ftc_interfaces.msg import DriverStatus, FaultEstimate
 from ftc_ros_common import diagnostics, qos, stamps
 from ftc_ros_common.joint_order import JointOrder
@@ -121,7 +124,7 @@ class ObserverNode(rclpy.node.Node):
                                      f'{", ".join(overridden) or "none"})') from None
         self.observer = FaultObserver(self.model, self.eso_gains, self.detection, self.dt)
 
-        self._last_step = None
+        self._gate = StepGate()           # which states to act on (ftc_core.step_gate)
         self._cached = None               # the FaultEstimate message of the last step
         self._detected = [False] * n
         self._last_estimate = None
@@ -173,24 +176,29 @@ class ObserverNode(rclpy.node.Node):
             self._warn(f'joint state stamp {msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}'
                        f' is not on the {self.dt} s grid; ignored')
             return
-        last = self._last_step
-        observed = True                         # the period [t_{k-1}, t_k) was seen
-        if last is not None:
-            if k == last:                       # resent while the driver waits: same answer
+        verdict = self._gate.admit(k, time.monotonic_ns())
+        if verdict == REPEAT:                   # resent while the driver waits: same answer
+            if self._cached is not None:
                 self.pub_estimate.publish(self._cached)
-                return
-            if k < last:
-                if k != 0:
-                    self._warn(f'stale joint state of step {k} after step {last}; ignored')
-                    return
-                self.get_logger().info(f'step 0 after step {last}: new run, observer reset')
-                self.observer.reset()
-            elif k > last + 1:
-                observed = False
-                self._skipped += k - last - 1
-                self._warn(f'joint states skipped from step {last} to {k} '
-                           f'(gap of {k - last - 1} steps, {self._skipped} lost so far): '
-                           'unobserved, excluded from the estimate and from detection')
+            return
+        if verdict in (STALE, JUMP):
+            self._warn(f'{"stale" if verdict == STALE else "far-future"} joint state of step {k} '
+                       f'after step {self._gate.last}; ignored'
+                       + ('' if verdict == STALE else ' (a loop fault: not a step of this run)'))
+            return
+        if verdict == NEW_RUN:
+            self.get_logger().info('step 0: new run, observer reset')
+            self.observer.reset()
+        elif verdict == REANCHOR:
+            self.get_logger().warning(
+                f'loop fault: {self._gate.stale_limit} states older than the reference came in a '
+                f'row; the reference was not the driver\'s; following step {k} again')
+        observed = self._gate.gap == 0          # the period [t_{k-1}, t_k) was seen
+        if not observed:
+            self._skipped += self._gate.gap
+            self._warn(f'joint states skipped before step {k} (gap of {self._gate.gap} steps, '
+                       f'{self._skipped} lost so far): unobserved, excluded from the estimate and '
+                       'from detection')
         arrays = self._arrays(msg)
         if arrays is None:
             return
@@ -215,7 +223,7 @@ class ObserverNode(rclpy.node.Node):
                             **self._msg_template)
         out.header.stamp = msg.header.stamp
         self.pub_estimate.publish(out)
-        self._last_step, self._cached, self._last_estimate = k, out, est
+        self._cached, self._last_estimate = out, est
         detected = out.detected
         if detected != self._detected:
             for j in np.flatnonzero(np.array(detected) & ~np.array(self._detected)):
@@ -231,7 +239,7 @@ class ObserverNode(rclpy.node.Node):
     def _on_driver_status(self, msg):
         """A late or braked period of this run (a status of an earlier run, or one whose
         suspension would be over, is ignored)."""
-        last, settle = self._last_step, self.observer.settle_steps
+        last, settle = self._gate.last, self.observer.settle_steps
         if (msg.started and (msg.command_held or msg.brakes_engaged)
                 and (last is None or last - settle <= msg.step <= last + settle)):
             self.observer.note_loop_fault(msg.step)

@@ -1,0 +1,82 @@
+"""Which joint state a node acts on: the step gate of the controller and the observer, without ROS.
+
+A node turns a state's stamp into its step k and asks `StepGate.admit(k, now_ns)` what to do with
+it. The gate keeps the step the node last acted on (its reference) and decides:
+
+- NEXT: k follows the reference (k = last + 1, or a gap of lost states up to `window` steps in
+  realtime): act on it (`gap` says how many states were skipped);
+- REPEAT: k is the reference again (the driver resends the state it waits on): answer from cache;
+- STALE: k is older than the reference: drop it;
+- NEW_RUN: k = 0 after a run whose states stopped at least `new_run_silence` ago (a restarted
+  driver begins at step 0): reset, then act on it;
+- JUMP: k is more than `window` steps ahead of the reference: a loop fault (a forged or corrupt
+  stamp), never a new reference; drop it;
+- REANCHOR: `stale_limit` states in a row were older than the reference, none older than the one
+  before (the driver stepping on, or resending the state it waits on): the reference itself was
+  not the driver's (a forged stamp inside the window, or a
+  driver that restarted without stepping through 0); act on k as the new reference after a gap.
+
+So one forged message can cost at most `stale_limit` states (or one `new_run_silence`) and can
+never freeze the loop or reset it while the real driver runs. The first state a node sees is its
+reference, whatever its step (a node that joins a running graph).
+"""
+NEXT, REPEAT, STALE, NEW_RUN, JUMP, REANCHOR = (
+    'next', 'repeat', 'stale', 'new_run', 'jump', 'reanchor')
+
+DEFAULT_WINDOW = 500              # steps: 1 s at 500 Hz, far beyond any real gap of lost states
+DEFAULT_STALE_LIMIT = 10          # older states in a row that show the reference was wrong
+DEFAULT_NEW_RUN_SILENCE = 200_000_000   # ns (0.2 s) without states of the run before a step 0
+
+
+class StepGate:
+    """The step protocol of a node that answers (or follows) the driver's states."""
+
+    def __init__(self, window=DEFAULT_WINDOW, stale_limit=DEFAULT_STALE_LIMIT,
+                 new_run_silence_ns=DEFAULT_NEW_RUN_SILENCE):
+        if window < 1 or stale_limit < 1 or new_run_silence_ns < 0:
+            raise ValueError(f'need window >= 1, stale_limit >= 1, new_run_silence_ns >= 0; got '
+                             f'{window}, {stale_limit}, {new_run_silence_ns}')
+        self.window, self.stale_limit = int(window), int(stale_limit)
+        self.new_run_silence_ns = int(new_run_silence_ns)
+        self.reset()
+
+    def reset(self):
+        self.last = None             # the reference: the step last acted on
+        self.last_ns = None          # when a state of the reference's run last arrived
+        self.gap = 0                 # states skipped before the last NEXT or REANCHOR
+        self._stale = []             # steps of the consecutive older states
+        self.jumps = self.stale = self.reanchored = 0   # counters since reset
+
+    def admit(self, k, now_ns):
+        """What to do with the state of step k arriving at now_ns (monotonic ns)."""
+        last = self.last
+        self.gap = 0
+        if last is None:
+            return self._take(k, now_ns, NEXT)
+        if k == last:
+            self.last_ns = now_ns
+            self._stale.clear()
+            return REPEAT
+        if last < k <= last + self.window:
+            self.gap = k - last - 1
+            return self._take(k, now_ns, NEXT)
+        if k > last:
+            self.jumps += 1
+            return JUMP
+        if k == 0 and now_ns - self.last_ns >= self.new_run_silence_ns:
+            return self._take(k, now_ns, NEW_RUN)
+        stale = self._stale
+        if stale and k < stale[-1]:
+            stale.clear()            # not the driver stepping on (or waiting): just stale
+        stale.append(k)
+        self.stale += 1
+        if len(stale) >= self.stale_limit:
+            self.reanchored += 1
+            self.gap = 1             # the states between are lost to this node
+            return self._take(k, now_ns, REANCHOR)
+        return STALE
+
+    def _take(self, k, now_ns, verdict):
+        self.last, self.last_ns = k, now_ns
+        self._stale.clear()
+        return verdict
