@@ -4,8 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from ftc_core.faults import (PAPER_FAULT_PRESETS, FaultSet, FaultSpec, FaultSpecError,
-                             paper_faults)
+from ftc_core.faults import (BIAS_LIMIT_FACTOR, MAX_FAULT_TIME, PAPER_FAULT_PRESETS, FaultSet,
+                             FaultSpec, FaultSpecError, check_fault_bounds, paper_faults)
+from ftc_core.robot_model import load_robot
 
 NAMES = ('joint_1', 'joint_2', 'joint_3')
 EPS = 1e-9
@@ -151,6 +152,53 @@ def test_invalid_specs(kwargs, message):
     with pytest.raises(FaultSpecError) as info:
         FaultSpec(**args)
     assert message in str(info.value)
+
+
+TORQUE_LIMIT = load_robot().torque_limit    # 229.2, 229.2, 95 N m
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    (dict(amplitude=1e9), 'amplitude, offset: |A| + |B| = 1e+09 N m of a bias on joint_1 exceeds '
+                          '3 x its peak torque, 687.6 N m'),
+    (dict(joint=2, amplitude=200.0, offset=-100.0), '|A| + |B| = 300 N m of a bias on joint_3'),
+    (dict(amplitude=1e300), 'exceeds 3 x its peak torque'),
+    (dict(profile='sine', amplitude=1.0, frequency=250.0),
+     'frequency: 250 Hz is not below the Nyquist rate 250 Hz of the 0.002 s loop'),
+    (dict(profile='sine', amplitude=1.0, frequency=1e12), 'not below the Nyquist rate'),
+    (dict(profile='sine', amplitude=1.0, frequency=1.0, phase=7.0), 'phase: 7 rad is beyond'),
+    (dict(start=1e300), 'start: 1e+300 s after the request exceeds the maximum of 86400 s'),
+    (dict(duration=1e7), 'duration: 1e+07 s exceeds the maximum of 86400 s'),
+    (dict(profile='ramp', rise_time=1e5), 'rise_time: 100000 s exceeds the maximum'),
+])
+def test_physically_absurd_faults_are_refused(kwargs, message):
+    spec = FaultSpec(**(dict(kind='bias', joint=0, profile='constant', amplitude=1.0) | kwargs))
+    with pytest.raises(FaultSpecError) as info:
+        check_fault_bounds(spec, TORQUE_LIMIT, 0.002, NAMES)
+    assert message in str(info.value)
+
+
+def test_fault_bounds_edges_and_the_request_time():
+    def bounded(now=0.0, **kwargs):
+        spec = FaultSpec(**(dict(kind='bias', joint=1, profile='sine') | kwargs))
+        return check_fault_bounds(spec, TORQUE_LIMIT, 0.002, NAMES, now) is spec
+
+    limit = BIAS_LIMIT_FACTOR * TORQUE_LIMIT[1]
+    assert bounded(amplitude=0.5 * limit, offset=-0.5 * limit + 1e-9, frequency=249.999)
+    assert bounded(amplitude=1.0, phase=-2 * math.pi, start=MAX_FAULT_TIME, rise_time=0.0,
+                   duration=math.inf)
+    # the start is counted from the request: a graph running for two days can still inject
+    assert bounded(now=2 * MAX_FAULT_TIME, start=3 * MAX_FAULT_TIME, amplitude=1.0)
+    with pytest.raises(FaultSpecError, match='start: 86401 s after the request'):
+        bounded(now=1.0, start=MAX_FAULT_TIME + 2.0, amplitude=1.0)
+    # a slower loop has a lower Nyquist rate
+    with pytest.raises(FaultSpecError, match='below the Nyquist rate 50 Hz of the 0.01 s loop'):
+        check_fault_bounds(FaultSpec('bias', 0, profile='sine', amplitude=1.0, frequency=60.0),
+                           TORQUE_LIMIT, 0.01)
+    # kinds without a profile have only times to check; every paper schedule is within bounds
+    assert bounded(kind='total_failure', profile=None, start=5.0)
+    for name in PAPER_FAULT_PRESETS:
+        for spec in paper_faults(name):
+            check_fault_bounds(spec, TORQUE_LIMIT, 0.002, NAMES)
 
 
 def test_valid_edge_specs():

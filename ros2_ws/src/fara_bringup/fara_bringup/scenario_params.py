@@ -3,8 +3,8 @@
 The same scenario runs in the offline simulator and in the graph: the driver gets the plant's
 model error, the encoder settings, the start pose, the period and the plant sub-steps; the observer
 and the controller get the gain preset (with the scenario's ESO overrides), the law, the trajectory
-and the period; the injector gets the fault schedule (a preset name, or a YAML file written to
-`workdir` for a scenario's own list of faults).
+and the period; the injector gets the period (the bound of its faults' frequencies) and the fault schedule (a
+preset name, or a YAML file written to `workdir` for a scenario's own list of faults).
 """
 from pathlib import Path
 
@@ -37,7 +37,7 @@ def graph_parameters(scenario, controller, preset=None, workdir=None):
     return {'driver': driver, 'observer': observer,
             'controller': {'dt': scenario.dt, 'preset': gains, 'controller': controller,
                            'trajectory': scenario.trajectory},
-            'injector': {'schedule': _schedule(scenario, workdir)}}
+            'injector': {'dt': scenario.dt, 'schedule': _schedule(scenario, workdir)}}
 
 
 def _schedule(scenario, workdir):

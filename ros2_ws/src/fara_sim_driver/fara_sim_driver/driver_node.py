@@ -145,8 +145,9 @@ class DriverNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
-        for name, default, description in _PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        for name, default, description in _PARAMETERS:   # read at start only: read-only
+            self.declare_parameter(name, default, ParameterDescriptor(description=description,
+                                                                      read_only=True))
         if self.get_parameter('use_sim_time').value:
             # The driver is the clock source: it must not wait on its own /clock.
             self.set_parameters([Parameter('use_sim_time', value=False)])
@@ -524,10 +525,14 @@ class DriverNode(Node):
         try:
             drive.apply(self._held)
         except (ValueError, OverflowError) as err:
-            # The encoder cannot count a non-finite position: the plant diverged.
+            # The encoder cannot count a non-finite position: the plant diverged. The process
+            # ends with exit code 1 and this reason: a one-shot timer raises it in the executor
+            # (from the subscription callback of lockstep or the loop thread of realtime).
             self._failed = f'plant state not finite at step {drive.step_index}: {err}'
             self.get_logger().fatal(self._failed)
             self._publish_diagnostics((DiagnosticStatus.ERROR, self._failed))
+            self.create_timer(0.0, self._exit_failed,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
             return
         with self._lock:
             self._step = drive.step_index
@@ -546,6 +551,10 @@ class DriverNode(Node):
                 self.get_logger().warning(
                     f'{self._joint_names[j]} hit its position limit at step {self._step} and was '
                     'stopped there')
+
+    def _exit_failed(self):
+        """End the process (exit code 1, the reason on stderr) after the plant failed."""
+        raise SystemExit(f'{NODE_NAME}: {self._failed}')
 
     def _publish_state(self, late=False, latency=math.nan, period=0.0):
         """Publish state k: /joint_states first (the controller waits on it), then the truth,
@@ -665,6 +674,8 @@ class DriverNode(Node):
                 f'{100.0 * s["in_time_share"]:.2f} %; command latency p50/p99/max '
                 f'{s["latency_p50"] * 1e3:.3f}/{s["latency_p99"] * 1e3:.3f}/'
                 f'{s["latency_max"] * 1e3:.3f} ms')
+        if self._failed:
+            text += f'; plant stopped: {self._failed}'
         if self._mode == 'realtime':
             text += (f'; period p50/p99/max {s["period_p50"] * 1e3:.3f}/'
                      f'{s["period_p99"] * 1e3:.3f}/{s["period_max"] * 1e3:.3f} ms, jitter p99 '

@@ -67,6 +67,14 @@ _MODE = {'bias': _ADD, 'loss_of_effectiveness': _SCALE, 'total_failure': _FAIL,
          'lock_in_place': _LOCK}
 
 
+# Physical bounds of a fault (docs/core_models.md, "Physical bounds"), checked by
+# `check_fault_bounds` for the injector node and the scenario loader alike.
+BIAS_LIMIT_FACTOR = 3.0    # |A| + |B| of a bias <= this x the joint's peak torque [-]
+MAX_FAULT_TIME = 86400.0   # s: latest start after the request, longest rise time and finite
+                           # duration (one day of graph time, 43.2 million periods at 500 Hz)
+MAX_PHASE = 2.0 * math.pi  # rad: |P| of a sine, one turn either way
+
+
 class FaultSpecError(ValueError):
     """A fault specification that cannot be accepted; the message says why."""
 
@@ -224,6 +232,45 @@ class FaultSpec:
             for name in ('amplitude', 'offset') + _PROFILE_PARAMS[self.profile]:
                 d[name] = getattr(self, name)
         return d
+
+
+def check_fault_bounds(spec, torque_limit, dt, joint_names=None, now=0.0):
+    """Refuse a `FaultSpec` that is well-formed but physically absurd; returns `spec`.
+
+    The bounds (docs/core_models.md, "Physical bounds"), for actuators of peak torques
+    `torque_limit` (n,) [N m] driven by a loop of period `dt` [s], the request made at graph
+    time `now` [s]:
+
+    - bias (f_i of Eq. 4): |A| + |B| <= BIAS_LIMIT_FACTOR * torque_limit[i], which bounds every
+      value the profile takes; loss of effectiveness (rho_i of Eq. 5) stays in [-1, 1] (checked
+      by FaultSpec itself);
+    - a sine's frequency below the loop's Nyquist rate, F < 1 / (2 dt), and |P| <= 2 pi;
+    - start - now, rise_time and a finite duration <= MAX_FAULT_TIME (duration inf = permanent).
+
+    Raises FaultSpecError naming the field, its value and the bound.
+    """
+    joint = joint_names[spec.joint] if joint_names is not None else f'joint {spec.joint + 1}'
+    if spec.kind == 'bias':
+        limit = BIAS_LIMIT_FACTOR * float(torque_limit[spec.joint])
+        size = abs(spec.amplitude) + abs(spec.offset)
+        if size > limit:
+            raise FaultSpecError(
+                f'amplitude, offset: |A| + |B| = {size:g} N m of a bias on {joint} exceeds '
+                f'{BIAS_LIMIT_FACTOR:g} x its peak torque, {limit:g} N m')
+    nyquist = 0.5 / dt
+    if spec.frequency >= nyquist:
+        raise FaultSpecError(f'frequency: {spec.frequency:g} Hz is not below the Nyquist rate '
+                             f'{nyquist:g} Hz of the {dt:g} s loop')
+    if abs(spec.phase) > MAX_PHASE:
+        raise FaultSpecError(f'phase: {spec.phase:g} rad is beyond one turn (|P| <= 2 pi)')
+    for name, value in (('start', spec.start - now), ('rise_time', spec.rise_time),
+                        ('duration', spec.duration)):
+        if math.isfinite(value) and value > MAX_FAULT_TIME:
+            after = ' after the request' if name == 'start' else ''
+            raise FaultSpecError(f'{name}: {value:g} s{after} exceeds the maximum of '
+                                 f'{MAX_FAULT_TIME:g} s' + (' (a permanent fault: inf)'
+                                                            if name == 'duration' else ''))
+    return spec
 
 
 def _profile_function(spec):

@@ -49,7 +49,8 @@ import numpy as np
 import yaml
 
 from ftc_core.control_laws import LAWS
-from ftc_core.faults import PAPER_FAULT_PRESETS, FaultSpec, FaultSpecError, paper_faults
+from ftc_core.faults import (MAX_FAULT_TIME, PAPER_FAULT_PRESETS, FaultSpec, FaultSpecError,
+                             check_fault_bounds, paper_faults)
 from ftc_core.gains import EsoGains, GainError, load_preset
 from ftc_core.robot_model import ModelError, load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS
@@ -60,6 +61,7 @@ __all__ = ['Scenario', 'ScenarioError', 'EncoderSettings', 'Variant', 'load_scen
 SCENARIO_DIR = pathlib.Path(__file__).parent / 'scenarios'
 DEFAULT_DT = 0.002
 DEFAULT_DIVERGENCE_BOUND = 1.0  # rad; the trajectories move +-0.5 rad at most
+MAX_DURATION = MAX_FAULT_TIME   # s: the longest run, one day of graph time
 
 _REQUIRED = ('name', 'description', 'paper', 'duration', 'trajectory', 'gains', 'controllers')
 _OPTIONAL = ('dt', 'eso', 'encoder', 'model_error', 'faults', 'initial_state', 'substeps',
@@ -271,6 +273,8 @@ def _parse(data, source, where=''):
     description = _text(data['description'], source, 'description')
     paper = _text(data['paper'], source, 'paper')
     duration = _number(data['duration'], source, k('duration'), 0.0, low_open=True)
+    if duration > MAX_DURATION:
+        _fail(source, k('duration'), f'{duration:g} s exceeds the maximum of {MAX_DURATION:g} s')
     dt = _number(data.get('dt', DEFAULT_DT), source, k('dt'), 0.0, low_open=True)
     if round(duration / dt) < 1:
         _fail(source, k('duration'), f'{duration} s is shorter than one period dt = {dt} s')
@@ -304,6 +308,9 @@ def _parse(data, source, where=''):
         enc = _mapping(encoder, source, k('encoder'), _ENCODER_KEYS)
         encoder = EncoderSettings(ideal=False, velocity_cutoff_hz=_number(
             enc.get('velocity_cutoff_hz', 0.0), source, k('encoder.velocity_cutoff_hz'), 0.0))
+        if encoder.velocity_cutoff_hz >= 0.5 / dt:
+            _fail(source, k('encoder.velocity_cutoff_hz'), f'{encoder.velocity_cutoff_hz:g} Hz '
+                  f'is not below the Nyquist rate {0.5 / dt:g} Hz of the {dt:g} s loop')
 
     me = _mapping(data.get('model_error') or {}, source, k('model_error'), _MODEL_ERROR_KEYS)
     try:
@@ -311,15 +318,20 @@ def _parse(data, source, where=''):
     except ValueError as err:
         _fail(source, k('model_error'), str(err))
 
-    faults, faults_label = _faults(data.get('faults'), source, k('faults'))
+    faults, faults_label = _faults(data.get('faults'), source, k('faults'), dt)
 
     initial_q = initial_dq = None
     if data.get('initial_state') is not None:
         init = _mapping(data['initial_state'], source, k('initial_state'), ('q', 'dq'))
+        robot = _robot()
         if init.get('q') is not None:
-            initial_q = _vector(init['q'], source, k('initial_state.q'), len(_joint_names()))
+            initial_q = _vector(init['q'], source, k('initial_state.q'), robot.n)
+            _within(initial_q, robot.position_lower, robot.position_upper, source,
+                    k('initial_state.q'), 'rad', 'position limits')
         if init.get('dq') is not None:
-            initial_dq = _vector(init['dq'], source, k('initial_state.dq'), len(_joint_names()))
+            initial_dq = _vector(init['dq'], source, k('initial_state.dq'), robot.n)
+            _within(initial_dq, -robot.velocity_limit, robot.velocity_limit, source,
+                    k('initial_state.dq'), 'rad/s', 'velocity limits')
 
     substeps = _number(data.get('substeps', 1), source, k('substeps'), 1, integer=True)
     bound = _number(data.get('divergence_bound', DEFAULT_DIVERGENCE_BOUND), source,
@@ -352,25 +364,40 @@ def _parse(data, source, where=''):
 
 
 @functools.lru_cache(maxsize=1)
-def _joint_names():
-    return load_robot().joint_names
+def _robot():
+    return load_robot()
 
 
-def _faults(value, source, key):
-    joint_names = _joint_names()
+def _within(values, low, high, source, key, unit, what):
+    for i, (value, lo, hi) in enumerate(zip(values, low, high)):
+        if not lo <= value <= hi:
+            _fail(source, f'{key}[{i}]', f'{value:g} {unit} is outside the {what} '
+                                         f'[{lo:g}, {hi:g}] {unit} of {_robot().joint_names[i]}')
+
+
+def _faults(value, source, key, dt):
+    """The scenario's faults, each within the physical bounds of check_fault_bounds."""
+    robot = _robot()
+    joint_names = robot.joint_names
     if value is None or value == [] or value == 'none':
         return [], 'none'
     if isinstance(value, str):
         if value not in PAPER_FAULT_PRESETS:
             _fail(source, key, f'unknown fault preset {value!r}; valid: '
                                f'{", ".join(PAPER_FAULT_PRESETS)}, or a list of faults')
-        return paper_faults(value), value
-    if not isinstance(value, list):
+        specs, label = paper_faults(value), value
+    elif not isinstance(value, list):
         _fail(source, key, f'must be a fault preset name or a list of fault mappings, got {value!r}')
-    specs = []
-    for i, d in enumerate(value):
+    else:
+        specs, label = [], 'custom'
+        for i, d in enumerate(value):
+            try:
+                specs.append(FaultSpec.from_dict(d, joint_names))
+            except FaultSpecError as err:
+                _fail(source, f'{key}[{i}]', str(err))
+    for i, spec in enumerate(specs):
         try:
-            specs.append(FaultSpec.from_dict(d, joint_names))
+            check_fault_bounds(spec, robot.torque_limit, dt, joint_names)
         except FaultSpecError as err:
             _fail(source, f'{key}[{i}]', str(err))
-    return specs, 'custom'
+    return specs, label

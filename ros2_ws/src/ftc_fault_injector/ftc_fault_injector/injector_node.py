@@ -5,23 +5,27 @@ holds, active or scheduled, on the latched `/ftc/active_faults`; the driver eval
 windows. Times are graph time (the driver's /clock, use_sim_time true).
 
 - `~/inject_fault` (ftc_interfaces/InjectFault): the request is validated by the core
-  (ftc_ros_common.fault_msgs.spec_from_msg); a refused request changes nothing and answers
-  success=false, id=0 and the core's reason. A start earlier than the node's current graph time
+  (ftc_ros_common.fault_msgs.spec_from_msg) and held to the physical bounds of
+  `ftc_core.faults.check_fault_bounds` (the robot's peak torques, the loop period `dt`); a
+  refused request changes nothing and answers success=false, id=0 and the core's reason. A start earlier than the node's current graph time
   is moved to now, keeping the duration (`FaultSpec.starting_from`): a fault requested in the
   past acts from now on, for its whole duration. start = 0 therefore means "now". The request's
   `fault.id` is ignored (the node assigns ids 1, 2, ..., never reused).
 - `~/clear_faults` (ftc_interfaces/ClearFaults): one id, or all; an unknown id is refused.
 - `~/list_faults` (ftc_interfaces/ListFaults): every fault held, with its id, in id order.
 - Parameter `schedule`: faults loaded at start (a paper preset or a YAML file of fault mappings,
-  `ftc_core.faults.load_fault_schedule`), subject to the same rule for a start in the past.
+  `ftc_core.faults.load_fault_schedule`), subject to the same rule for a start in the past and
+  to the same bounds. Parameter `dt`: the loop period the bounds are held to.
 - `/diagnostics`: at 1 Hz of graph time and after every change, OK with the number of faults
   held and the ones active now (window contains the current graph time).
 """
+import math
+
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 
-from ftc_core.faults import FaultSet, FaultSpecError, load_fault_schedule
+from ftc_core.faults import FaultSet, FaultSpecError, check_fault_bounds, load_fault_schedule
 from ftc_core.robot_model import load_robot
 from ftc_interfaces.msg import ActiveFaults
 from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults
@@ -40,8 +44,15 @@ class InjectorNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
-        self._joint_names = load_robot().joint_names
+        robot = load_robot()
+        self._joint_names, self._torque_limit = robot.joint_names, robot.torque_limit
         self._faults = FaultSet(self._joint_names)
+        self._dt = self.declare_parameter('dt', 0.002, ParameterDescriptor(
+            type=ParameterType.PARAMETER_DOUBLE,
+            description='control period of the loop [s], > 0: a sine fault must stay below its '
+                        'Nyquist rate 1 / (2 dt)', read_only=True)).value
+        if not (math.isfinite(self._dt) and self._dt > 0.0):
+            raise ConfigurationError(f"parameter 'dt': must be finite and > 0 s, got {self._dt}")
 
         schedule = self.declare_parameter('schedule', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING,
@@ -55,8 +66,11 @@ class InjectorNode(Node):
         except FaultSpecError as err:
             raise ConfigurationError(f"parameter 'schedule': {err}") from None
         now = self._now()
-        for spec in specs:
-            self._faults.add(spec.starting_from(now))
+        for number, spec in enumerate(specs, start=1):
+            try:
+                self._faults.add(self._bounded(spec.starting_from(now), now))
+            except FaultSpecError as err:
+                raise ConfigurationError(f"parameter 'schedule': fault {number}: {err}") from None
 
         self._faults_pub = self.create_publisher(ActiveFaults, ACTIVE_FAULTS_TOPIC, qos.LATCHED)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
@@ -76,6 +90,10 @@ class InjectorNode(Node):
     def _now(self):
         """Current graph time [s] (0 until the first /clock message)."""
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _bounded(self, spec, now):
+        """`spec` if it is within the physical bounds (ftc_core.faults.check_fault_bounds)."""
+        return check_fault_bounds(spec, self._torque_limit, self._dt, self._joint_names, now)
 
     def _fault_msgs(self):
         return [spec_to_msg(spec, self._joint_names, fault_id)
@@ -108,14 +126,14 @@ class InjectorNode(Node):
     # --- services ----------------------------------------------------------------------------
 
     def _on_inject(self, request, response):
+        now = self._now()
         try:
             spec = spec_from_msg(request.fault, self._joint_names)
+            effective = self._bounded(spec.starting_from(now), now)
         except FaultSpecError as err:
             response.success, response.id, response.message = False, 0, str(err)
             self.get_logger().warning(f'inject_fault refused: {err}')
             return response
-        now = self._now()
-        effective = spec.starting_from(now)
         fault_id = self._faults.add(effective)
         message = f'fault {fault_id}: {effective.describe(self._joint_names)}'
         if effective is not spec:

@@ -67,7 +67,8 @@ _DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
 
 
 def _descriptor(description, kind, **extra):
-    return ParameterDescriptor(description=description, type=kind, **extra)
+    """Every parameter is read at start only: read-only, a change at run time is refused."""
+    return ParameterDescriptor(description=description, type=kind, read_only=True, **extra)
 
 
 def _endpoint_qos(profile):

@@ -20,6 +20,9 @@ composed graph). Everything below holds for both.
   the context down under a running callback, whose next publish then fails). Keeping the main
   thread in Python means a signal is handled at once whatever the executor does; if the executor
   has not come back STOP_TIMEOUT s later, the process leaves with exit code 3 instead of hanging.
+- Parameters: a node declares those it reads only at start read-only (rclpy refuses a change at
+  run time, "Trying to set a read-only parameter"); `use_sim_time`, which rclpy declares itself,
+  is fixed here at the value the launcher gave (a change at run time is refused with a reason).
 - After set-up, `gc.collect(); gc.freeze()` moves every object made so far out of the garbage
   collector's reach, which removes the 10-20 ms full-collection pauses seen in 500 Hz nodes.
 - SIGINT and SIGTERM end the process with exit code 0 after the node is destroyed, within the
@@ -34,6 +37,7 @@ import threading
 
 import rclpy
 import rclpy.logging
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -66,6 +70,23 @@ def _refuse_unknown_parameters(node):
         raise ConfigurationError(f'unknown parameter(s) {", ".join(unknown)} for node {name}')
 
 
+def _fix_use_sim_time(node):
+    """use_sim_time is set by the launcher at start; refuse a change at run time with a reason
+    (rclpy declares it writable, and switching a running node's clock would move its graph time,
+    e.g. the injector's "now"). The callback runs before rclpy's TimeSource's, which were added
+    earlier (rclpy calls the newest first)."""
+    fixed = node.get_parameter('use_sim_time').value
+
+    def refuse(params):
+        for param in params:
+            if param.name == 'use_sim_time' and param.value != fixed:
+                return SetParametersResult(
+                    successful=False, reason=f'use_sim_time is fixed at {fixed} by the launcher '
+                    'at start; restart the node to change it')
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(refuse)
+
+
 def run(node_class, args=None, name=None):
     """Run `node_class()` in this process until SIGINT/SIGTERM; exit 2 on a configuration error."""
     run_nodes([(name or node_class.__name__, node_class, {})], args, prog=name)
@@ -91,6 +112,7 @@ def run_nodes(nodes, args=None, prog=None):
         try:
             node = node_class(**node_kwargs)
             _refuse_unknown_parameters(node)
+            _fix_use_sim_time(node)
         except (ConfigurationError, ParameterException, ValueError, RCLError) as err:
             # RCLError: the node's own cli_args (composed) could not be parsed.
             what = 'invalid ROS arguments or parameter file' if isinstance(err, RCLError) \
