@@ -401,8 +401,8 @@ class Graph:
         written and on disk. Returns the Recording (counts per topic)."""
         client = self._flush_client
         if client is None:
-            client = self._flush_client = self.probe.create_client(FlushRecording,
-                                                                   RECORDER_FLUSH)
+            client = self._flush_client = self.probe.create_client(
+                FlushRecording, RECORDER_FLUSH, qos_profile=qos.SERVICES)
         if not client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f'service {RECORDER_FLUSH} not available within {timeout} s')
         done = threading.Event()
@@ -536,7 +536,7 @@ class Graph:
     def call_service(self, srv_type, name, request, timeout=10.0):
         """Call a service of the graph and return its response; TimeoutError if it does not
         answer (or is not available) within `timeout` s."""
-        client = self.probe.create_client(srv_type, name)
+        client = self.probe.create_client(srv_type, name, qos_profile=qos.SERVICES)
         try:
             if not client.wait_for_service(timeout_sec=timeout):
                 raise TimeoutError(f'service {name} not available within {timeout} s')

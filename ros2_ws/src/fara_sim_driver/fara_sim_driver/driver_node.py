@@ -291,7 +291,7 @@ class DriverNode(Node):
         self.create_subscription(JointState, '/joint_torque_command', self._on_command,
                                  qos.CONTROL)
         self.create_subscription(ActiveFaults, '/ftc/active_faults', self._on_faults, qos.LATCHED)
-        self.create_service(Trigger, '~/start', self._on_start)
+        self.create_service(Trigger, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
         self._loop_thread = None

@@ -157,7 +157,8 @@ class ControllerNode(rclpy.node.Node):
         self.create_subscription(FaultEstimate, '/ftc/fault_estimate', self._on_estimate,
                                  qos.CONTROL)
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL)
-        self.create_service(SetController, '~/set_controller', self._on_set_controller)
+        self.create_service(SetController, '~/set_controller', self._on_set_controller,
+                            qos_profile=qos.SERVICES)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.wait_for_estimate:
             # A steady timer checks the age of the wait, which a newer state does not restart: a

@@ -73,6 +73,8 @@ BIAS_LIMIT_FACTOR = 3.0    # |A| + |B| of a bias <= this x the joint's peak torq
 MAX_FAULT_TIME = 86400.0   # s: latest start after the request, longest rise time and finite
                            # duration (one day of graph time, 43.2 million periods at 500 Hz)
 MAX_PHASE = 2.0 * math.pi  # rad: |P| of a sine, one turn either way
+MAX_FAULTS = 100           # faults a FaultSet holds at most (the plant evaluates every one at
+                           # every RK4 stage; the paper's schedules hold 2-4)
 
 
 class FaultSpecError(ValueError):
@@ -322,12 +324,15 @@ class FaultSet:
 
     def add(self, spec):
         """Add a validated `FaultSpec`; returns its integer id (1, 2, ...; never reused).
-        A refused spec changes nothing."""
+        A refused spec (unknown joint, MAX_FAULTS held already) changes nothing."""
         if not isinstance(spec, FaultSpec):
             raise FaultSpecError(f'expected a FaultSpec, got {type(spec).__name__}')
         if spec.joint >= self.n:
             valid = ', '.join(f'{i} ({name})' for i, name in enumerate(self.joint_names))
             raise FaultSpecError(f'unknown joint index {spec.joint}; valid joints: {valid}')
+        if len(self._specs) >= MAX_FAULTS:
+            raise FaultSpecError(f'the set already holds {len(self._specs)} faults, the maximum; '
+                                 'clear some first')
         fault_id = self._next_id
         self._next_id += 1
         self._specs[fault_id] = spec

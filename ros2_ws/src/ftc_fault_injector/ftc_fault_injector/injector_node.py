@@ -75,9 +75,12 @@ class InjectorNode(Node):
         self._faults_pub = self.create_publisher(ActiveFaults, ACTIVE_FAULTS_TOPIC, qos.LATCHED)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                qos.DIAGNOSTICS)
-        self.create_service(InjectFault, '~/inject_fault', self._on_inject)
-        self.create_service(ClearFaults, '~/clear_faults', self._on_clear)
-        self.create_service(ListFaults, '~/list_faults', self._on_list)
+        self.create_service(InjectFault, '~/inject_fault', self._on_inject,
+                            qos_profile=qos.SERVICES)
+        self.create_service(ClearFaults, '~/clear_faults', self._on_clear,
+                            qos_profile=qos.SERVICES)
+        self.create_service(ListFaults, '~/list_faults', self._on_list,
+                            qos_profile=qos.SERVICES)
         # The node's clock is graph time (use_sim_time): the timer runs on /clock.
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self._publish_change()
@@ -130,11 +133,11 @@ class InjectorNode(Node):
         try:
             spec = spec_from_msg(request.fault, self._joint_names)
             effective = self._bounded(spec.starting_from(now), now)
+            fault_id = self._faults.add(effective)
         except FaultSpecError as err:
             response.success, response.id, response.message = False, 0, str(err)
-            self.get_logger().warning(f'inject_fault refused: {err}')
+            self.get_logger().warning(f'inject_fault refused: {err}', throttle_duration_sec=1.0)
             return response
-        fault_id = self._faults.add(effective)
         message = f'fault {fault_id}: {effective.describe(self._joint_names)}'
         if effective is not spec:
             message += f' (requested start {spec.start:g} s was before now, {now:g} s)'

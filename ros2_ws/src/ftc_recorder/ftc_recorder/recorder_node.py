@@ -206,7 +206,8 @@ class RecorderNode(Node):
         self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
                                              clock=self._steady)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
-        self._flush_service = self.create_service(FlushRecording, '~/flush', self._on_flush)
+        self._flush_service = self.create_service(FlushRecording, '~/flush', self._on_flush,
+                                                  qos_profile=qos.SERVICES)
         self.get_logger().info(f'recording to {self._writer.path} (preset {p["storage_preset"]}, '
                                f'chunks closed every {p["chunk_interval"]} s)')
         self._poll()

@@ -11,6 +11,12 @@
 - CLOCK: /clock as rclpy's time source subscribes to it (best effort, depth 1); a publisher
   offering reliable is compatible with it.
 - DIAGNOSTICS: /diagnostics as the ROS diagnostics tools use it (reliable, depth 10).
+- SERVICES: every service of the graph and every client of the project's tools. Reliable and
+  keep-all, so that a burst of requests (or of their replies) waits in the queues instead of
+  overwriting itself: rclpy's default (keep-last 10) answered 30-46 of 1,000 concurrent
+  InjectFault requests and lost replies of requests it had carried out. A client with the
+  default depth can still lose replies on its own side; the graph's clients (fara_bringup) use
+  this profile.
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -26,3 +32,6 @@ CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+SERVICES = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)

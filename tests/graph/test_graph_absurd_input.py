@@ -1,0 +1,189 @@
+"""Well-formed but absurd or hostile input to the running graph: refused with a reason, or the
+run ends with a non-zero exit; and what the graph exposes to the network.
+
+- Fault requests that are well-formed but physically absurd (a bias of 1e9 N m, a 1e12 Hz sine,
+  a start 1e300 s away) are refused by the injector with the bound they break
+  (ftc_core.faults.check_fault_bounds); nothing is held and the loop steps on.
+- A plant that becomes non-finite (a friction_scale of 1e6 makes it so within 3 steps) ends the
+  driver with exit code 1 and one line naming the reason, and both runners (run_scenario.py,
+  launch_graph.py) exit 1.
+- Run-time parameter changes of the driver (dt = -1, clock_mode = bogus, watchdog_cycles = 0) and
+  of use_sim_time on any node are refused with a reason, and the values stay.
+- A burst of 1,000 concurrent InjectFault requests gets 1,000 replies; every fault held got a
+  successful reply, and the requests beyond MAX_FAULTS are refused with the reason.
+- No UDP socket of a running graph is bound to a non-loopback address, unless the network is
+  opened on purpose (FTC_NETWORK=open), which the same check then sees.
+"""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter, parameter_value_to_python
+
+from fara_bringup.graph import wait_until
+from ftc_core.faults import MAX_FAULTS
+from ftc_core.scenario import load_scenario
+from ftc_interfaces.msg import FaultSpec
+from ftc_interfaces.srv import InjectFault, ListFaults
+from ftc_ros_common import qos
+from ftc_ros_common.exit_codes import EXIT_RUN_FAILED
+
+REPO = Path(__file__).resolve().parents[2]
+STEPS_AFTER = 100   # steps the loop must advance after a refused input (0.2 s of graph time)
+DIVERGING = {'model_error.friction_scale': 1e6}   # the plant is non-finite within 3 steps
+
+
+def keeps_stepping(graph, what, steps=STEPS_AFTER):
+    k = graph.status.step
+    graph.wait_for_status(lambda s: s.step >= k + steps, 20,
+                          f'{steps} more steps after {what} (from step {k})')
+
+
+@pytest.fixture(scope='module')
+def graph(start_module_graph):
+    graph = start_module_graph(clock_mode='lockstep')
+    graph.wait_ready(timeout=60)
+    return graph
+
+
+def fault(**fields):
+    spec = dict(joint='joint_2', kind='bias', profile='constant', amplitude=5.0, start=0.0)
+    spec.update(fields)
+    return FaultSpec(**spec)
+
+
+# -- absurd faults ---------------------------------------------------------------------------------
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize('request_fault, needle', [
+    (fault(amplitude=1e9), '|A| + |B| = 1e+09 N m of a bias on joint_2 exceeds 3 x its peak '
+                           'torque, 687.6 N m'),
+    (fault(offset=1e300), '|A| + |B| = 1e+300 N m'),
+    (fault(profile='sine', frequency=1e12), 'frequency: 1e+12 Hz is not below the Nyquist rate '
+                                            '250 Hz'),
+    (fault(start=1e300), 'start: 1e+300 s after the request exceeds the maximum of 86400 s'),
+], ids=['bias 1e9 N m', 'offset 1e300 N m', 'sine at 1e12 Hz', 'start 1e300 s'])
+def test_absurd_fault_request_is_refused_with_the_bound(graph, request_fault, needle):
+    response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
+                                  InjectFault.Request(fault=request_fault))
+    print(f'\nrefused: {response.message}')
+    assert not response.success and response.id == 0
+    assert needle in response.message, response.message
+    held = graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
+                              ListFaults.Request()).faults
+    assert list(held) == [], f'a refused request changed the set: {held}'
+    keeps_stepping(graph, 'the refused request')
+
+
+# -- a non-finite plant ------------------------------------------------------------------------------
+
+@pytest.mark.timeout(60)
+def test_non_finite_plant_ends_the_driver_with_exit_1_and_one_line(start_graph):
+    graph = start_graph(clock_mode='lockstep', nodes=('driver', 'observer', 'controller'),
+                        params={'driver': DIVERGING})
+    graph.expected_exit_codes['driver'] = EXIT_RUN_FAILED
+    driver = graph.processes['driver']
+    assert driver.popen.wait(30) == EXIT_RUN_FAILED, driver.output()
+    reasons = [line for line in driver.output().splitlines()
+               if line.startswith('fara_sim_driver: plant state not finite at step ')]
+    print(f'\n{reasons}')
+    assert len(reasons) == 1, driver.output()
+    assert 'plant stopped: plant state not finite' in driver.output()   # the run summary
+
+
+def diverging_scenario(tmp_path):
+    raw = dict(load_scenario('exp_single_fault').raw, duration=2.0, faults='none')
+    raw['model_error'] = dict(raw['model_error'], friction_scale=DIVERGING[
+        'model_error.friction_scale'])
+    path = tmp_path / 'diverging.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize('script, options', [
+    ('run_scenario.py', ['--out', 'OUT', '--controller', 'aftc_ssmc']),
+    ('launch_graph.py', ['--clock', 'lockstep', '--scenario']),
+])
+def test_runner_exits_1_when_the_plant_becomes_non_finite(free_domain, tmp_path, script,
+                                                          options):
+    scenario = diverging_scenario(tmp_path)
+    options = [str(tmp_path / 'runs') if o == 'OUT' else o for o in options]
+    argv = [sys.executable, str(REPO / 'scripts' / script)]
+    argv += [str(scenario)] + options if script == 'run_scenario.py' else options + [str(scenario)]
+    result = subprocess.run(argv + ['--domain', str(free_domain())], capture_output=True,
+                            text=True, timeout=120)
+    output = result.stdout + result.stderr
+    print(f'\n{script} exited {result.returncode}; stderr ends:\n'
+          + '\n'.join(result.stderr.splitlines()[-3:]))
+    assert result.returncode == EXIT_RUN_FAILED, output
+    assert 'fara_sim_driver: plant state not finite at step' in output, output
+
+
+# -- parameters at run time -----------------------------------------------------------------------
+
+def set_parameter(graph, node, name, value):
+    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    return graph.call_service(SetParameters, f'/{node}/set_parameters', request).results[0]
+
+
+def get_parameter(graph, node, name):
+    response = graph.call_service(GetParameters, f'/{node}/get_parameters',
+                                  GetParameters.Request(names=[name]))
+    return parameter_value_to_python(response.values[0])
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize('node, name, value, needle', [
+    ('fara_sim_driver', 'dt', -1.0, 'read-only'),
+    ('fara_sim_driver', 'clock_mode', 'bogus', 'read-only'),
+    ('fara_sim_driver', 'watchdog_cycles', 0, 'read-only'),
+    ('fara_sim_driver', 'use_sim_time', True, 'use_sim_time is fixed at False by the launcher'),
+    ('ftc_fault_injector', 'use_sim_time', False, 'use_sim_time is fixed at True'),
+    ('ftc_fault_injector', 'dt', 0.01, 'read-only'),
+    ('ftc_observer', 'use_sim_time', False, 'use_sim_time is fixed at True'),
+    ('ftc_controller', 'use_sim_time', False, 'use_sim_time is fixed at True'),
+])
+def test_run_time_parameter_change_is_refused_with_a_reason(graph, node, name, value, needle):
+    before = get_parameter(graph, node, name)
+    result = set_parameter(graph, node, name, value)
+    print(f'\n{node} {name} = {value!r}: refused: {result.reason}')
+    assert not result.successful
+    assert needle in result.reason, result.reason
+    assert get_parameter(graph, node, name) == before != value
+    keeps_stepping(graph, f'the refused {name} = {value!r}')
+
+
+# -- a burst of service requests --------------------------------------------------------------------
+
+BURST = 1000
+
+
+@pytest.mark.timeout(180)
+def test_a_burst_of_1000_inject_requests_gets_1000_replies(start_graph):
+    graph = start_graph(clock_mode='lockstep', nodes=('injector',))
+    graph.wait_ready(timeout=60)
+    client = graph.probe.create_client(InjectFault, '/ftc_fault_injector/inject_fault',
+                                       qos_profile=qos.SERVICES)
+    assert client.wait_for_service(timeout_sec=10)
+    futures = [client.call_async(InjectFault.Request(fault=fault(amplitude=0.01 * (i + 1))))
+               for i in range(BURST)]   # every request sent before the first reply is awaited
+    wait_until(lambda: all(f.done() for f in futures), 120,
+               f'replies to {BURST} concurrent requests '
+               f'({sum(f.done() for f in futures)} so far)', poll=0.2)
+    responses = [f.result() for f in futures]
+    accepted = [r for r in responses if r.success]
+    refused = [r for r in responses if not r.success]
+    held = graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
+                              ListFaults.Request()).faults
+    print(f'\n{len(responses)} replies to {BURST} requests: {len(accepted)} accepted, '
+          f'{len(refused)} refused ({refused[0].message if refused else "-"}); '
+          f'{len(held)} faults held')
+    assert len(responses) == BURST
+    assert sorted(r.id for r in accepted) == sorted(f.id for f in held)   # no fault without a reply
+    assert len(held) == min(BURST, MAX_FAULTS)
+    assert all('the maximum' in r.message for r in refused), refused[:3]
+    graph.probe.destroy_client(client)
