@@ -14,6 +14,9 @@ run ends with a non-zero exit; and what the graph exposes to the network.
 - No UDP socket of a running graph is bound to a non-loopback address, unless the network is
   opened on purpose (FTC_NETWORK=open), which the same check then sees.
 """
+import ipaddress
+import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -187,3 +190,53 @@ def test_a_burst_of_1000_inject_requests_gets_1000_replies(start_graph):
     assert len(held) == min(BURST, MAX_FAULTS)
     assert all('the maximum' in r.message for r in refused), refused[:3]
     graph.probe.destroy_client(client)
+
+
+# -- network exposure ---------------------------------------------------------------------------------
+
+def udp_sockets(pid):
+    """(address, port) of every UDP socket (IPv4 and IPv6) the process `pid` holds, from
+    /proc/<pid>/net/udp{,6} and the socket inodes of /proc/<pid>/fd."""
+    inodes = set()
+    for fd in Path(f'/proc/{pid}/fd').iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue                     # closed meanwhile
+        if target.startswith('socket:['):
+            inodes.add(target[len('socket:['):-1])
+    sockets = []
+    for table, family in (('udp', socket.AF_INET), ('udp6', socket.AF_INET6)):
+        lines = Path(f'/proc/{pid}/net/{table}').read_text().splitlines()[1:]
+        for line in lines:
+            fields = line.split()
+            if fields[9] not in inodes:
+                continue
+            address, port = fields[1].split(':')
+            packed = bytes.fromhex(address)
+            # the kernel prints each 32-bit word of the address in host (little-endian) order
+            packed = b''.join(packed[i:i + 4][::-1] for i in range(0, len(packed), 4))
+            sockets.append((socket.inet_ntop(family, packed), int(port, 16)))
+    return sockets
+
+
+def loopback(address):
+    return ipaddress.ip_address(address).is_loopback
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize('network', ['default', 'open'])
+def test_graph_sockets_are_bound_to_loopback_unless_opened(start_graph, network):
+    env = {'FTC_NETWORK': 'open'} if network == 'open' else {}
+    graph = start_graph(clock_mode='lockstep', env=env)
+    graph.wait_ready(timeout=60)
+    bound = {key: udp_sockets(process.pid) for key, process in graph.processes.items()}
+    outside = {key: [s for s in sockets if not loopback(s[0])] for key, sockets in bound.items()}
+    print(f'\n{network}: ' + '; '.join(f'{key} {len(bound[key])} UDP sockets, '
+                                         f'{len(outside[key])} beyond loopback {outside[key][:3]}'
+                                         for key in bound))
+    assert all(bound.values()), f'a node holds no UDP socket: {bound}'
+    if network == 'default':
+        assert not any(outside.values()), f'sockets bound beyond loopback: {outside}'
+    else:
+        assert all(outside.values()), f'FTC_NETWORK=open left a node on loopback: {bound}'

@@ -33,7 +33,7 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from fara_bringup.domain import graph_environment, reserve_domain
+from fara_bringup.domain import apply_network, graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, stop_all
 from diagnostic_msgs.msg import DiagnosticArray
 from ftc_interfaces.msg import DriverStatus
@@ -240,7 +240,10 @@ class Graph:
 
     def start(self):
         self.domain = reserve_domain(self.config.domain_id)
-        self._env = dict(graph_environment(self.domain.id), **self.config.env)
+        self._env = graph_environment(self.domain.id, dict(os.environ, **self.config.env))
+        # The probe is a participant of this process: on loopback as well (Fast DDS reads the
+        # profile when this process creates its first participant).
+        apply_network(os.environ, dict(os.environ, **self.config.env))
         self._start_probe()
         if self.config.composed:
             self._start_process(COMPOSED_KEY, self.composed_command())
