@@ -31,6 +31,9 @@ $(STAMPS)/interfaces: $(STAMPS)/deps $(INTERFACE_FILES) scripts/setup/build_inte
 $(STAMPS)/packages: $(STAMPS)/interfaces $(PACKAGE_FILES) Makefile
 	$(VPY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 	  $(foreach p,$(PY_PACKAGES),-e ros2_ws/src/$(p))
+	@# ament_python puts console scripts in lib/<package>/ (for ros2 run); the user-facing one
+	@# goes on the venv's PATH as well.
+	ln -sf ../lib/ftc_recorder/ftc_bag_recover $(VENV)/bin/ftc_bag_recover
 	@$(VPY) -c 'import rclpy, pinocchio, fara_sim_driver, ftc_core, ftc_interfaces.msg' \
 	  && echo 'make setup: .venv ready (rclpy, pinocchio, ftc_interfaces and the project packages import)'
 	@touch $@

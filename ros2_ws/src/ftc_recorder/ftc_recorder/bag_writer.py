@@ -719,26 +719,83 @@ def _has_footer(data):
         and data[-(8 + 29):-(8 + 20)][:1] == bytes([Opcode.FOOTER])
 
 
+def _summary_intact(data):
+    """True if the footer's summary CRC matches the summary section (a complete file)."""
+    footer = Footer.read(ReadDataStream(io.BytesIO(data[-(8 + 20):-8])))
+    if footer.summary_start == 0:
+        return footer.summary_crc == 0 or footer.summary_crc == zlib.crc32(b'')
+    if not len(MCAP_MAGIC) < footer.summary_start <= len(data) - (8 + 29):
+        return False
+    crc = zlib.crc32(data[footer.summary_start:-(8 + 29)])
+    crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, footer.summary_start,
+                                 footer.summary_offset_start), crc)
+    return footer.summary_crc == 0 or crc == footer.summary_crc
+
+
+@dataclass
+class Damage:
+    """One record of the file that failed verification and was skipped."""
+    offset: int               # byte offset of the record in the file
+    length: int               # bytes of the record
+    what: str                 # 'chunk', 'schema', ... (the record's kind)
+    reason: str               # why it failed (checksum mismatch, cannot be parsed)
+    messages: int             # messages it held, from its message indexes (0 when unknown)
+
+    def describe(self):
+        lost = f', {self.messages} messages lost' if self.messages else ''
+        return f'{self.what} at byte {self.offset} ({self.length} bytes): {self.reason}{lost}'
+
+
 @dataclass
 class RecoveryReport:
     path: Path
-    complete: bool            # the file already had its footer: only metadata.yaml rewritten
-    messages: int
-    chunks: int
-    dropped_bytes: int        # bytes after the last complete chunk (lost)
+    complete: bool            # the file was whole and verified: kept, only metadata.yaml rewritten
+    messages: int             # messages in the bag now (counted from the records kept)
+    chunks: int               # chunks kept (their CRC verified)
+    dropped_bytes: int        # bytes after the last complete record (an unfinished chunk: lost)
     topics: dict              # topic -> message count
+    damaged: list = field(default_factory=list)   # Damage of every record skipped
+    claimed: int | None = None    # message_count metadata.yaml held before, None if unreadable
+    orphaned: int = 0         # messages dropped: their channel or schema was in a damaged record
+
+    @property
+    def lost(self):
+        """True if anything of the recording was lost: a damaged record, messages without
+        their channel, or an unfinished end."""
+        return bool(self.damaged) or self.orphaned > 0 or self.dropped_bytes > 0
+
+
+def _claimed_count(directory):
+    try:
+        info = yaml.safe_load((directory / 'metadata.yaml').read_text())
+        return int(info['rosbag2_bagfile_information']['message_count'])
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        return None
+
+
+_RECORD_KINDS = {Opcode.HEADER: ('header', Header), Opcode.CHUNK: ('chunk', Chunk),
+                 Opcode.SCHEMA: ('schema', Schema), Opcode.CHANNEL: ('channel', Channel),
+                 Opcode.MESSAGE: ('message', Message), Opcode.METADATA: ('metadata', Metadata),
+                 Opcode.MESSAGE_INDEX: ('message index', MessageIndex)}
+# Records of the data section that carry nothing to keep (rebuilt on rewrite).
+_SKIPPED = (Opcode.ATTACHMENT, Opcode.MESSAGE_INDEX)
 
 
 def recover(path, storage_preset=None):
-    """Make a bag that a killed recorder left behind readable again; returns a RecoveryReport.
+    """Verify a bag and make it readable again; returns a RecoveryReport.
 
-    `path` is the bag directory (or its .mcap file); `storage_preset` of the rewritten file
-    defaults to the original's compression. Every complete record of the MCAP file is
-    kept: the schemas, channels, messages of every chunk that was closed (CRC checked) and the
-    metadata records (`ftc_run`, ...); an unfinished chunk at the end is dropped. The file is
-    rewritten with its summary, footer and `rosbag2` record, and `metadata.yaml` is rebuilt with
-    the message counts, so that rosbag2, rosbags and the mcap library read the folder. A file
-    that is already complete is left as it is and only `metadata.yaml` is rebuilt (a reindex).
+    `path` is the bag directory (or its .mcap file); `storage_preset` of a rewritten file
+    defaults to the original's compression. Every record of the MCAP file's data section is
+    verified: each chunk's CRC (and its decompression), every other record by parsing it; a
+    record that fails is reported (`damaged`, with the messages its message indexes say it
+    held) and skipped, and the records after it are kept. An unfinished record at the end (a
+    killed recorder's open chunk) is dropped (`dropped_bytes`). Kept: the schemas, channels,
+    messages of every verified chunk and the metadata records (`ftc_run`, ...); the summary's
+    copies of the schemas and channels stand in for those of a damaged chunk, and a message
+    whose channel is lost all the same is dropped and counted (`orphaned`). A file that is
+    complete (footer, summary CRC) and verifies throughout is left as it is; otherwise it is
+    rewritten with its summary, footer and `rosbag2` record. `metadata.yaml` is always rebuilt
+    with the counts of what is really in the file. `report.lost` says whether anything was lost.
     """
     path = Path(path)
     directory = path.parent if path.suffix == '.mcap' else path
@@ -752,6 +809,7 @@ def recover(path, storage_preset=None):
     data = mcap_file.read_bytes()
     if not data.startswith(MCAP_MAGIC):
         raise BagError(f'{mcap_file}: not an MCAP file (bad magic)')
+    claimed = _claimed_count(directory)
     complete = _has_footer(data)
 
     schemas, channels, metadata, messages = {}, {}, [], []
@@ -759,6 +817,7 @@ def recover(path, storage_preset=None):
     valid_end = len(MCAP_MAGIC)
     chunks = 0
     compressed = False
+    damaged = []
 
     def take(record):
         if isinstance(record, Schema):
@@ -768,32 +827,55 @@ def recover(path, storage_preset=None):
         elif isinstance(record, Message):
             messages.append(record)
 
+    reached_end = False        # the data section's end (DataEnd) was reached
+    after_damaged_chunk = None  # the Damage of the chunk whose message indexes follow
     for offset, opcode, body in _records(data):
+        if reached_end:
+            # The summary repeats the schemas and channels: they stand in for those of a
+            # damaged chunk (a damaged summary only makes the file be rewritten).
+            if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                try:
+                    record = _parse(body, _RECORD_KINDS[opcode][1])
+                except (McapError, struct.error, ValueError, UnicodeDecodeError, EOFError):
+                    continue
+                (schemas if opcode == Opcode.SCHEMA else channels).setdefault(record.id, record)
+            continue
+        valid_end = offset + 9 + len(body)
+        if opcode in (Opcode.DATA_END, Opcode.FOOTER):
+            reached_end = True
+            continue
+        if opcode != Opcode.MESSAGE_INDEX:
+            after_damaged_chunk = None
+        what, cls = _RECORD_KINDS.get(opcode, (f'record of opcode 0x{opcode:02x}', None))
         try:
+            if cls is None:
+                if opcode not in _SKIPPED:
+                    raise McapError('unknown record opcode')
+                continue
+            record = _parse(body, cls)
             if opcode == Opcode.HEADER:
-                library = _parse(body, Header).library
+                library = record.library
             elif opcode == Opcode.CHUNK:
-                chunk = _parse(body, Chunk)
-                for record in breakup_chunk(chunk, validate_crc=True):
-                    take(record)
+                kept = breakup_chunk(record, validate_crc=True)
+                for item in kept:
+                    take(item)
                 chunks += 1
-                compressed = compressed or chunk.compression == 'zstd'
-            elif opcode == Opcode.SCHEMA:
-                take(_parse(body, Schema))
-            elif opcode == Opcode.CHANNEL:
-                take(_parse(body, Channel))
-            elif opcode == Opcode.MESSAGE:
-                take(_parse(body, Message))
+                compressed = compressed or record.compression == 'zstd'
             elif opcode == Opcode.METADATA:
-                record = _parse(body, Metadata)
                 if record.name != ROSBAG2_RECORD:
                     metadata.append(record)
-            elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
-                valid_end = offset + 9 + len(body)
-                break
-        except (McapError, struct.error, ValueError, UnicodeDecodeError):
-            break  # a damaged record: everything before it is kept
-        valid_end = offset + 9 + len(body)
+            elif opcode == Opcode.MESSAGE_INDEX:
+                if after_damaged_chunk is not None:   # what the damaged chunk held
+                    after_damaged_chunk.messages += len(record.records)
+            else:
+                take(record)
+        except (McapError, struct.error, ValueError, UnicodeDecodeError, EOFError,
+                IndexError, KeyError) as err:
+            reason = 'checksum mismatch' if 'crc' in str(err).lower() else \
+                f'cannot be parsed ({type(err).__name__}: {str(err).strip() or "-"})'
+            damaged.append(Damage(offset, len(body), what, reason, 0))
+            if opcode == Opcode.CHUNK:
+                after_damaged_chunk = damaged[-1]
 
     # Rebuild through BagWriter so that the result is exactly what a clean close writes.
     topics = {}
@@ -828,26 +910,29 @@ def recover(path, storage_preset=None):
                                     type_hash=channel.metadata.get('topic_type_hash', ''),
                                     definition=schema.data.decode(),
                                     serialization_format=channel.message_encoding)
+    orphaned = 0    # messages whose channel or schema was in a damaged record: lost
     for message in messages:
         if message.channel_id in ids:
             writer.write(ids[message.channel_id], message.log_time, message.data,
                          message.publish_time, message.sequence)
+        else:
+            orphaned += 1
     for record in metadata:
         if record.name == RUN_RECORD:
             writer.custom_data = dict(record.metadata)
     writer.close()
-    if complete:
-        # The file was whole: keep it byte for byte, take only the rebuilt metadata.yaml.
-        os.replace(tmp_dir / 'metadata.yaml', directory / 'metadata.yaml')
-    else:
+    intact = complete and not damaged and not orphaned and _summary_intact(data)
+    if not intact:
         os.replace(writer.mcap_path, mcap_file)
-        os.replace(tmp_dir / 'metadata.yaml', directory / 'metadata.yaml')
+    # (a whole, verified file is kept byte for byte; only the rebuilt metadata.yaml is taken)
+    os.replace(tmp_dir / 'metadata.yaml', directory / 'metadata.yaml')
     shutil.rmtree(tmp_dir, ignore_errors=True)
     if writer.relative_file != mcap_file.name:
         raise BagError('internal: recovered file name mismatch')
-    return RecoveryReport(mcap_file, complete, writer.message_count, chunks,
-                          len(data) - valid_end,
-                          {t.name: t.count for t in writer.topics.values()})
+    return RecoveryReport(mcap_file, intact, writer.message_count, chunks,
+                          0 if reached_end else len(data) - valid_end,
+                          {t.name: t.count for t in writer.topics.values()}, damaged, claimed,
+                          orphaned)
 
 
 def host_facts():
@@ -856,22 +941,37 @@ def host_facts():
 
 
 def main(argv=None):
-    """`python -m ftc_recorder.bag_writer recover <bag>`: rebuild a bag left by a killed
-    recorder (also installed as the console script `ftc_bag_recover`)."""
+    """`ftc_bag_recover BAG` (or `python -m ftc_recorder.bag_writer BAG`): verify a bag and make
+    it readable again (a bag left by a killed recorder, or a damaged one); exit 0 if nothing was
+    lost, 1 if something was (a damaged chunk skipped, an unfinished end dropped), 2 if the bag
+    cannot be read at all."""
     import argparse
-    parser = argparse.ArgumentParser(description=main.__doc__.split('\n')[0])
-    parser.add_argument('command', choices=['recover'])
+    from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE
+    parser = argparse.ArgumentParser(prog='ftc_bag_recover',
+                                     description=main.__doc__.split('\n')[0].split(': ', 1)[1])
     parser.add_argument('bag', help='bag directory or its .mcap file')
     args = parser.parse_args(argv)
     try:
         report = recover(args.bag)
     except (BagError, OSError) as err:
         print(f'ftc_bag_recover: {err}', file=sys.stderr)
-        return 1
-    state = 'was complete (metadata.yaml rebuilt)' if report.complete else 'recovered'
-    print(f'{report.path}: {state}: {report.messages} messages in {len(report.topics)} topics, '
-          f'{report.chunks} chunks, {report.dropped_bytes} bytes dropped')
-    return 0
+        return EXIT_USAGE
+    for damage in report.damaged:
+        print(f'ftc_bag_recover: {report.path}: {damage.describe()}; skipped', file=sys.stderr)
+    if report.orphaned:
+        print(f'ftc_bag_recover: {report.path}: {report.orphaned} messages dropped: their '
+              'channel or schema was in a damaged record', file=sys.stderr)
+    if report.dropped_bytes:
+        print(f'ftc_bag_recover: {report.path}: {report.dropped_bytes} bytes of an unfinished '
+              'record at the end dropped', file=sys.stderr)
+    state = ('complete and verified (metadata.yaml rebuilt)' if report.complete else
+             'recovered with losses' if report.lost else 'rewritten (nothing lost)')
+    claimed = '' if report.claimed in (None, report.messages) else \
+        f' (metadata.yaml claimed {report.claimed})'
+    print(f'{report.path}: {state}: {report.messages} messages{claimed} in '
+          f'{len(report.topics)} topics, {report.chunks} chunks kept, {len(report.damaged)} '
+          f'damaged record(s) skipped, {report.dropped_bytes} bytes dropped')
+    return EXIT_RUN_FAILED if report.lost else EXIT_OK
 
 
 if __name__ == '__main__':
