@@ -10,8 +10,8 @@ A bag is a directory `<name>/` holding `metadata.yaml` and `<name>_0.mcap`:
 - Chunks are closed by size (`chunk_size`) and by time: at least once every `chunk_interval`
   seconds of wall time (`write` checks it, and the caller's timer calls `tick` when no message
   comes), and the file is flushed to the OS at each close, so a process killed with SIGKILL
-  leaves every closed chunk on disk. `recover(path)` then rebuilds a complete file (summary,
-  footer, `rosbag2` record) and `metadata.yaml` from it.
+  leaves every closed chunk on disk. `recover(path)` then verifies it (chunk CRCs) and rebuilds
+  a complete file (summary, footer, `rosbag2` record) and `metadata.yaml` from what it holds.
 - On `close()`: the `rosbag2` metadata record (key `serialized_metadata`, the bag's metadata as
   YAML, as rosbag2's MCAP plugin writes it in `update_metadata`), the MCAP summary (schemas,
   channels, statistics, chunk and metadata indexes, summary offsets), the footer, and

@@ -34,7 +34,7 @@ matter: `Graph.flush_recording` waits for it through the newest stamps.
 
 The bag is finalised (last chunk, summary, footer, metadata.yaml with the counts) when the node
 is destroyed, which `ftc_ros_common.node_main.run` does on SIGINT and SIGTERM. After a SIGKILL,
-`python -m ftc_recorder.bag_writer recover <bag>` (console script `ftc_bag_recover`) rebuilds it.
+`ftc_bag_recover <bag>` (or `python -m ftc_recorder.bag_writer <bag>`) rebuilds it.
 """
 import importlib
 import re
