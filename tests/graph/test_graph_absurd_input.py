@@ -84,8 +84,9 @@ def test_absurd_fault_request_is_refused_with_the_bound(graph, request_fault, ne
 # -- a non-finite plant ------------------------------------------------------------------------------
 
 @pytest.mark.timeout(60)
-def test_non_finite_plant_ends_the_driver_with_exit_1_and_one_line(start_graph):
-    graph = start_graph(clock_mode='lockstep', nodes=('driver', 'observer', 'controller'),
+@pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
+def test_non_finite_plant_ends_the_driver_with_exit_1_and_one_line(start_graph, clock_mode):
+    graph = start_graph(clock_mode=clock_mode, nodes=('driver', 'observer', 'controller'),
                         params={'driver': DIVERGING})
     graph.expected_exit_codes['driver'] = EXIT_RUN_FAILED
     driver = graph.processes['driver']

@@ -31,7 +31,9 @@ A variant is a mapping with a unique ``label`` and any of the keys ``duration, d
 encoder, model_error, faults, initial_state, substeps, divergence_bound``; mapping values
 (``eso``, ``model_error``, ``encoder``, ``initial_state``) are merged key by key into the base
 scenario's, the others replace it. Every error is a :class:`ScenarioError` that names the file
-and the key.
+and the key. Numbers are held to physical bounds (docs/scenarios.md): every fault to
+``ftc_core.faults.check_fault_bounds`` at the scenario's dt, the duration to one day, the
+encoder cut-off below the Nyquist rate, the initial state inside the URDF's limits.
 
 There is no random element in the models (the encoder is deterministic, there is no noise), so
 the file alone fixes every number of a run.

@@ -13,10 +13,10 @@
 - DIAGNOSTICS: /diagnostics as the ROS diagnostics tools use it (reliable, depth 10).
 - SERVICES: every service of the graph and every client of the project's tools. Reliable and
   keep-all, so that a burst of requests (or of their replies) waits in the queues instead of
-  overwriting itself: rclpy's default (keep-last 10) answered 30-46 of 1,000 concurrent
-  InjectFault requests and lost replies of requests it had carried out. A client with the
-  default depth can still lose replies on its own side; the graph's clients (fara_bringup) use
-  this profile.
+  overwriting itself: with rclpy's default (keep-last 10) the injector answered 30-46 of 1,000
+  concurrent InjectFault requests and carried out some whose reply was lost; with this profile
+  on both sides, 1,000 of 1,000. A client with the default profile can still lose replies in its
+  own queue (951 of 1,000 seen); the graph's clients (fara_bringup) use this profile.
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
