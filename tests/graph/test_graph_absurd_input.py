@@ -58,7 +58,7 @@ def fault(**fields):
     return FaultSpec(**spec)
 
 
-# -- absurd faults ---------------------------------------------------------------------------------
+# -- absurd faults --------------------------------------------------------------------------------
 
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize('request_fault, needle', [
@@ -81,7 +81,7 @@ def test_absurd_fault_request_is_refused_with_the_bound(graph, request_fault, ne
     keeps_stepping(graph, 'the refused request')
 
 
-# -- a non-finite plant ------------------------------------------------------------------------------
+# -- a non-finite plant ---------------------------------------------------------------------------
 
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
@@ -161,7 +161,7 @@ def test_run_time_parameter_change_is_refused_with_a_reason(graph, node, name, v
     keeps_stepping(graph, f'the refused {name} = {value!r}')
 
 
-# -- a burst of service requests --------------------------------------------------------------------
+# -- a burst of service requests ------------------------------------------------------------------
 
 BURST = 1000
 
@@ -193,7 +193,7 @@ def test_a_burst_of_1000_inject_requests_gets_1000_replies(start_graph):
     graph.probe.destroy_client(client)
 
 
-# -- network exposure ---------------------------------------------------------------------------------
+# -- network exposure -----------------------------------------------------------------------------
 
 def udp_sockets(pid):
     """(address, port) of every UDP socket (IPv4 and IPv6) the process `pid` holds, from

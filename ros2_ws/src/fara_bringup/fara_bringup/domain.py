@@ -9,12 +9,13 @@ Network exposure (docs/architecture.md, "Network exposure"): every socket of the
 to loopback. The environment points Fast DDS at a profile written here
 (`FASTRTPS_DEFAULT_PROFILES_FILE`) whose default participant uses shared memory and a UDPv4
 transport with the interface allowlist 127.0.0.1 instead of the builtin transports (Fast DDS
-otherwise binds its UDP sockets to every interface). A graph on UDP only (`FASTDDS_BUILTIN_TRANSPORTS=UDPv4`, for experiments that kill
-nodes) gets the profile without shared memory. Discovery then runs on unicast to 127.0.0.1
-(initial peers), with `ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT` so that rmw_fastrtps takes
-it from the profile. `FTC_NETWORK=open` opens the graph on purpose: no profile, discovery on the
-subnet. A `FASTRTPS_DEFAULT_PROFILES_FILE` of the user's own is left as it is (it then decides
-the transports; discovery stays on localhost).
+otherwise binds its UDP sockets to every interface). A graph on UDP only
+(`FASTDDS_BUILTIN_TRANSPORTS=UDPv4`, for experiments that kill nodes) gets the profile without
+shared memory. Discovery then runs on unicast to 127.0.0.1 (initial peers), with
+`ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT` so that rmw_fastrtps takes it from the profile.
+`FTC_NETWORK=open` opens the graph on purpose: no profile, discovery on the subnet. A
+`FASTRTPS_DEFAULT_PROFILES_FILE` of the user's own is left as it is (it then decides the
+transports; discovery stays on localhost).
 """
 import fcntl
 import os

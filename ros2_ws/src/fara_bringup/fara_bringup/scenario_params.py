@@ -1,10 +1,11 @@
 """A scenario file (ftc_core.scenario) as the parameters of the graph's nodes.
 
 The same scenario runs in the offline simulator and in the graph: the driver gets the plant's
-model error, the encoder settings, the start pose, the period and the plant sub-steps; the observer
-and the controller get the gain preset (with the scenario's ESO overrides), the law, the trajectory
-and the period; the injector gets the period (the bound of its faults' frequencies) and the fault schedule (a
-preset name, or a YAML file written to `workdir` for a scenario's own list of faults).
+model error, the encoder settings, the start pose, the period and the plant sub-steps; the
+observer and the controller get the gain preset (with the scenario's ESO overrides), the law,
+the trajectory and the period; the injector gets the period (the bound of its faults'
+frequencies) and the fault schedule (a preset name, or a YAML file written to `workdir` for a
+scenario's own list of faults).
 """
 from pathlib import Path
 

@@ -389,7 +389,8 @@ def _faults(value, source, key, dt):
                                f'{", ".join(PAPER_FAULT_PRESETS)}, or a list of faults')
         specs, label = paper_faults(value), value
     elif not isinstance(value, list):
-        _fail(source, key, f'must be a fault preset name or a list of fault mappings, got {value!r}')
+        _fail(source, key, f'must be a fault preset name or a list of fault mappings, got '
+                           f'{value!r}')
     else:
         specs, label = [], 'custom'
         for i, d in enumerate(value):

@@ -6,10 +6,11 @@ windows. Times are graph time (the driver's /clock, use_sim_time true).
 
 - `~/inject_fault` (ftc_interfaces/InjectFault): the request is validated by the core
   (ftc_ros_common.fault_msgs.spec_from_msg) and held to the physical bounds of
-  `ftc_core.faults.check_fault_bounds` (the robot's peak torques, the loop period `dt`); a
-  refused request changes nothing and answers success=false, id=0 and the core's reason. A start earlier than the node's current graph time
-  is moved to now, keeping the duration (`FaultSpec.starting_from`): a fault requested in the
-  past acts from now on, for its whole duration. start = 0 therefore means "now". The request's
+  `ftc_core.faults.check_fault_bounds` (the robot's peak torques, the loop period `dt`) and
+  to the set's MAX_FAULTS; a refused request changes nothing and answers success=false, id=0
+  and the core's reason. A start earlier than the node's current graph time is moved to now,
+  keeping the duration (`FaultSpec.starting_from`): a fault requested in the past acts from
+  now on, for its whole duration. start = 0 therefore means "now". The request's
   `fault.id` is ignored (the node assigns ids 1, 2, ..., never reused).
 - `~/clear_faults` (ftc_interfaces/ClearFaults): one id, or all; an unknown id is refused.
 - `~/list_faults` (ftc_interfaces/ListFaults): every fault held, with its id, in id order.
