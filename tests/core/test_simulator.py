@@ -132,14 +132,15 @@ def test_a_diverging_run_is_reported_not_raised():
 
 
 def test_a_non_finite_state_is_reported_as_diverged():
-    """A 1e308 N m bias overflows the plant's state at the first fault step; the encoder cannot
-    count an infinite position, and the run stops as diverged instead of raising."""
-    sc = experiment(duration=0.2, faults=[{'kind': 'bias', 'joint': 1, 'start': 0.1,
-                                           'profile': 'constant', 'amplitude': 1e308}])
+    """A friction 1e6 times the model's (faults that large are refused by the scenario's physical
+    bounds) makes the plant's state non-finite within three steps; with the error bound out of
+    the way the encoder cannot count an infinite position, and the run stops as diverged
+    instead of raising."""
+    sc = experiment(duration=0.2, model_error={'friction_scale': 1e6}, divergence_bound=1e300)
     rec = simulate(sc, 'aftc_smc')
-    assert rec.diverged and rec.divergence_time == pytest.approx(0.1)
-    assert rec.divergence_reason.startswith('non-finite state at t = 0.1020 s')
-    assert np.isfinite(rec.q).all()   # the rows kept are the finite ones
+    assert rec.diverged and rec.divergence_time == pytest.approx(0.004)
+    assert rec.divergence_reason.startswith('non-finite state at t = 0.0060 s')
+    assert np.isfinite(rec.q).all() and len(rec.q) == 3   # the rows kept are the finite ones
 
 
 def test_simulation_gains_at_500_hz_are_refused():
