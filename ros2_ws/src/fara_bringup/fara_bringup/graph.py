@@ -33,7 +33,7 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from fara_bringup.domain import graph_environment, reserve_domain
+from fara_bringup.domain import apply_network, graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, forward_line, stop_all
 from diagnostic_msgs.msg import DiagnosticArray
 from ftc_interfaces.msg import DriverStatus
@@ -236,7 +236,10 @@ class Graph:
 
     def start(self):
         self.domain = reserve_domain(self.config.domain_id)
-        self._env = dict(graph_environment(self.domain.id), **self.config.env)
+        self._env = graph_environment(self.domain.id, dict(os.environ, **self.config.env))
+        # The probe is a participant of this process: on loopback as well (Fast DDS reads the
+        # profile when this process creates its first participant).
+        apply_network(os.environ, dict(os.environ, **self.config.env))
         self._start_probe()
         if self.config.composed:
             self._start_process(COMPOSED_KEY, self.composed_command())
@@ -399,8 +402,8 @@ class Graph:
         written and on disk. Returns the Recording (counts per topic)."""
         client = self._flush_client
         if client is None:
-            client = self._flush_client = self.probe.create_client(FlushRecording,
-                                                                   RECORDER_FLUSH)
+            client = self._flush_client = self.probe.create_client(
+                FlushRecording, RECORDER_FLUSH, qos_profile=qos.SERVICES)
         if not client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f'service {RECORDER_FLUSH} not available within {timeout} s')
         done = threading.Event()
@@ -534,7 +537,7 @@ class Graph:
     def call_service(self, srv_type, name, request, timeout=10.0):
         """Call a service of the graph and return its response; TimeoutError if it does not
         answer (or is not available) within `timeout` s."""
-        client = self.probe.create_client(srv_type, name)
+        client = self.probe.create_client(srv_type, name, qos_profile=qos.SERVICES)
         try:
             if not client.wait_for_service(timeout_sec=timeout):
                 raise TimeoutError(f'service {name} not available within {timeout} s')

@@ -151,8 +151,9 @@ class DriverNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
-        for name, default, description in _PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        for name, default, description in _PARAMETERS:   # read at start only: read-only
+            self.declare_parameter(name, default, ParameterDescriptor(description=description,
+                                                                      read_only=True))
         if self.get_parameter('use_sim_time').value:
             # The driver is the clock source: it must not wait on its own /clock.
             self.set_parameters([Parameter('use_sim_time', value=False)])
@@ -292,7 +293,7 @@ class DriverNode(Node):
         self.create_subscription(JointState, '/joint_torque_command', self._on_command,
                                  qos.CONTROL)
         self.create_subscription(ActiveFaults, '/ftc/active_faults', self._on_faults, qos.LATCHED)
-        self.create_service(Trigger, '~/start', self._on_start)
+        self.create_service(Trigger, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
         self._loop_thread = None
@@ -504,10 +505,14 @@ class DriverNode(Node):
         try:
             return integrate()
         except (ValueError, OverflowError) as err:
-            # The encoder cannot count a non-finite position: the plant diverged.
+            # The encoder cannot count a non-finite position: the plant diverged. The process
+            # ends with exit code 1 and this reason: a one-shot timer raises it in the executor
+            # (from the subscription callback of lockstep or the loop thread of realtime).
             self._failed = f'plant state not finite at step {self._drive.step_index}: {err}'
             self.get_logger().fatal(self._failed)
             self._publish_diagnostics((DiagnosticStatus.ERROR, self._failed))
+            self.create_timer(0.0, self._exit_failed,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
             return None
 
     def _step_period(self, integrate, latency=math.nan):
@@ -535,6 +540,10 @@ class DriverNode(Node):
                 self.get_logger().warning(
                     f'{self._joint_names[j]} hit its position limit at step {loop.step} and was '
                     'stopped there')
+
+    def _exit_failed(self):
+        """End the process (exit code 1, the reason on stderr) after the plant failed."""
+        raise SystemExit(f'{NODE_NAME}: {self._failed}')
 
     def _publish_state(self, done=None, latency=math.nan, period=0.0):
         """Publish state k (after period `done`, a Period, or None for the start): /joint_states
@@ -671,6 +680,8 @@ class DriverNode(Node):
                 f'{100.0 * s["in_time_share"]:.2f} %; command latency p50/p99/max '
                 f'{s["latency_p50"] * 1e3:.3f}/{s["latency_p99"] * 1e3:.3f}/'
                 f'{s["latency_max"] * 1e3:.3f} ms')
+        if self._failed:
+            text += f'; plant stopped: {self._failed}'
         if self._mode == 'realtime':
             text += (f'; period p50/p99/max {s["period_p50"] * 1e3:.3f}/'
                      f'{s["period_p99"] * 1e3:.3f}/{s["period_max"] * 1e3:.3f} ms, jitter p99 '

@@ -34,7 +34,7 @@ matter: `Graph.flush_recording` waits for it through the newest stamps.
 
 The bag is finalised (last chunk, summary, footer, metadata.yaml with the counts) when the node
 is destroyed, which `ftc_ros_common.node_main.run` does on SIGINT and SIGTERM. After a SIGKILL,
-`python -m ftc_recorder.bag_writer recover <bag>` (console script `ftc_bag_recover`) rebuilds it.
+`ftc_bag_recover <bag>` (or `python -m ftc_recorder.bag_writer <bag>`) rebuilds it.
 """
 import importlib
 import re
@@ -67,7 +67,8 @@ _DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
 
 
 def _descriptor(description, kind, **extra):
-    return ParameterDescriptor(description=description, type=kind, **extra)
+    """Every parameter is read at start only: read-only, a change at run time is refused."""
+    return ParameterDescriptor(description=description, type=kind, read_only=True, **extra)
 
 
 def _endpoint_qos(profile):
@@ -205,7 +206,8 @@ class RecorderNode(Node):
         self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
                                              clock=self._steady)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
-        self._flush_service = self.create_service(FlushRecording, '~/flush', self._on_flush)
+        self._flush_service = self.create_service(FlushRecording, '~/flush', self._on_flush,
+                                                  qos_profile=qos.SERVICES)
         self.get_logger().info(f'recording to {self._writer.path} (preset {p["storage_preset"]}, '
                                f'chunks closed every {p["chunk_interval"]} s)')
         self._poll()

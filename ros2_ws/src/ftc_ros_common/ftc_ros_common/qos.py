@@ -14,6 +14,12 @@
 - CLOCK: /clock as rclpy's time source subscribes to it (best effort, depth 1); a publisher
   offering reliable is compatible with it.
 - DIAGNOSTICS: /diagnostics as the ROS diagnostics tools use it (reliable, depth 10).
+- SERVICES: every service of the graph and every client of the project's tools. Reliable and
+  keep-all, so that a burst of requests (or of their replies) waits in the queues instead of
+  overwriting itself: with rclpy's default (keep-last 10) the injector answered 30-46 of 1,000
+  concurrent InjectFault requests and carried out some whose reply was lost; with this profile
+  on both sides, 1,000 of 1,000. A client with the default profile can still lose replies in its
+  own queue (951 of 1,000 seen); the graph's clients (fara_bringup) use this profile.
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -32,3 +38,6 @@ CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+SERVICES = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
