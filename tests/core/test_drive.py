@@ -15,10 +15,11 @@ def robot():
     return load_robot()
 
 
-def make_drive(robot, faults=None, ideal=False):
+def make_drive(robot, faults=None, ideal=False, actuator_limits=True):
     dt = robot.drive_train
     encoder = Encoder(dt.encoder_lines, dt.gear_ratio, DT, ideal=ideal)
-    return SimulatedDrive(robot, faults or FaultSet(robot.joint_names), encoder, DT)
+    return SimulatedDrive(robot, faults or FaultSet(robot.joint_names), encoder, DT,
+                          actuator_limits=actuator_limits)
 
 
 def test_sample_reports_step_time_encoder_and_the_saturated_effort(robot):
@@ -57,6 +58,27 @@ def test_lower_end_stop_clamps_position_and_velocity_and_is_reported(robot):
     assert drive.plant.q[2] == robot.position_lower[2]
     assert drive.plant.dq[2] >= 0.0           # no velocity into the stop
     assert drive.sample().q[2] == robot.position_lower[2]
+
+
+def test_ideal_actuators_neither_saturate_nor_stop_at_the_limits(robot):
+    """actuator_limits = False: the command beyond the torque limit is applied as it is and the
+    joint driven through its lower position limit goes on."""
+    drive = make_drive(robot, ideal=True, actuator_limits=False)
+    limited = make_drive(robot, ideal=True)
+    q0 = np.array([0.0, 0.0, robot.position_lower[2] + 0.01])
+    for d in (drive, limited):
+        d.reset(q0)
+    push = np.array([0.0, 0.0, -3.0 * robot.torque_limit[2]])
+    for _ in range(200):
+        limited.apply(robot.gravity(limited.plant.q) + push)
+        tau = robot.gravity(drive.plant.q) + push
+        drive.apply(tau)
+        np.testing.assert_array_equal(drive.sample().effort, tau)    # applied as commanded
+    assert drive.effort[2] < -2.0 * robot.torque_limit[2]        # not saturated
+    assert not drive.saturation_count.any() and limited.saturation_count[2] > 0
+    assert drive.plant.q[2] < robot.position_lower[2] - 0.1      # no end stop
+    assert not drive.position_limit_hit.any() and limited.position_limit_hit[2]
+    assert limited.plant.q[2] == robot.position_lower[2]
 
 
 @pytest.mark.parametrize('tau,reason', [

@@ -34,6 +34,23 @@ def test_step_zero_gives_a_zero_estimate(robot):
     np.testing.assert_array_equal(obs.eso.x1_hat, q0)      # homed at the first sample
 
 
+def test_an_initial_error_offsets_the_homing_until_the_next_reset(robot):
+    obs = observer(robot)
+    q0 = np.array([0.3, -0.2, 0.5])
+    offset = np.array([[0.001, 0.0, -0.002], [0.1, 0.0, 0.0]])
+    obs.reset(offset)
+    est = obs.update(0, 0.0, q0, np.zeros(3))
+    np.testing.assert_array_equal(est.torque_estimate, np.zeros(3))
+    np.testing.assert_allclose(obs.eso.x1_hat, q0 + offset[0], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(obs.eso.x2_hat, offset[1])
+    # the observer error is corrected by the ESO: the next estimate is no longer zero
+    tau = robot.gravity(q0)
+    assert np.abs(obs.update(1, DT, q0, tau).phi_hat).max() > 0.0
+    obs.reset()
+    obs.update(0, 0.0, q0, np.zeros(3))
+    np.testing.assert_array_equal(obs.eso.x1_hat, q0)   # the default homing again
+
+
 def test_constant_bias_is_estimated_and_detected(robot):
     """Exact model, ideal sensing, gravity-compensating torque, a -8 N m bias on joint 2 from
     0.5 s: torque_estimate -> zeta = -f = +8 N m on joint 2, 0 elsewhere (within 0.05 N m)."""

@@ -31,10 +31,12 @@ def test_section5_presets_are_exact_ideal_and_faster_than_500hz():
     for name in PRESETS[:4]:
         sc = load_scenario(name)
         assert sc.encoder.ideal and sc.model_error.is_nominal and sc.dt == 0.0005
+        assert not sc.actuator_limits          # the paper's setting: ideal actuators
         assert sc.duration == 20.0 and sc.fault_onset == 5.0
     for name in PRESETS[4:]:
         sc = load_scenario(name)
         assert not sc.encoder.ideal and sc.dt == 0.002 and not sc.model_error.is_nominal
+        assert sc.actuator_limits              # the experiment: our arm's torque and end stops
         assert sc.duration >= 30.0 and sc.fault_onset == 10.0
 
 
@@ -44,6 +46,26 @@ def test_defaults():
     assert sc.faults == () and sc.faults_label == 'none' and sc.fault_onset is None
     assert sc.model_error == ModelError() and sc.initial_q is None and sc.initial_dq is None
     assert sc.variants == () and sc.runs() == [('aftc_smc', None), ('aftc_ssmc', None)]
+    assert sc.actuator_limits and sc.eso_initial_error is None
+
+
+def test_actuator_limits_key_and_its_variant_override():
+    sc = load_scenario(base(actuator_limits=False,
+                            variants=[{'label': 'ours', 'actuator_limits': True}]))
+    assert sc.actuator_limits is False and sc.resolve('ours').actuator_limits is True
+    c3 = load_scenario('sim3_loe_sweep').resolve('C3 rho2 = 0.9 our limits')
+    assert c3.actuator_limits and c3.faults == tuple(paper_faults('eq51_c3'))
+
+
+def test_eso_initial_error_key_merges_in_variants():
+    sc = load_scenario(base(eso_initial_error={'x1': [0.001, 0.0, -0.001]},
+                            variants=[{'label': 'v', 'eso_initial_error': {'x2': [0.1, 0.2, 0.3]}}]))
+    np.testing.assert_array_equal(sc.eso_initial_error, [[0.001, 0.0, -0.001], [0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(sc.resolve('v').eso_initial_error,
+                                  [[0.001, 0.0, -0.001], [0.1, 0.2, 0.3]])
+    off = load_scenario('sim1_eps_sweep').resolve('eps = 0.001 x1 off 1 mrad')
+    np.testing.assert_array_equal(off.eso_initial_error[0], [0.001] * 3)
+    assert off.gain_preset().eso.eps == (0.001,) * 3
 
 
 def test_paper_preset_faults_and_custom_faults():
@@ -56,7 +78,7 @@ def test_paper_preset_faults_and_custom_faults():
 
 def test_variants_merge_mappings_and_replace_the_rest():
     sc = load_scenario('sim1_eps_sweep')
-    assert sc.variant_labels == ('eps = 0.1', 'eps = 0.01', 'eps = 0.001')
+    assert sc.variant_labels[:3] == ('eps = 0.1', 'eps = 0.01', 'eps = 0.001')
     v = sc.resolve('eps = 0.001')
     assert v.variant == 'eps = 0.001'
     eso = v.gain_preset().eso
@@ -98,6 +120,13 @@ def test_initial_state():
     (dict(eso={'eps': 2.0}), r'eso.eps\[joint 1\] = 2.0: violates 0 < eps < 1'),
     (dict(eso={'gain': 2.0}), r'eso: unknown key\(s\) gain'),
     (dict(initial_state={'q': [0.0, 0.0]}), r'initial_state.q: must be a list of 3 numbers'),
+    (dict(actuator_limits='no'), r"actuator_limits: must be true or false, got 'no'"),
+    (dict(actuator_limits=0), r'actuator_limits: must be true or false, got 0'),
+    (dict(variants=[{'label': 'a', 'actuator_limits': None}]),
+     r"variants\['a'\].actuator_limits: must be true or false, got None"),
+    (dict(eso_initial_error={'x3': [0, 0, 0]}), r'eso_initial_error: unknown key\(s\) x3'),
+    (dict(eso_initial_error={'x1': [0.1]}), r'eso_initial_error.x1: must be a list of 3 numbers'),
+    (dict(eso_initial_error={'x2': [0, 'a', 0]}), r'eso_initial_error.x2\[1\]: must be a number'),
     (dict(substeps=1.5), r'substeps: must be an integer'),
     (dict(substeps=0), r'substeps: must be >= 1'),
     (dict(divergence_bound=0.0), r'divergence_bound: must be > 0.0'),
@@ -143,5 +172,5 @@ def test_unknown_variant_is_refused():
     sc = load_scenario('sim1_eps_sweep')
     with pytest.raises(ScenarioError, match=r"no variant 'eps = 1'.*labels"):
         sc.resolve('eps = 1')
-    with pytest.raises(ScenarioError, match=r'no variant #3'):
-        sc.resolve(3)
+    with pytest.raises(ScenarioError, match=r'no variant #6'):
+        sc.resolve(6)

@@ -1,9 +1,9 @@
 """A scenario file (ftc_core.scenario) as the parameters of the graph's nodes.
 
 The same scenario runs in the offline simulator and in the graph: the driver gets the plant's
-model error, the encoder settings, the start pose, the period and the plant sub-steps; the observer
-and the controller get the gain preset (with the scenario's ESO overrides), the law, the trajectory
-and the period; the injector gets the fault schedule (a preset name, or a YAML file written to
+model error, the actuator limits (on or off), the encoder settings, the start pose, the period and
+the plant sub-steps; the observer and the controller get the gain preset (with the scenario's ESO
+overrides), the law, the trajectory and the period; the injector gets the fault schedule (a preset name, or a YAML file written to
 `workdir` for a scenario's own list of faults).
 """
 from pathlib import Path
@@ -15,7 +15,13 @@ from ftc_core.trajectories import trajectory as trajectory_preset
 
 
 def graph_parameters(scenario, controller, preset=None, workdir=None):
-    """{node key: {parameter: value}} for `scenario` (a resolved variant) run with `controller`."""
+    """{node key: {parameter: value}} for `scenario` (a resolved variant) run with `controller`.
+
+    The observer node has no initial-error setting: a scenario with `eso_initial_error` (an
+    offline study of the ESO's peaking) is refused with a ValueError."""
+    if scenario.eso_initial_error is not None:
+        raise ValueError(f'scenario {scenario.name}: eso_initial_error is an offline setting '
+                         '(ftc_core.simulator); the observer node has none')
     gains = preset or scenario.gains
     q0 = scenario.initial_q
     if q0 is None:
@@ -26,6 +32,7 @@ def graph_parameters(scenario, controller, preset=None, workdir=None):
               'model_error.payload_mass': float(error.payload_mass),
               'model_error.mass_scale': float(error.mass_scale),
               'model_error.friction_scale': float(error.friction_scale),
+              'actuator_limits': scenario.actuator_limits,
               'encoder.ideal': scenario.encoder.ideal,
               'encoder.velocity_cutoff_hz': float(scenario.encoder.velocity_cutoff_hz)}
     if error.payload_com is not None:

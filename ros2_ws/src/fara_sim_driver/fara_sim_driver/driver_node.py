@@ -80,6 +80,9 @@ _PARAMETERS = (
      '[-], > 0'),
     ('model_error.friction_scale', 1.0, 'plant model error: factor on the Coulomb and viscous '
      'friction of Eq. 44 [-], >= 0'),
+    ('actuator_limits', True, 'true: saturate the command to the torque limits and stop the '
+     'joints at the position limits; false: ideal actuators, neither (the paper\'s Section 5 '
+     'setting) [bool]'),
     ('encoder.ideal', False, 'true: report the true q and dq instead of the encoder reading '
      '[bool]'),
     ('encoder.velocity_cutoff_hz', 0.0, 'cut-off of the low-pass on the count-difference '
@@ -237,7 +240,7 @@ class DriverNode(Node):
         encoder = Encoder(train.encoder_lines, train.gear_ratio, self._dt, cutoff_hz=cutoff,
                           ideal=self._param('encoder.ideal'))
         self._drive = SimulatedDrive(robot, FaultSet(self._joint_names), encoder, self._dt,
-                                     substeps)
+                                     substeps, self._param('actuator_limits'))
         self._drive.reset(q0)
         self._watchdog = CommandWatchdog(cycles)
 

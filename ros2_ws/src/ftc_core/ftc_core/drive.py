@@ -10,6 +10,8 @@ Safety, as a real drive has it:
 - torque limits: the plant saturates the command to motor peak torque x gear ratio, counted;
 - position limits: a joint that reaches a limit is stopped there (an inelastic end stop: its
   position is clamped and its velocity towards the limit zeroed) and reported;
+- `actuator_limits = False` (ideal actuators, the paper's Section 5 setting) removes both: no
+  torque saturation and no end stops;
 - a command watchdog (`CommandWatchdog`): after `limit` cycles without a valid command the holding
   brakes engage and every joint is held; the first valid command releases them;
 - invalid commands (wrong length, NaN or Inf, a stamp that does not answer the current state) are
@@ -46,15 +48,20 @@ class SimulatedDrive:
     """Plant + encoders + end stops of the arm, stepped once per control period.
 
     dynamics: the plant's RobotDynamics (with its model error); faults: the FaultSet the drive
-    applies; encoder: an Encoder sampled every period; dt: period [s].
+    applies; encoder: an Encoder sampled every period; dt: period [s]; actuator_limits: False
+    for ideal actuators (no torque saturation, no end stops: `lower`, `upper` are -inf, +inf).
     """
 
-    def __init__(self, dynamics, faults, encoder, dt, substeps=1):
-        self.plant = Plant(dynamics, faults, dt, substeps)
+    def __init__(self, dynamics, faults, encoder, dt, substeps=1, actuator_limits=True):
+        self.plant = Plant(dynamics, faults, dt, substeps, torque_limits=actuator_limits)
         self.encoder = encoder
         self.dt = float(dt)
-        self.lower = np.asarray(dynamics.position_lower, dtype=float)
-        self.upper = np.asarray(dynamics.position_upper, dtype=float)
+        self.actuator_limits = bool(actuator_limits)
+        unlimited = np.full(dynamics.n, np.inf)
+        self.lower = (np.asarray(dynamics.position_lower, dtype=float) if actuator_limits
+                      else -unlimited)
+        self.upper = (np.asarray(dynamics.position_upper, dtype=float) if actuator_limits
+                      else unlimited)
         self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
         self._no_joint = np.zeros(dynamics.n, dtype=bool)
         self._no_joint.setflags(write=False)

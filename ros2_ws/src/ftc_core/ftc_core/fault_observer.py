@@ -11,7 +11,7 @@ per step k with the encoder position q_k and the torque the drive applied over [
     detected_k          per-joint threshold detection (Figs. 10, 13; detection.py)
 
 The first sample has no period before it: it homes the ESO at q_0 (x2_hat = 0, phi_hat = 0) and
-the estimate of step 0 is zero.
+the estimate of step 0 is zero (`reset(initial_error)` offsets that homing).
 """
 from dataclasses import dataclass
 
@@ -50,10 +50,17 @@ class FaultObserver:
         self.detector = FaultDetector(detection.lower, detection.upper, detection.persistence)
         self.reset()
 
-    def reset(self):
-        """Start over: the next update is the first sample."""
+    def reset(self, initial_error=None):
+        """Start over: the next update is the first sample.
+
+        initial_error: None (the ESO is homed at the true state of a start at rest: x1_hat = q_0,
+        x2_hat = 0), or (2, n) offsets [rad, rad/s] added to x1_hat and x2_hat at that homing, an
+        ESO that does not start at the true state (the initial observer error the high gains of
+        Eq. 10 amplify into the peaking of Fig. 2b).
+        """
         self.filter.reset()
         self.detector.reset()
+        self._initial_error = None if initial_error is None else np.asarray(initial_error, float)
         self._started = False
 
     def update(self, step, t, q_meas, tau_prev):
@@ -62,6 +69,9 @@ class FaultObserver:
             phi = self.eso.update(q_meas, tau_prev, self.model)
         else:
             self.eso.reset(q_meas)
+            if self._initial_error is not None:
+                self.eso.state = self.eso.state + np.vstack([self._initial_error,
+                                                             np.zeros(self.model.n)])
             self._started = True
             phi = self.eso.phi_hat.copy()
         phi_f = self.filter.update(phi)

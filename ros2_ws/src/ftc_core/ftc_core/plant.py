@@ -4,7 +4,8 @@
 held, as a drive applies it:
 
 1. the command is saturated to the joint torque limits (motor peak torque x gear ratio) and the
-   saturated joints are counted;
+   saturated joints are counted; with `torque_limits = False` (ideal actuators, the paper's
+   Section 5 setting, which mentions no actuator limit) the command passes unchanged;
 2. the actuator faults of Eq. 6, tau_t = (I - rho(t)) tau + f(t), are evaluated at every
    integration stage time, so time-varying faults are exact and deterministic;
 3. the state is integrated with the classical fourth-order Runge-Kutta method, `substeps` steps
@@ -33,16 +34,19 @@ class Plant:
     dynamics: the plant's RobotDynamics (load_robot(model_error)).
     faults: a FaultSet giving rho(t), f(t) and the locked joints.
     dt: control period [s]; substeps: RK4 steps per period.
+    torque_limits: True saturates the command to dynamics.torque_limit; False: ideal actuators
+    (no saturation, `torque_limit` is +inf).
     """
 
-    def __init__(self, dynamics, faults, dt, substeps=1):
+    def __init__(self, dynamics, faults, dt, substeps=1, torque_limits=True):
         if not dt > 0 or int(substeps) != substeps or substeps < 1:
             raise ValueError(f'need dt > 0 and an integer substeps >= 1, got {dt}, {substeps}')
         self.dynamics = dynamics
         self.faults = faults
         self.dt = float(dt)
         self.substeps = int(substeps)
-        self.torque_limit = np.asarray(dynamics.torque_limit, dtype=float)
+        self.torque_limit = (np.asarray(dynamics.torque_limit, dtype=float) if torque_limits
+                             else np.full(dynamics.n, np.inf))
         self._limit = self.torque_limit.tolist()
         self._neg_limit = (-self.torque_limit).tolist()
         self.saturation_count = np.zeros(dynamics.n, dtype=np.int64)

@@ -19,17 +19,22 @@ also in docs/scenarios.md). Units SI; times in s.
     model_error: {payload_mass: 1.0, payload_com: null, mass_scale: 1.1, friction_scale: 2.0}
                                      # plant vs nominal model (ftc_core.robot_model.ModelError);
                                      # default: none (exact model)
+    actuator_limits: true            # false: ideal actuators, no torque saturation and no end
+                                     # stops (the paper's Section 5 setting); default true
     faults: eq50                     # a name of ftc_core.faults.paper_faults, a list of fault
                                      # mappings (FaultSpec.from_dict), or none / [] (fault-free)
     initial_state: {q: [0, 0, 0], dq: [0, 0, 0]}   # default: the trajectory's q_d(0), at rest
+    eso_initial_error: {x1: [0.01, 0.01, 0.01], x2: [0, 0, 0]}   # offsets [rad, rad/s] of the
+                                     # ESO's start from its homing at (q_meas(0), 0); default none
     substeps: 1                      # RK4 steps of the plant per period, integer >= 1
     divergence_bound: 1.0            # rad: a run whose |e_i| exceeds it stops as diverged
     variants:                        # optional labelled overrides, run one by one
       - {label: 'eps = 0.1', eso: {eps: 0.1}}
 
 A variant is a mapping with a unique ``label`` and any of the keys ``duration, dt, eso,
-encoder, model_error, faults, initial_state, substeps, divergence_bound``; mapping values
-(``eso``, ``model_error``, ``encoder``, ``initial_state``) are merged key by key into the base
+encoder, model_error, actuator_limits, faults, initial_state, eso_initial_error, substeps,
+divergence_bound``; mapping values (``eso``, ``model_error``, ``encoder``, ``initial_state``,
+``eso_initial_error``) are merged key by key into the base
 scenario's, the others replace it. Every error is a :class:`ScenarioError` that names the file
 and the key.
 
@@ -62,11 +67,11 @@ DEFAULT_DT = 0.002
 DEFAULT_DIVERGENCE_BOUND = 1.0  # rad; the trajectories move +-0.5 rad at most
 
 _REQUIRED = ('name', 'description', 'paper', 'duration', 'trajectory', 'gains', 'controllers')
-_OPTIONAL = ('dt', 'eso', 'encoder', 'model_error', 'faults', 'initial_state', 'substeps',
-             'divergence_bound', 'variants')
-_VARIANT_KEYS = ('duration', 'dt', 'eso', 'encoder', 'model_error', 'faults', 'initial_state',
-                 'substeps', 'divergence_bound')
-_MERGED = ('eso', 'encoder', 'model_error', 'initial_state')
+_OPTIONAL = ('dt', 'eso', 'encoder', 'model_error', 'actuator_limits', 'faults', 'initial_state',
+             'eso_initial_error', 'substeps', 'divergence_bound', 'variants')
+_VARIANT_KEYS = ('duration', 'dt', 'eso', 'encoder', 'model_error', 'actuator_limits', 'faults',
+                 'initial_state', 'eso_initial_error', 'substeps', 'divergence_bound')
+_MERGED = ('eso', 'encoder', 'model_error', 'initial_state', 'eso_initial_error')
 _ESO_KEYS = ('alpha', 'eps', 'v')
 _ENCODER_KEYS = ('velocity_cutoff_hz',)
 _MODEL_ERROR_KEYS = ('payload_mass', 'payload_com', 'mass_scale', 'friction_scale')
@@ -121,6 +126,8 @@ class Scenario:
     divergence_bound: float
     eso_overrides: Mapping
     variants: tuple                # of Variant (empty for a resolved variant)
+    actuator_limits: bool = True   # False: ideal actuators (no torque saturation, no end stops)
+    eso_initial_error: np.ndarray | None = None   # (2, n) x1, x2 offsets of the ESO's start
     variant: str | None = None     # label of the resolved variant
     raw: Mapping = field(default_factory=dict, repr=False, compare=False)
 
@@ -311,6 +318,10 @@ def _parse(data, source, where=''):
     except ValueError as err:
         _fail(source, k('model_error'), str(err))
 
+    actuator_limits = data.get('actuator_limits', True)
+    if not isinstance(actuator_limits, bool):
+        _fail(source, k('actuator_limits'), f'must be true or false, got {actuator_limits!r}')
+
     faults, faults_label = _faults(data.get('faults'), source, k('faults'))
 
     initial_q = initial_dq = None
@@ -320,6 +331,15 @@ def _parse(data, source, where=''):
             initial_q = _vector(init['q'], source, k('initial_state.q'), len(_joint_names()))
         if init.get('dq') is not None:
             initial_dq = _vector(init['dq'], source, k('initial_state.dq'), len(_joint_names()))
+
+    eso_initial_error = None
+    if data.get('eso_initial_error') is not None:
+        init = _mapping(data['eso_initial_error'], source, k('eso_initial_error'), ('x1', 'x2'))
+        n = len(_joint_names())
+        eso_initial_error = np.array([
+            np.zeros(n) if init.get(key) is None
+            else _vector(init[key], source, k(f'eso_initial_error.{key}'), n)
+            for key in ('x1', 'x2')])
 
     substeps = _number(data.get('substeps', 1), source, k('substeps'), 1, integer=True)
     bound = _number(data.get('divergence_bound', DEFAULT_DIVERGENCE_BOUND), source,
@@ -345,7 +365,9 @@ def _parse(data, source, where=''):
                         controllers=tuple(controllers), encoder=encoder, model_error=model_error,
                         faults=tuple(faults), faults_label=faults_label, initial_q=initial_q,
                         initial_dq=initial_dq, substeps=substeps, divergence_bound=bound,
-                        eso_overrides=eso_overrides, variants=tuple(variants), raw=dict(data))
+                        eso_overrides=eso_overrides, variants=tuple(variants),
+                        actuator_limits=actuator_limits, eso_initial_error=eso_initial_error,
+                        raw=dict(data))
     for v in variants:  # validate every variant now, so that a bad one fails at load time
         scenario.resolve(v.label)
     return scenario

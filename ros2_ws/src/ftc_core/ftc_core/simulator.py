@@ -5,8 +5,10 @@ very components the nodes wrap, in the step order of docs/architecture.md, so th
 reproduces its trajectory (to 1e-9 rad):
 
     drive      ftc_core.drive.SimulatedDrive   plant = load_robot(model_error), encoder, end stops
+                                               and torque limits (none with actuator_limits false)
     controller ftc_core.controller.Controller  nominal load_robot(), the scenario's law and gains
     observer   ftc_core.fault_observer.FaultObserver  nominal load_robot(), ESO + filter + detection
+                                               (reset with the scenario's eso_initial_error)
 
 and per step k, with t_k = k dt:
 
@@ -98,12 +100,13 @@ def build_components(scenario, controller=None, variant=None):
     drive_train = plant_model.drive_train
     encoder = Encoder(drive_train.encoder_lines, drive_train.gear_ratio, sc.dt,
                       cutoff_hz=sc.encoder.velocity_cutoff_hz, ideal=sc.encoder.ideal)
-    drive = SimulatedDrive(plant_model, faults, encoder, sc.dt, sc.substeps)
+    drive = SimulatedDrive(plant_model, faults, encoder, sc.dt, sc.substeps, sc.actuator_limits)
     traj = make_trajectory(sc.trajectory)
     q0 = traj.evaluate(0.0)[0] if sc.initial_q is None else sc.initial_q
     drive.reset(q0, sc.initial_dq)
     ctrl = Controller(load_robot(), traj, preset, law, sc.dt)   # refuses an unstable loop
     observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt)
+    observer.reset(sc.eso_initial_error)
     return Components(drive, ctrl, observer, faults, sc, law)
 
 

@@ -11,4 +11,5 @@ trajectory: paper_simulation
 gains: paper_simulation
 controllers: [pftc_smc, aftc_smc, aftc_ssmc]
 encoder: ideal
+actuator_limits: false   # ideal actuators: the paper's MATLAB study mentions no limit
 faults: eq52
