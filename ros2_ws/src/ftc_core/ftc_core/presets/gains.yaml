@@ -21,8 +21,8 @@ paper_simulation:
   description: Le & Kang, Sec. 5.1 (ESO, eps = 0.01 chosen) and Sec. 5.2 (laws, lambda of Eq. 49); no filter
   eso: {alpha: [8.0, 28.0, 7.0], eps: 0.01, v: 1.0}
   # detection: +-1.5 x the fault-free max |torque estimate| over the whole run (the detector
-  # latches from step 0), rounded up to 0.5 N m, at least 0.5 N m
-  # (scripts/calibrate_thresholds.py; numbers in docs/reproduction.md)
+  # latches from step 0), rounded up to 0.5 N m, at least 0.5 N m, on held-apart runs of the
+  # setting (ftc_core.calibration, scripts/calibrate_thresholds.py; docs/reproduction.md)
   detection: {lower: [-0.5, -0.5, -0.5], upper: [0.5, 0.5, 0.5], persistence: 5}
   controllers:
     pftc_smc: {c: 7.0, k1: 220.0, k2: 250.0, lam: 1.7}
@@ -35,8 +35,9 @@ paper_experiment:
     gives no PFTC-SMC gains for the experiment (Remark 2); pftc_smc here is an assumption: the
     AFTC-SMC gains, as Sec. 5.2 uses equal gains for the two SMC laws.
   eso: {alpha: [2.0, 3.0, 0.3], eps: 0.01, v: 0.05}
-  # detection: calibrated as above on the experiment setting (scripts/calibrate_thresholds.py)
-  detection: {lower: [-3.0, -13.0, -9.0], upper: [3.0, 13.0, 9.0], persistence: 5}
+  # detection: calibrated as above on held-apart runs of the experiment setting (other plant
+  # model errors drawn with a seed; scripts/calibrate_thresholds.py)
+  detection: {lower: [-3.5, -16.5, -11.5], upper: [3.5, 16.5, 11.5], persistence: 5}
   controllers:
     pftc_smc: {c: 3.0, k1: [50.0, 110.0, 90.0], k2: [50.0, 100.0, 90.0], lam: 1.6}
     aftc_smc: {c: 3.0, k1: [50.0, 110.0, 90.0], k2: [50.0, 100.0, 90.0], lam: 1.6}
