@@ -118,9 +118,11 @@ def test_presets_load_and_paper_sim3_is_simulation_3():
     case = next(c for c in sim3.cases if c.inputs['fault_magnitude'] == 0.9
                 and c.inputs['controller'] == 'aftc_ssmc')
     got = load_scenario(case.scenario)
-    want = load_scenario('sim3_loe_sweep').resolve('C3 rho2 = 0.9')
+    want = load_scenario('sim3_loe_sweep').resolve('C3 rho2 = 0.9 our limits')
     assert sorted(got.faults, key=repr) == sorted(want.faults, key=repr)
-    for key in ('dt', 'duration', 'trajectory', 'gains', 'encoder', 'model_error', 'substeps'):
+    assert got.actuator_limits       # the campaign locates the boundary of our arm's actuators
+    for key in ('dt', 'duration', 'trajectory', 'gains', 'encoder', 'model_error', 'substeps',
+                'actuator_limits'):
         assert getattr(got, key) == getattr(want, key), key
 
 

@@ -2,13 +2,17 @@
 # with the Eq. 51 bias f_2 = 60 sin(pi t / 2) from 5 s, the three laws. The paper's cases are
 # rho_2 = 0.1 (C1), 0.5 (C2) and 0.9 (C3); 0.7 and 0.8 are added to locate where each law stops
 # being stable on this arm (the joint-2 torque limit of 229.2 N m, docs/reproduction.md claim 4).
-# The rho_2 = 0.1 / 0.5 / 0.9 cases are the scenario sim3_loe_sweep's variants C1 / C2 / C3.
+# The rho_2 = 0.1 / 0.5 / 0.9 cases are the scenario sim3_loe_sweep's variants C1 / C2 / C3 run
+# with our arm's limits.
 name: paper_sim3
 description: >-
   Simulation 3 of Le & Kang (Sec. 5.3, Eq. 51, Figs. 5-6, Remark 1): rho_2 = 0.1, 0.5, 0.7, 0.8,
   0.9 (constant, from 5 s) with f_2 = 60 sin(pi t / 2), tracking Eq. 43 with PFTC-SMC, AFTC-SMC
-  and AFTC-SSMC; 0.5 ms, ideal sensing, exact model, 20 s.
+  and AFTC-SSMC; 0.5 ms, ideal sensing, exact model, our arm's torque limits and end stops, 20 s.
 base: sim3_loe_sweep
+# our arm's actuators (torque limits and end stops), where the stability boundary lies; the
+# scenario itself runs the paper's ideal actuators. The campaign's faults replace the variant's.
+variant: C3 rho2 = 0.9 our limits
 axes:
   kind: [loss_of_effectiveness]
   joint: [2]
