@@ -45,11 +45,13 @@ def run_one(job):
 
 
 def calibrate(jobs=1):
-    """{preset: (split, {(run name, law): (whole, settled)}, bands)}; SystemExit if a run diverges."""
+    """{preset: (split, {(run name, law): (whole, settled)}, bands)}; SystemExit if a run
+    diverges."""
     work, splits = [], {}
     for preset, scenario in SETTINGS.items():
         splits[preset] = calibration.split(scenario)
-        work += [(m, law) for m in splits[preset].calibration for law in load_scenario(m).controllers]
+        work += [(m, law) for m in splits[preset].calibration
+                 for law in load_scenario(m).controllers]
     if jobs > 1:
         with multiprocessing.get_context('fork').Pool(jobs) as pool:
             results = pool.map(run_one, work, chunksize=1)

@@ -9,10 +9,10 @@ PFTC-SMC in both experiments (Remark 2), the held-apart test runs of the detecti
 (ftc_core.calibration.split: runs the calibration never saw) and the sensitivity runs (one
 parameter of a preset changed at a time). Writes the figures in the style of the paper's
 Figs. 2-8 and 10-15, every number and every claim with its rule, values and verdict to
-reproduction.json, and the claims, detection and sensitivity tables to reproduction_tables.md,
-all in DIR/figures (default runs/reproduction/figures, so that a run leaves the checkout clean).
---docs writes them to docs/figures instead and replaces the tables between the markers of
-docs/reproduction.md. Prints a summary, the claims table and how long it took.
+reproduction.json and the claims and sensitivity tables to reproduction_tables.md, all in
+DIR/figures (default runs/reproduction/figures, so that a run leaves the checkout clean).
+--docs writes the figures and reproduction.json to docs/figures instead and the tables between
+the markers of docs/reproduction.md. Prints a summary, the claims table and how long it took.
 """
 import argparse
 import json
@@ -295,7 +295,8 @@ def make_figures(results, figdir):
                                'tracking error of the three laws (Remark 1)',
                                figdir / 'fig06b_sim3_c3_all_laws.png')
     made['fig06c'] = fig_lines(results, 'sim3_loe_sweep',
-                               [(law, C3_OURS, LAW_NAMES[law], LAW_STYLE[law]) for law in LAW_NAMES],
+                               [(law, C3_OURS, LAW_NAMES[law], LAW_STYLE[law])
+                                for law in LAW_NAMES],
                                'e', 'Ours: case C3 on our arm\'s actuators (torque limits, end '
                                'stops): tracking error of the three laws',
                                figdir / 'fig06c_sim3_c3_our_limits.png')
@@ -388,8 +389,8 @@ def build_claims(results):
         after['pftc_smc'] > 10 * before
     c.add('1', 'PFTC-SMC cannot guarantee the performance after the fault (sim. 2)',
           'Sec. 5.2, Fig. 4',
-          f'largest RMS e over the joints: PFTC-SMC {fmt(before)} rad before, {fmt(after["pftc_smc"])} '
-          f'after (AFTC-SMC {fmt(after["aftc_smc"])}, AFTC-SSMC {fmt(after["aftc_ssmc"])})',
+          f'largest RMS e over the joints: PFTC-SMC {fmt(before)} rad before, '
+          f'{fmt(after["pftc_smc"])} after (AFTC-SMC {fmt(after["aftc_smc"])}, AFTC-SSMC {fmt(after["aftc_ssmc"])})',
           'reproduced if PFTC-SMC after > 3x both AFTCs and > 10x its own before (largest RMS '
           'over the joints)', _verdict(ok, False),
           {'rms_after': after, 'pftc_rms_before': before})
@@ -422,8 +423,8 @@ def build_claims(results):
         faulted_better = all(per[f'joint_{j}']['better'] for j in faulted)
         c.add(cid, f'AFTC-SSMC more accurate than AFTC-SMC after the fault ({where})', paper,
               'SSMC / SMC after onset, RMS and max: ' + '; '.join(
-                  f'j{j} {per[f"joint_{j}"]["rms_ratio"]:.2f} / {per[f"joint_{j}"]["max_ratio"]:.2f}'
-                  for j in joints),
+                  f'j{j} {v["rms_ratio"]:.2f} / {v["max_ratio"]:.2f}'
+                  for j, v in zip(joints, per.values())),
               'reproduced if RMS and max smaller on every joint; partly if on every faulted '
               f'joint ({", ".join(map(str, faulted))}) only', _verdict(all_better, faulted_better),
               {'joints': per, 'faulted': list(faulted)})
@@ -447,7 +448,7 @@ def build_claims(results):
         return runs, lost, kept, ratio
     runs, lost, kept, ratio = remark1(C3)
     runs_arm, lost_arm, kept_arm, _ = remark1(C3_OURS)
-    c.add('4b', 'PFTC-SMC and AFTC-SMC cannot keep case C3 stable, AFTC-SSMC can (Remark 1)',
+    c.add('4b', 'PFTC-SMC and AFTC-SMC cannot keep case C3 stable, AFTC-SSMC can',
           'Remark 1', '; '.join(v[2] for v in runs.values()) + ' (PFTC-SMC / AFTC-SMC: '
           + ' / '.join(f'{x:.2g}x' for x in ratio.values()) + ' the AFTC-SSMC error)',
           'unstable = diverged (|e| > 1 rad); reproduced if PFTC-SMC and AFTC-SMC diverge and '
@@ -559,7 +560,7 @@ def build_claims(results):
         texts.append(f'{sc}: ' + (f'diverged at {info["divergence_time"]:.2f} s'
                                   if info['diverged'] else f'max |e| {fmt(p)} rad '
                                   f'(AFTC-SMC {fmt(a)})'))
-    c.add('11', 'PFTC-SMC failed with multiple faults in the experiment (Remark 2)', 'Remark 2',
+    c.add('11', 'PFTC-SMC failed with multiple faults in the experiment', 'Remark 2',
           '; '.join(texts), 'failed = diverged or max |e| after onset > 5x AFTC-SMC\'s; '
           'reproduced if it fails with multiple faults', _verdict(
               failed['exp_multiple_faults'], False), {'failed': failed})
@@ -581,7 +582,8 @@ def detection_summary(results, sc, faulted):
     out = {}
     for n, ds in delays.items():
         hit = [d for d in ds if d is not None]
-        out[n] = {'min': min(hit) if hit else None, 'median': float(np.median(hit)) if hit else None,
+        out[n] = {'min': min(hit) if hit else None,
+                  'median': float(np.median(hit)) if hit else None,
                   'max': max(hit) if hit else None, 'missed': len(ds) - len(hit)}
     return {'runs': len(runs), 'test_runs': len(keys) - 1, 'false_alarm_runs': false_runs,
             'delays': out}
@@ -651,8 +653,8 @@ def tables_markdown(claims, sens, calibrated):
              '|---|---|---|---|---|---|']
     for row in claims:
         lines.append(f'| {row["id"]} | {_cell(row["claim"])} ({_cell(row["paper"])}) | '
-                     f'{_cell(row["ours"])} | {_cell(row["ours_our_arm"])} | {_cell(row["rule"])} | '
-                     f'**{row["verdict"]}** |')
+                     f'{_cell(row["ours"])} | {_cell(row["ours_our_arm"])} | '
+                     f'{_cell(row["rule"])} | **{row["verdict"]}** |')
     lines += ['', '### Sensitivity', '',
               'One parameter of the paper\'s preset changed at a time (the presets are unchanged); '
               '"yes" where the change meets the claim\'s goal.', '',
@@ -690,6 +692,11 @@ def replace_section(path, text):
     path.write_text(head + BEGIN + '\n\n' + text + '\n' + END + rest.split(END, 1)[1])
 
 
+def default_out(docs):
+    """The output directory: docs/ (the tracked files) with --docs, else runs/reproduction."""
+    return ROOT / 'docs' if docs else ROOT / 'runs' / 'reproduction'
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--jobs', type=int, default=1, help='worker processes (default 1)')
@@ -706,7 +713,7 @@ def main(argv=None):
     if args.jobs < 1:
         print(f'reproduce_paper: --jobs must be >= 1, got {args.jobs}', file=sys.stderr)
         return EXIT_USAGE
-    out = ROOT / 'docs' if args.docs else pathlib.Path(args.out or ROOT / 'runs' / 'reproduction')
+    out = pathlib.Path(args.out) if args.out else default_out(args.docs)
     start = time.perf_counter()
     results = run_all(args.jobs)
     sim_time = time.perf_counter() - start
@@ -728,9 +735,10 @@ def main(argv=None):
             'runs': [info for info, _ in results.values()],
             'claims': claims, 'sensitivity': sens}
     (figdir / 'reproduction.json').write_text(json.dumps(data, indent=1, default=float))
-    (figdir / 'reproduction_tables.md').write_text(tables)
     if args.docs:
         replace_section(ROOT / 'docs' / 'reproduction.md', tables)
+    else:
+        (figdir / 'reproduction_tables.md').write_text(tables)
     print(summary_table(results))
     print()
     width = max(len(r['claim']) for r in claims)

@@ -7,7 +7,8 @@ from ftc_core.scenario import load_scenario
 
 def _key(mapping):
     """What makes a run different: everything but its name and description."""
-    return repr(sorted((k, repr(v)) for k, v in mapping.items() if k not in ('name', 'description')))
+    return repr(sorted((k, repr(v)) for k, v in mapping.items()
+                       if k not in ('name', 'description')))
 
 
 @pytest.mark.parametrize('name', ['exp_single_fault', 'sim2_single_fault'])

@@ -87,9 +87,10 @@ def split(scenario, n_calibration=6, n_test=6, seed=SEED):
                  f'{me.friction_scale:g} x (1 +- {FRICTION_SPREAD:g})')
         for _ in range(n_calibration + n_test):
             payload, mass, friction = rng.uniform(-1.0, 1.0, 3)
-            error = {'payload_mass': float(max(0.0, me.payload_mass + PAYLOAD_SPREAD * payload)),
-                     'mass_scale': float(me.mass_scale * (1.0 + MASS_SPREAD * mass)),
-                     'friction_scale': float(me.friction_scale * (1.0 + FRICTION_SPREAD * friction))}
+            error = {
+                'payload_mass': float(max(0.0, me.payload_mass + PAYLOAD_SPREAD * payload)),
+                'mass_scale': float(me.mass_scale * (1.0 + MASS_SPREAD * mass)),
+                'friction_scale': float(me.friction_scale * (1.0 + FRICTION_SPREAD * friction))}
             if me.payload_com is not None:
                 error['payload_com'] = [float(x) for x in me.payload_com]
             copies.append({'model_error': error})
