@@ -38,7 +38,7 @@ SETTLE = 0.5         # s: the start-up transient excluded from the fault-free tr
 
 # Bounds (measured values of these runs in the comments; docs/reproduction.md for the paper's)
 TRACKING_BOUND = 0.005   # rad, max |e| from SETTLE to the onset; measured ~0.0012 (AFTC-SSMC)
-DETECTION_DELAY = 0.15   # s, detection_time - onset on joint 2; measured 0.062 s
+DETECTION_DELAY = 0.15   # s, detection_time - onset on joint 2; measured 0.082 s (bands of 16.5 N m)
 FAULT_ERROR_BOUND = 0.03  # rad, max |e| after the onset, AFTC-SSMC; measured 0.0097 (joint 2)
 # The switch aftc_ssmc -> aftc_smc is requested at SWITCH_AT s, in the transient after the onset,
 # where the laws differ most: offline, switching at 1.6 s, the torque the bumpless transfer
