@@ -84,7 +84,10 @@ def main(argv=None):
     controller = args.controller or scenario.controllers[0]
     duration = scenario.duration if args.duration is None else args.duration
     workdir = tempfile.TemporaryDirectory(prefix='launch_graph_')
-    params = graph_parameters(scenario, controller, preset=args.preset, workdir=workdir.name)
+    try:
+        params = graph_parameters(scenario, controller, preset=args.preset, workdir=workdir.name)
+    except ValueError as err:            # a scenario the graph cannot run (an offline setting)
+        return fail(EXIT_USAGE, err)
     params['driver']['duration'] = duration
     graph = Graph(GraphConfig(clock_mode=args.clock, params=params, domain_id=args.domain,
                               autostart=False, composed=args.composed,

@@ -110,7 +110,8 @@ def run_metadata(scenario, law, clock_mode):
 
 
 class BadInput(Exception):
-    """Nothing was run: the injector refused a fault of the scenario, or the domain is taken."""
+    """Nothing was run: the scenario has an offline-only setting, the injector refused a fault of
+    the scenario, or the domain is taken."""
 
 
 class Unreachable(Exception):
@@ -144,7 +145,10 @@ class Progress:
 def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=True):
     """One recorded run of `law`; returns the exit codes of the nodes."""
     with tempfile.TemporaryDirectory(prefix='run_scenario_') as workdir:
-        params = graph_parameters(scenario, law, workdir=workdir)
+        try:
+            params = graph_parameters(scenario, law, workdir=workdir)
+        except ValueError as err:          # a scenario the graph cannot run (an offline setting)
+            raise BadInput(str(err)) from None
         params['driver']['duration'] = scenario.duration
         params['injector']['schedule'] = ''      # the faults come through the service
         params['recorder'] = {'output': str(bag),

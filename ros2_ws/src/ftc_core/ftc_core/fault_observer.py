@@ -11,7 +11,7 @@ per step k with the encoder position q_k and the torque the drive applied over [
     detected_k          per-joint threshold detection (Figs. 10, 13; detection.py)
 
 The first sample has no period before it: it homes the ESO at q_0 (x2_hat = 0, phi_hat = 0) and
-the estimate of step 0 is zero.
+the estimate of step 0 is zero (`reset(initial_error)` offsets that homing).
 
 Loop faults are not actuator faults. The ESO is exact only for a period in which the arm was
 driven by the torque it is given. That holds for a late period (the drive applied a late answer
@@ -98,10 +98,17 @@ class FaultObserver:
         self.detector = FaultDetector(detection.lower, detection.upper, detection.persistence)
         self.reset()
 
-    def reset(self):
-        """Start over: the next update is the first sample."""
+    def reset(self, initial_error=None):
+        """Start over: the next update is the first sample.
+
+        initial_error: None (the ESO is homed at the true state of a start at rest: x1_hat = q_0,
+        x2_hat = 0), or (2, n) offsets [rad, rad/s] added to x1_hat and x2_hat at that homing, an
+        ESO that does not start at the true state (the initial observer error the high gains of
+        Eq. 10 amplify into the peaking of Fig. 2b).
+        """
         self.filter.reset()
         self.detector.reset()
+        self._initial_error = None if initial_error is None else np.asarray(initial_error, float)
         self._started = False
         self._suspended_until = -1      # last step of the current detection hold-off
         self._unobserved_until = -1     # last step of the hold-off after an unobserved period
@@ -123,6 +130,9 @@ class FaultObserver:
         """
         if not self._started:
             self.eso.reset(q_meas)
+            if self._initial_error is not None:
+                self.eso.state = self.eso.state + np.vstack([self._initial_error,
+                                                             np.zeros(self.model.n)])
             self._started = True
             phi = self.eso.phi_hat
             phi_f = self.filter.update(phi)
