@@ -78,7 +78,9 @@ def run_with_brake_window(brake_from, brake_steps, steps, settle_time=None, faul
     """exp_single_fault's plant, AFTC-SSMC, no fault (or `fault`), the brakes held over
     [brake_from, brake_from + brake_steps); returns the last Estimate and every estimate's
     suspended flag. report_held_command: feed the observer the command instead of the drive's
-    NaN effort (what it saw before braked periods were flagged)."""
+    NaN effort (what it saw before braked periods were flagged). The bands are 3 / 13 / 9 N m,
+    tighter than the preset's (a calibration on the whole judged run), so that the rule is
+    tested with little margin."""
     from ftc_core.simulator import build_components
     comp = build_components('exp_single_fault', 'aftc_ssmc')
     drive, ctrl = comp.drive, comp.controller
@@ -87,7 +89,8 @@ def run_with_brake_window(brake_from, brake_steps, steps, settle_time=None, faul
         drive.faults.add(fault)
     preset = comp.scenario.gain_preset()
     kwargs = {} if settle_time is None else dict(settle_time=settle_time)
-    obs = FaultObserver(comp.observer.model, preset.eso, preset.detection, DT, **kwargs)
+    bands = DetectionSettings.create(3, [-3.0, -13.0, -9.0], [3.0, 13.0, 9.0])
+    obs = FaultObserver(comp.observer.model, preset.eso, bands, DT, **kwargs)
     phi, suspended, held = np.zeros(3), [], np.zeros(3)
     for k in range(steps):
         s = drive.sample()

@@ -54,8 +54,8 @@ from ftc_core.eso import ExtendedStateObserver, LowPassFilter, torque_equivalent
 # s of detection hold-off after an unobserved period: the slowest ESO pole of the experiment
 # gains (-10.7 rad/s, eso.py) decays to 1/e in 93 ms and the filter's 39 ms lag follows. On the
 # exp_single_fault trajectory with AFTC-SSMC and no fault, a 0.5 s brake window at t = 2, 5 s
-# peaked after the hold-off at 1.08 / 0.59 of the band with 0.1 s, 0.76 / 0.59 with 0.2 s and
-# 0.68 / 0.59 with 0.3 s (tests/core/test_fault_observer.py checks 0.3 s).
+# peaked after the hold-off at 1.08 / 0.59 of 3 / 13 / 9 N m bands with 0.1 s, 0.76 / 0.59 with
+# 0.2 s and 0.68 / 0.59 with 0.3 s (tests/core/test_fault_observer.py checks 0.3 s).
 DEFAULT_SETTLE_TIME = 0.3
 DEFAULT_SUSPENDED_PERSISTENCE_TIME = 0.5   # s outside the band that detects while suspended
 
