@@ -441,3 +441,24 @@ def test_a_recorded_lockstep_graph_run_reads_as_the_offline_simulation(start_gra
     core = metrics.compute(sim, settle=SETTLE)
     assert result['joints']['joint_2']['e_rms_after'] == pytest.approx(
         core['joints']['joint_2']['e_rms_after'], rel=1e-6)
+
+
+def test_braked_periods_keep_the_estimation_metrics_defined(sims, tmp_path):
+    """A realtime bag with braked periods (effort NaN): the estimation metrics leave them out (as
+    the core's metrics do on the same record) and a note says so."""
+    sc, recs = sims
+    sim = recs['aftc_ssmc']
+    rec = dataclasses.replace(sim, true_fault_torque=sim.true_fault_torque.copy())
+    braked = np.arange(400, 420)                      # after the onset (step 300)
+    rec.true_fault_torque[braked - 1] = np.nan        # the effort of state k is NaN
+    bag = tmp_path / 'degraded'
+    write_bag(rec, bag, faults=sc.faults, metadata={'trajectory': sc.trajectory,
+                                                     'controller': 'aftc_ssmc', 'dt': rec.dt})
+    full = analyze(read_bag(bag), SETTLE)
+    notes = '\n'.join(full['notes'])
+    assert f'{braked.size} braked period(s)' in notes, notes
+    j2 = full['joints']['joint_2']
+    assert j2['est_err_rms'] is not None and np.isfinite(j2['est_err_rms'])
+    core = metrics.compute(truncated(rec), settle=SETTLE)
+    assert j2['est_err_rms'] == pytest.approx(core['joints']['joint_2']['est_err_rms'], rel=1e-12)
+    assert 'est_err_rms' not in full['absent']

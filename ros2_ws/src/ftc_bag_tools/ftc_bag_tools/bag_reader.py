@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from ftc_core.run_record import RunRecord
+from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 
 TRUE_STATES = '/sim/true_joint_states'
 MEASURED_STATES = '/joint_states'
@@ -532,7 +533,12 @@ def read_bag(path, dt=None):
     states, desired = tables[state_topic], tables[DESIRED_STATES]
     true = tables.get(TRUE_STATES)
     measured = tables.get(MEASURED_STATES)
-    steps = np.intersect1d(states.steps, desired.steps)
+    # The desired state is a pure function of the trajectory and time: a step whose state the
+    # controller never took (realtime: it answers the newest state, skipping older ones) gets it
+    # from the recorded trajectory preset.
+    traj = meta.get('trajectory') if isinstance(meta.get('trajectory'), str) else None
+    traj = trajectory(traj) if traj in TRAJECTORY_PRESETS else None
+    steps = states.steps if traj is not None else np.intersect1d(states.steps, desired.steps)
     if true is not None:
         steps = steps[np.isin(steps + 1, true.steps)]
     if steps.size == 0:
@@ -578,19 +584,40 @@ def read_bag(path, dt=None):
     if not fill('q_meas', measured, 'position', steps, MEASURED_STATES):
         notes.append(f'no {MEASURED_STATES}: no encoder positions, no saturated command, '
                      'no true fault torque')
-    fill('qd', desired, 'position', steps, DESIRED_STATES)
-    fill('dqd', desired, 'velocity', steps, DESIRED_STATES)
-    if not fill('tau_cmd', tables.get(COMMAND), 'effort', steps, COMMAND):
+    if traj is None:
+        fill('qd', desired, 'position', steps, DESIRED_STATES)
+        fill('dqd', desired, 'velocity', steps, DESIRED_STATES)
+    else:
+        rec.qd[:], skipped = desired.take(steps, 'position', np.nan)
+        rec.dqd[:], _ = desired.take(steps, 'velocity', np.nan)
+        for i in np.flatnonzero(np.isnan(rec.qd).any(axis=1)):
+            rec.qd[i], rec.dqd[i], _ = traj.evaluate(float(rec.t[i]))
+        if skipped:
+            notes.append(f'{skipped} step(s) without {DESIRED_STATES} or a command (states the '
+                         f'controller did not take): q_d, dq_d from the trajectory '
+                         f'{meta["trajectory"]}; torque metrics over the steps it answered')
+    command = tables.get(COMMAND)
+    if command is None:
+        fill('tau_cmd', command, 'effort', steps, COMMAND)
         notes.append(f'no {COMMAND}: no torque metrics')
+    elif traj is None:
+        fill('tau_cmd', command, 'effort', steps, COMMAND)
+    else:
+        rec.tau_cmd[:], _ = command.take(steps, 'effort', np.nan)
     if measured is not None and true is not None:
         sat, absent = measured.take(steps + 1, 'effort', np.nan)
         rec.true_fault_torque[:] = sat - rec.tau_applied
+        braked = int(np.isnan(sat).any(axis=1).sum()) - absent
         if absent:
             notes.append(f'{MEASURED_STATES} (effort of step k+1): {absent} of {steps.size} '
                          'steps missing')
+            unavailable.add('true_fault_torque')
+        if braked:
+            notes.append(f'{braked} braked period(s) (effort NaN: the brakes, not the command, '
+                         'held the joints): no true fault torque there, left out of the '
+                         'estimation metrics')
     else:
         rec.true_fault_torque[:] = np.nan
-    if np.isnan(rec.true_fault_torque).any():
         unavailable.add('true_fault_torque')
 
     run = BagRun(path=path, record=rec, notes=notes, unavailable=unavailable, metadata=meta,

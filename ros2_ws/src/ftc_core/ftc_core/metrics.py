@@ -10,6 +10,7 @@ cyclic: eps_n = e_n - e_1):
   sync_max_*              max |eps_i| over the window                           [rad]
   est_err_rms, est_err_max RMS and max |torque_estimate_i - true_fault_torque_i|, after  [N m]
   fault_torque_rms        RMS of true_fault_torque_i, after                     [N m]
+                          (both over the driven periods: a braked one has no fault torque)
   est_err_rel             est_err_rms / fault_torque_rms (None if that is 0)    [-]
   detection_delay         first t >= t_f with detected_i, minus t_f (None if never)  [s]
   false_alarm             detected_i somewhere in the kept window before t_f    (bool)
@@ -63,13 +64,18 @@ def compute(record, settle=DEFAULT_SETTLE):
     values['e_rms_after'], values['e_max_after'] = _column_stats(e, after)
     values['sync_max_before'] = _column_stats(eps, before)[1]
     values['sync_max_after'] = _column_stats(eps, after)[1]
+    # A braked period has no true fault torque (no commanded torque acted: NaN, ftc_core.drive):
+    # the estimation metrics are taken over the periods the actuators drove.
+    driven = None if after is None else after & np.isfinite(record.true_fault_torque).all(axis=1)
     values['est_err_rms'], values['est_err_max'] = _column_stats(
-        record.torque_estimate - record.true_fault_torque, after)
-    values['fault_torque_rms'] = _column_stats(record.true_fault_torque, after)[0]
+        record.torque_estimate - record.true_fault_torque, driven)
+    values['fault_torque_rms'] = _column_stats(record.true_fault_torque, driven)[0]
     values['est_err_rel'] = [err / ref if err is not None and ref else None
                              for err, ref in zip(values['est_err_rms'],
                                                  values['fault_torque_rms'])]
-    values['tau_rms'], values['tau_peak'] = _column_stats(record.tau_cmd, kept)
+    # a step the controller did not answer (realtime: it took a newer state) has no command
+    values['tau_rms'], values['tau_peak'] = _column_stats(
+        record.tau_cmd, kept & np.isfinite(record.tau_cmd).all(axis=1))
     values['false_alarm'] = np.any(record.detected & before[:, None], axis=0).tolist()
     delays = []
     for j in range(len(record.joint_names)):
