@@ -35,6 +35,7 @@ NAMES = ['joint_1', 'joint_2', 'joint_3']
 DT_NS = period_ns(0.002)
 STEPS_AFTER = 100   # steps the loop must advance after a bad input (0.2 s of graph time)
 DRIVER_DIAG = 'fara_sim_driver: drive'
+LOOP_DIAG = 'fara_sim_driver: loop'
 
 
 def keeps_stepping(graph, what, steps=STEPS_AFTER):
@@ -302,3 +303,28 @@ def test_a_forged_joint_state_stamp_does_not_take_over_or_freeze_the_loop(start_
     state = graph.wait_for_message(ControllerState, '/ftc/controller_state',
                                    lambda m: m.step > after.step, timeout=10)
     print(f'\nforged step +{offset}: {braked} braked periods; controller at step {state.step}')
+
+
+@pytest.mark.timeout(90)
+def test_a_second_commander_is_reported_and_does_not_take_over(start_graph):
+    """A second publisher on /joint_torque_command that answers the current state with another
+    torque: the driver reports two commanders on its loop diagnostic, applies only the first
+    answer to each step (the controller's, which is in the loop) and keeps stepping."""
+    graph = start_graph(clock_mode='lockstep', autostart=False)
+    graph.wait_ready(timeout=60)
+    rogue = graph.publisher(JointState, '/joint_torque_command')
+    graph.begin()
+    keeps_stepping(graph, 'the start')
+    status = graph.wait_for_diagnostic(
+        LOOP_DIAG, lambda st: diagnostics.values(st).get('command_publishers') == '2', timeout=10)
+    assert status.level == diagnostics.WARN and '2 commanders' in status.message, status.message
+    before = graph.status
+    for _ in range(20):      # answers to states the controller has answered already
+        k = graph.status.step
+        msg = JointState(name=NAMES, effort=[500.0, 500.0, 500.0])
+        msg.header.stamp = step_stamp(k - 1, DT_NS)
+        rogue.publish(msg)
+    keeps_stepping(graph, 'the second commander')
+    after = graph.status
+    assert after.rejected_commands > before.rejected_commands
+    assert not after.brakes_engaged and not any(after.position_limit_hit)

@@ -1,5 +1,10 @@
 """fara_sim_driver: the simulated 500 Hz FARA-AT2 joint driver (docs/architecture.md).
 
+(Longer than a thin node should be, about 740 lines, because it holds the wall-clock machinery
+of both clock modes (the realtime thread with its absolute-deadline sleep, the lockstep timers),
+the checks of its 20 parameters, and five topics and two diagnostics; every rule of a control
+step is in ftc_core.drive_loop, unit-tested there.)
+
 A thin shell around `ftc_core.drive_loop.DriveLoop` (the step protocol: which command drives
 which period, hold, watchdog, brakes, counters) over `ftc_core.drive.SimulatedDrive` (plant with
 its model error, encoders, end stops): the node declares parameters, converts messages, keeps the
@@ -67,6 +72,8 @@ NODE_NAME = 'fara_sim_driver'
 CLOCK_MODES = ('realtime', 'lockstep')
 _PUB_RING = 256               # publish times kept for the latency of late answers [steps]
 LOOP_HEALTH_WINDOW = 1.0      # s of graph time over which the loop's health is judged
+PUBLISHER_CHECK_PERIOD = 1.0  # s of wall time between checks of who publishes the inputs
+COMMAND_TOPIC, FAULTS_TOPIC = '/joint_torque_command', '/ftc/active_faults'
 
 # (name, default or type, description with unit)
 _PARAMETERS = (
@@ -293,12 +300,13 @@ class DriverNode(Node):
         self._pub_true = self.create_publisher(JointState, '/sim/true_joint_states', qos.CONTROL)
         self._pub_status = self.create_publisher(DriverStatus, '/sim/driver_status', qos.CONTROL)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.create_subscription(JointState, '/joint_torque_command', self._on_command,
-                                 qos.CONTROL)
-        self.create_subscription(ActiveFaults, '/ftc/active_faults', self._on_faults, qos.LATCHED)
+        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, qos.CONTROL)
+        self.create_subscription(ActiveFaults, FAULTS_TOPIC, self._on_faults, qos.LATCHED)
         self.create_service(Trigger, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
+        self._input_publishers = {}          # topic -> node names of its publishers (checked at 1 Hz)
+        self.create_timer(PUBLISHER_CHECK_PERIOD, self._check_publishers, clock=steady)
         self._loop_thread = None
         self._watchdog_timer = None
         if self._mode == 'lockstep':
@@ -385,6 +393,40 @@ class DriverNode(Node):
         self.get_logger().info('start requested: the run begins with the next command for step 0')
         response.success, response.message = True, 'started'
         return response
+
+    def _check_publishers(self):
+        """Who publishes on the driver's inputs: a second commander on /joint_torque_command, or
+        an /ftc/active_faults publisher other than the injector, is reported (warning and the
+        loop diagnostic); rclpy gives no publisher identity per message, so their messages are
+        not told apart: only the first answer to each step is applied (DriveLoop)."""
+        for topic, expected in ((COMMAND_TOPIC, 1), (FAULTS_TOPIC, 1)):
+            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                           for i in self.get_publishers_info_by_topic(topic))
+            if names == self._input_publishers.get(topic, []):
+                continue
+            self._input_publishers[topic] = names
+            if topic == FAULTS_TOPIC:
+                others = [x for x in names if not x.endswith('/ftc_fault_injector')]
+                if others:
+                    self.get_logger().warning(
+                        f'{FAULTS_TOPIC} has publishers other than the fault injector: '
+                        f'{", ".join(others)}; faults come from the injector only by convention')
+            elif len(names) > expected:
+                self.get_logger().warning(
+                    f'{len(names)} publishers on {COMMAND_TOPIC} ({", ".join(names)}): a second '
+                    'commander; only the first answer to each step is applied')
+
+    def _rogue_publishers(self):
+        """A description of the unexpected publishers on the driver's inputs, or ''."""
+        commanders = self._input_publishers.get(COMMAND_TOPIC, [])
+        others = [x for x in self._input_publishers.get(FAULTS_TOPIC, [])
+                  if not x.endswith('/ftc_fault_injector')]
+        parts = []
+        if len(commanders) > 1:
+            parts.append(f'{len(commanders)} commanders on {COMMAND_TOPIC}')
+        if others:
+            parts.append(f'{FAULTS_TOPIC} from {", ".join(others)}')
+        return '; '.join(parts)
 
     # -- lockstep ----------------------------------------------------------------------------------
 
@@ -649,10 +691,16 @@ class DriverNode(Node):
             values[f'position_limit_hit.{name}'] = bool(drive.position_limit_hit[j])
         statuses = [diagnostics.status(f'{NODE_NAME}: drive', level, message, **values)]
         loop_level, loop_message = self._health.level()
+        rogue = self._rogue_publishers()
         if self._failed:
             loop_level, loop_message = DiagnosticStatus.ERROR, 'stopped: the plant diverged'
+        elif rogue:
+            loop_level = max(loop_level, DiagnosticStatus.WARN)
+            loop_message = f'{loop_message}; {rogue}'
         statuses.append(diagnostics.status(f'{NODE_NAME}: loop', loop_level, loop_message,
                                            **self._health.values(), late_cycles=loop.late,
+                                           command_publishers=len(
+                                               self._input_publishers.get(COMMAND_TOPIC, [])),
                                            missed_cycles=loop.missed, overruns=self._overruns,
                                            brakes_engaged=bool(drive.brakes)))
         self._pub_diag.publish(diagnostics.array(stamps.step_stamp(loop.step, self._dt_ns),
