@@ -21,6 +21,17 @@ switching between them makes a torque step even with the integral carried over. 
 keep int(xi) of the SSMC law running (or reset() it to 0 when switching to SSMC) and add a
 decaying torque offset tau_old - tau_new, taken at the switching sample, to the new law's
 output; the xi_integral attribute is public (read, write, reset) for that.
+
+Reconfiguration (controller.py): `excluded` marks joints taken out of the law (a joint that cannot
+follow). The ring of Eq. 18 and 20 then runs over the remaining joints A = (a_1 < ... < a_m),
+cyclic in that order, each with its own psi and gamma (`ring_matrices`): eps_a = psi_a e_a -
+psi_a' e_a' with a' the next joint of A, xi_a = gamma_a eps_a - gamma_a'' eps_a'' with a'' the
+previous one. With the paper's unit weights the diagonal of X stays 2 psi_a gamma_a, so the
+shrunk law keeps the per-joint gains Theorem 2's condition k3 > kappa is about; for m = 2 the
+ring is eps_a = -eps_a' and xi_a = 2 eps_a, for m = 1 it vanishes (xi = 0: AFTC-SMC). An
+excluded joint's row of X is zero (its xi integral stops), its e, de and desired acceleration
+enter no other joint's terms (M (qdd_d + c de + alpha dxi) takes 0 for it: a locked joint does not
+accelerate), and its torque is left to the controller's policy.
 """
 
 from typing import NamedTuple
@@ -46,6 +57,19 @@ def sync_matrices(psi, gamma):
     return s_mat, g_eps - shift.T @ g_eps        # (shift.T @ v)_i = v_{i-1}
 
 
+def ring_matrices(psi, gamma, excluded):
+    """(S, X) of Eq. 18 and 20 over the joints not `excluded` ((n,) bool), as n x n matrices:
+    the `sync_matrices` of the remaining joints' psi and gamma (cyclic in index order) in their
+    rows and columns, zero in the excluded joints' rows and columns."""
+    psi = np.asarray(psi, dtype=float)
+    keep = np.flatnonzero(~np.asarray(excluded, dtype=bool))
+    s_full, x_full = np.zeros((psi.size, psi.size)), np.zeros((psi.size, psi.size))
+    if keep.size:
+        s_sub, x_sub = sync_matrices(psi[keep], np.asarray(gamma, dtype=float)[keep])
+        s_full[np.ix_(keep, keep)], x_full[np.ix_(keep, keep)] = s_sub, x_sub
+    return s_full, x_full
+
+
 class LawState(NamedTuple):
     """What one compute() used and produced (all (n,) arrays)."""
 
@@ -64,10 +88,11 @@ class SlidingModeLaw:
 
     gains: an object with law, c, alpha, kappa, k1, k2, k3, lam, psi, gamma (e.g.
     ftc_core.gains.ControllerGains); for the SMC laws alpha, kappa and k3 are ignored (taken 0).
+    excluded: (n,) bool, joints out of the law (module docstring; default none).
     All the terms linear in (e, de, int xi) come from one precomputed matrix product.
     """
 
-    def __init__(self, gains, dt, n):
+    def __init__(self, gains, dt, n, excluded=None):
         if gains.law not in LAWS:
             raise ValueError(f'unknown law {gains.law!r}; expected one of {LAWS}')
         self.law, self.dt, self.n = gains.law, float(dt), n
@@ -78,7 +103,13 @@ class SlidingModeLaw:
         self.k1, self.lam = vec(gains.k1), vec(gains.lam)
         self._k1_lam = tuple(zip(self.k1.tolist(), self.lam.tolist()))
         self.use_estimate = gains.law != 'pftc_smc'
-        sync, cross = sync_matrices(vec(gains.psi), vec(gains.gamma))
+        self.excluded = np.zeros(n, dtype=bool) if excluded is None else np.array(excluded,
+                                                                                   dtype=bool)
+        self.excluded_index = np.flatnonzero(self.excluded)
+        if self.excluded_index.size:
+            sync, cross = ring_matrices(vec(gains.psi), vec(gains.gamma), self.excluded)
+        else:
+            sync, cross = sync_matrices(vec(gains.psi), vec(gains.gamma))
         surf = np.diag(c) + alpha[:, None] * cross            # s = de + surf e + kappa int(xi)
         eye, zero = np.eye(n), np.zeros((n, n))
         s_row = np.hstack([surf, eye, np.diag(kappa)])
@@ -99,6 +130,9 @@ class SlidingModeLaw:
         y = self._lin.dot(x)
         s, xi, lin, cacc, eps = y.reshape(5, n)
         m = model.mass_matrix(q)
+        acc = qdd + cacc
+        if self.excluded_index.size:
+            acc[self.excluded_index] = 0.0
         tau_ob = -m.dot(phi_hat) if self.use_estimate else np.zeros(n)
         # tau = M (qdd + cacc) + H + lin + tau_ob + k1 sat(s), summed per joint on Python floats
         # (for n = 3 half the time of the eight numpy calls).
@@ -106,7 +140,7 @@ class SlidingModeLaw:
         tau = np.array([
             mw + h + ln + ob + k1 * sat(z, lam)
             for mw, h, ln, ob, z, (k1, lam) in zip(
-                m.dot(qdd + cacc).tolist(), model.bias(q, dq).tolist(), yl[2 * n:3 * n],
+                m.dot(acc).tolist(), model.bias(q, dq).tolist(), yl[2 * n:3 * n],
                 tau_ob.tolist(), yl[:n], self._k1_lam)])
         integral, self.xi_integral = self.xi_integral, self.xi_integral + self.dt * xi
         return tau, LawState(x[:n], x[n:2 * n], eps, xi, integral, s, tau_ob, self.use_estimate)

@@ -16,16 +16,38 @@ k-1, docs/architecture.md), so they compute the same torques.
   old and the new configuration command at that sample, and adds offset * exp(-(t - t_change) / T)
   to the new output, so the torque is continuous and the new law takes over with time constant T.
   Switching to AFTC-SSMC starts its xi integral at 0.
+- Reconfiguration (`reconfiguration=True`, the default; the paper's scenario presets set it off):
+  when the classification that comes with the estimate (the observer's, of step k-1,
+  classification.py) names joint i stuck or total_failure, the controller takes joint i out of
+  the law from step k on, latched until reset():
+    * the law runs over the remaining joints (control_laws.py, "Reconfiguration": the ring of
+      Eq. 18 and 20 over them with their own psi and gamma, joint i's xi integral stopped, its
+      e, de and desired acceleration in no other joint's terms); the healthy joints' xi
+      integrals carry on;
+    * joint i's command follows a bounded policy instead of the law (no windup into a joint that
+      cannot follow): `hold` for stuck, tau_i = G_i(q) of the nominal model (Eq. 1: the torque
+      that holds the joint where it is; nothing more goes into the lock, and the joint does not
+      drop if the lock releases), `zero` for total_failure, tau_i = 0 (the actuator gives no
+      torque anyway; none is waiting if it comes back);
+    * bumpless for the healthy joints: their torque offset takes tau_before - tau_after at the
+      sample of the change and decays as for a switch of law; joint i gets its policy torque at
+      once;
+    * reported in every Command (`excluded`, `reconfiguration_time`, `reconfiguration_reason`).
+  At least one joint stays in the law: a classification of the last remaining joint is reported
+  by the observer but not acted on. A switch of law or preset keeps the exclusion.
 """
 from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_core.classification import FAILED_CLASSES, STUCK
 from ftc_core.control_laws import LAWS, LawState, SlidingModeLaw
 from ftc_core.gains import (GainError, configuration_grid, mass_matrices_at,
                             validate_closed_loop)
 
 DEFAULT_SWITCH_TIME_CONSTANT = 0.05  # s: 25 samples at 500 Hz, short next to the trajectories
+# The command of a joint taken out of the law, by the class it was taken out for.
+POLICIES = {'stuck': 'hold', 'total_failure': 'zero'}
 
 
 @dataclass(frozen=True)
@@ -40,23 +62,29 @@ class Command:
     state: LawState          # e, de, eps, xi, xi_integral, s, tau_ob
     qd: np.ndarray           # desired position [rad]
     dqd: np.ndarray          # desired velocity [rad/s]
+    excluded: np.ndarray     # (n,) bool: joints out of the law (reconfigured)
+    reconfiguration_time: np.ndarray   # (n,) s of the step each was taken out, NaN if not
+    reconfiguration_reason: tuple      # per joint: the class it was taken out for, or ''
 
 
 class Controller:
     """Sliding mode controller on the nominal model following one trajectory.
 
     model: nominal RobotDynamics; trajectory: an object with evaluate(t) -> (qd, dqd, qdd);
-    preset: a gains.GainPreset; law: one of LAWS; dt: sample time [s].
+    preset: a gains.GainPreset; law: one of LAWS; dt: sample time [s]; reconfiguration: act on
+    a classified stuck or failed joint (module docstring).
     """
 
     def __init__(self, model, trajectory, preset, law, dt,
-                 switch_time_constant=DEFAULT_SWITCH_TIME_CONSTANT):
+                 switch_time_constant=DEFAULT_SWITCH_TIME_CONSTANT, reconfiguration=True):
         if not switch_time_constant > 0:
             raise ValueError(f'switch_time_constant must be > 0 s, got {switch_time_constant}')
         self.model = model
         self.trajectory = trajectory
         self.dt = float(dt)
         self.switch_time_constant = float(switch_time_constant)
+        self.reconfiguration = bool(reconfiguration)
+        self._clear_reconfiguration()
         self._decay = np.exp(-self.dt / self.switch_time_constant)
         self.preset = None
         self._law = None
@@ -100,21 +128,64 @@ class Controller:
         if self._law is not None:
             self._pending = self._pending or self._law
         self.preset = preset
-        self._law = SlidingModeLaw(preset.controllers[law], self.dt, self.model.n)
+        self._law = SlidingModeLaw(preset.controllers[law], self.dt, self.model.n,
+                                   self._excluded)
 
     def reset(self):
-        """Forget the integral, any bumpless offset and pending change."""
+        """Forget the integral, any bumpless offset, pending change and reconfiguration."""
+        self._clear_reconfiguration()
+        if self._law.excluded.any():
+            self._law = SlidingModeLaw(self.preset.controllers[self._law.law], self.dt,
+                                       self.model.n)
         self._law.reset()
         self._offset[:] = 0.0
         self._bumpless = False
         self._pending = None
         self._last_used = None
 
-    def command(self, step, t, q_meas, dq_meas, phi_hat_filtered):
-        """Torque for step k from y_k and the newest estimate (None: run uncompensated)."""
+    def _clear_reconfiguration(self):
+        n = self.model.n
+        self._excluded = np.zeros(n, dtype=bool)
+        self._reconf_time = np.full(n, np.nan)
+        self._reconf_reason = ('',) * n
+
+    def _reconfigure(self, t, fault_class):
+        """Take the joints newly classified as failed out of the law (module docstring)."""
+        newly = [j for j, kind in enumerate(fault_class)
+                 if kind in FAILED_CLASSES and not self._excluded[j]]
+        if not newly:
+            return
+        excluded = self._excluded.copy()
+        for j in newly:
+            if excluded.sum() + 1 >= self.model.n:
+                break                       # the last joint stays in the law
+            excluded[j] = True
+        if not excluded.any() or (excluded == self._excluded).all():
+            return
+        reason = list(self._reconf_reason)
+        for j in np.flatnonzero(excluded & ~self._excluded):
+            self._reconf_time[j], reason[j] = t, fault_class[j]
+        self._reconf_reason = tuple(reason)
+        self._excluded = excluded
+        old = self._law
+        self._law = SlidingModeLaw(self.preset.controllers[old.law], self.dt, self.model.n,
+                                   excluded)
+        self._law.reset()
+        self._pending = self._pending or old
+
+    def command(self, step, t, q_meas, dq_meas, phi_hat_filtered, fault_class=None):
+        """Torque for step k from y_k, the newest estimate (None: run uncompensated) and the
+        classification that came with it (per joint, classification.CLASSES; None: none)."""
+        if self.reconfiguration and fault_class is not None:
+            self._reconfigure(t, fault_class)
         qd, dqd, qdd = self.trajectory.evaluate(t)
         phi = np.zeros(self.model.n) if phi_hat_filtered is None else phi_hat_filtered
         tau, state = self._law.compute(q_meas, dq_meas, qd, dqd, qdd, phi, self.model)
+        out = self._law.excluded_index
+        if out.size:
+            hold = self.model.gravity(q_meas)
+            for j in out.tolist():
+                tau[j] = hold[j] if self._reconf_reason[j] == STUCK else 0.0
         used = state.estimate_used and phi_hat_filtered is not None
         if not used and state.estimate_used:
             tau = tau - state.tau_ob
@@ -132,5 +203,7 @@ class Controller:
             self._bumpless = True
         self._last_used, self._last_tau_ob = used, state.tau_ob
         if self._bumpless:
+            self._offset[out] = 0.0         # an excluded joint gets its policy torque exactly
             tau = tau + self._offset
-        return Command(step, t, tau, self._law.law, used, state, qd, dqd)
+        return Command(step, t, tau, self._law.law, used, state, qd, dqd, self._excluded.copy(),
+                       self._reconf_time.copy(), self._reconf_reason)

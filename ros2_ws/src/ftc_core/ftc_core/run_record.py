@@ -8,11 +8,19 @@ zeta = rho tau + psi - f:
 
     torque_estimate   = -M(q) phi_hat_filtered     (approximates rho tau + psi - f)
     true_fault_torque = sat(tau_cmd) - tau_applied  (= rho(t) sat(tau_cmd) - f(t) if not locked)
+
+Optional (the offline simulator fills them; None where a source does not have them):
+fault_class (N, n) int, the observer's classification as an index into
+ftc_core.classification.CLASSES; excluded (N, n) bool, the joints the controller had taken out
+of its law at step k (reconfiguration); faults, the injected faults (FaultSpec) of the run.
 """
+import dataclasses
 import json
 from dataclasses import dataclass, fields
 
 import numpy as np
+
+from ftc_core.faults import FaultSpec
 
 # (N, n) float columns
 JOINT_FIELDS = ('q', 'dq', 'q_meas', 'qd', 'dqd', 'tau_cmd', 'tau_applied', 'phi_hat',
@@ -27,7 +35,8 @@ class RunRecord:
     tau_cmd controller output; tau_applied joint torque after saturation and faults;
     phi_hat, phi_hat_filtered ESO estimate of phi (Eq. 10) and its low-pass (Eq. 54) [rad/s^2];
     torque_estimate, true_fault_torque as in the module docstring; detected (N, n) bool.
-    fault_onset: start of the first fault [s] or None; dt: control period [s].
+    fault_onset: start of the first fault [s] or None; dt: control period [s]; fault_class,
+    excluded and faults as in the module docstring.
     """
     t: np.ndarray
     q: np.ndarray
@@ -46,6 +55,9 @@ class RunRecord:
     dt: float
     controller: str = ''
     fault_onset: float | None = None
+    fault_class: np.ndarray | None = None
+    excluded: np.ndarray | None = None
+    faults: tuple = ()
 
     def __post_init__(self):
         self.joint_names = tuple(self.joint_names)
@@ -59,6 +71,16 @@ class RunRecord:
                 raise ValueError(f'{name} must have shape {shape} (steps, joints), '
                                  f'got {value.shape}')
             setattr(self, name, value)
+        for name, kind in (('fault_class', int), ('excluded', bool)):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            value = np.asarray(value, dtype=kind)
+            if value.shape != shape:
+                raise ValueError(f'{name} must have shape {shape} (steps, joints), '
+                                 f'got {value.shape}')
+            setattr(self, name, value)
+        self.faults = tuple(FaultSpec(**f) if isinstance(f, dict) else f for f in self.faults)
         self.dt = float(self.dt)
         self.controller = str(self.controller)
         self.fault_onset = None if self.fault_onset is None else float(self.fault_onset)
@@ -75,7 +97,8 @@ class RunRecord:
     def save(self, path):
         """Write a compressed .npz (arrays plus a JSON 'meta' entry; no pickles)."""
         meta = {'joint_names': list(self.joint_names), 'dt': self.dt,
-                'controller': self.controller, 'fault_onset': self.fault_onset}
+                'controller': self.controller, 'fault_onset': self.fault_onset,
+                'faults': [dataclasses.asdict(f) for f in self.faults]}
         arrays = {f.name: getattr(self, f.name) for f in fields(self)
                   if isinstance(getattr(self, f.name), np.ndarray)}
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), **arrays)

@@ -24,14 +24,17 @@ also in docs/scenarios.md). Units SI; times in s.
     initial_state: {q: [0, 0, 0], dq: [0, 0, 0]}   # default: the trajectory's q_d(0), at rest
     substeps: 1                      # RK4 steps of the plant per period, integer >= 1
     divergence_bound: 1.0            # rad: a run whose |e_i| exceeds it stops as diverged
+    reconfiguration: true            # the controller acts on a classified stuck or failed joint
+                                     # (ftc_core.controller); default true; the paper's presets
+                                     # set false, so that they run the paper's law
     variants:                        # optional labelled overrides, run one by one
       - {label: 'eps = 0.1', eso: {eps: 0.1}}
 
 A variant is a mapping with a unique ``label`` and any of the keys ``duration, dt, eso,
-encoder, model_error, faults, initial_state, substeps, divergence_bound``; mapping values
-(``eso``, ``model_error``, ``encoder``, ``initial_state``) are merged key by key into the base
-scenario's, the others replace it. Every error is a :class:`ScenarioError` that names the file
-and the key.
+encoder, model_error, faults, initial_state, substeps, divergence_bound, reconfiguration``;
+mapping values (``eso``, ``model_error``, ``encoder``, ``initial_state``) are merged key by key
+into the base scenario's, the others replace it. Every error is a :class:`ScenarioError` that
+names the file and the key.
 
 There is no random element in the models (the encoder is deterministic, there is no noise), so
 the file alone fixes every number of a run.
@@ -63,9 +66,9 @@ DEFAULT_DIVERGENCE_BOUND = 1.0  # rad; the trajectories move +-0.5 rad at most
 
 _REQUIRED = ('name', 'description', 'paper', 'duration', 'trajectory', 'gains', 'controllers')
 _OPTIONAL = ('dt', 'eso', 'encoder', 'model_error', 'faults', 'initial_state', 'substeps',
-             'divergence_bound', 'variants')
+             'divergence_bound', 'reconfiguration', 'variants')
 _VARIANT_KEYS = ('duration', 'dt', 'eso', 'encoder', 'model_error', 'faults', 'initial_state',
-                 'substeps', 'divergence_bound')
+                 'substeps', 'divergence_bound', 'reconfiguration')
 _MERGED = ('eso', 'encoder', 'model_error', 'initial_state')
 _ESO_KEYS = ('alpha', 'eps', 'v')
 _ENCODER_KEYS = ('velocity_cutoff_hz',)
@@ -121,6 +124,7 @@ class Scenario:
     divergence_bound: float
     eso_overrides: Mapping
     variants: tuple                # of Variant (empty for a resolved variant)
+    reconfiguration: bool = True   # the controller acts on a classified stuck or failed joint
     variant: str | None = None     # label of the resolved variant
     raw: Mapping = field(default_factory=dict, repr=False, compare=False)
 
@@ -325,6 +329,10 @@ def _parse(data, source, where=''):
     bound = _number(data.get('divergence_bound', DEFAULT_DIVERGENCE_BOUND), source,
                     k('divergence_bound'), 0.0, low_open=True)
 
+    reconfiguration = data.get('reconfiguration', True)
+    if not isinstance(reconfiguration, bool):
+        _fail(source, k('reconfiguration'), f'must be true or false, got {reconfiguration!r}')
+
     variants = []
     raw_variants = data.get('variants') or []
     if not isinstance(raw_variants, list):
@@ -345,7 +353,8 @@ def _parse(data, source, where=''):
                         controllers=tuple(controllers), encoder=encoder, model_error=model_error,
                         faults=tuple(faults), faults_label=faults_label, initial_q=initial_q,
                         initial_dq=initial_dq, substeps=substeps, divergence_bound=bound,
-                        eso_overrides=eso_overrides, variants=tuple(variants), raw=dict(data))
+                        eso_overrides=eso_overrides, variants=tuple(variants),
+                        reconfiguration=reconfiguration, raw=dict(data))
     for v in variants:  # validate every variant now, so that a bad one fails at load time
         scenario.resolve(v.label)
     return scenario

@@ -11,14 +11,16 @@ reproduces its trajectory (to 1e-9 rad):
 and per step k, with t_k = k dt:
 
     sample = drive.sample()                                            # y_k, effort = sat(tau_{k-1})
-    cmd    = controller.command(k, t_k, q_meas_k, dq_meas_k, phi_f_{k-1})  # phi_f_{-1} = 0
+    cmd    = controller.command(k, t_k, q_meas_k, dq_meas_k, phi_f_{k-1}, class_{k-1})
+                                                                       # phi_f_{-1} = 0
     est    = observer.update(k, t_k, q_meas_k, sample.effort)          # estimate of step k
     drive.apply(cmd.tau)                                               # [t_k, t_{k+1}), ZOH
 
 Row k of the record holds the true (q, dq) and q_meas at t_k, (qd, dqd) of cmd, tau_cmd = cmd.tau,
 tau_applied = the torque the actuators deliver at t_k for tau_cmd (Eq. 6), true_fault_torque =
 sat(tau_cmd) - tau_applied, and the estimate of step k (phi_hat, phi_hat_filtered,
-torque_estimate, detected).
+torque_estimate, detected, fault_class as an index into classification.CLASSES), and excluded
+= cmd.excluded (the controller's reconfiguration, with the scenario's `reconfiguration`).
 
 A run diverges when the true state is not finite or some |e_i| = |q_d,i - q_i| exceeds the
 scenario's `divergence_bound`; it then stops, and the record holds the rows up to and including
@@ -41,6 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ftc_core.classification import CLASSES
 from ftc_core.controller import Controller
 from ftc_core.drive import SimulatedDrive
 from ftc_core.encoder import Encoder
@@ -102,7 +105,8 @@ def build_components(scenario, controller=None, variant=None):
     traj = make_trajectory(sc.trajectory)
     q0 = traj.evaluate(0.0)[0] if sc.initial_q is None else sc.initial_q
     drive.reset(q0, sc.initial_dq)
-    ctrl = Controller(load_robot(), traj, preset, law, sc.dt)   # refuses an unstable loop
+    ctrl = Controller(load_robot(), traj, preset, law, sc.dt,   # refuses an unstable loop
+                      reconfiguration=sc.reconfiguration)
     observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt)
     return Components(drive, ctrl, observer, faults, sc, law)
 
@@ -118,11 +122,12 @@ def simulate(scenario, controller=None, variant=None):
     # true_fault_torque = sat(tau_cmd) - tau_applied is taken at the end from the rows of
     # sat(tau_cmd) (the drive's effort), in one array operation.
     fields = tuple(name for name in JOINT_FIELDS if name != 'true_fault_torque') + (
-        'detected', 'effort')
+        'detected', 'effort', 'fault_class', 'excluded')
     rows = {name: [] for name in fields}
-    q_r, dq_r, qm_r, qd_r, dqd_r, tc_r, ta_r, ph_r, pf_r, te_r, det_r, ef_r = (
+    q_r, dq_r, qm_r, qd_r, dqd_r, tc_r, ta_r, ph_r, pf_r, te_r, det_r, ef_r, fc_r, ex_r = (
         rows[name].append for name in fields)
-    estimate_prev = np.zeros(n)
+    estimate_prev, class_prev = np.zeros(n), None
+    code = {kind: i for i, kind in enumerate(CLASSES)}
     diverged_at, reason = None, ''
     sample_fn, command_fn, update_fn, apply_fn = drive.sample, ctrl.command, obs.update, drive.apply
     isfinite = np.isfinite
@@ -132,12 +137,13 @@ def simulate(scenario, controller=None, variant=None):
             t = k * dt
             sample = sample_fn()
             q, q_meas = sample.q, sample.q_meas
-            cmd = command_fn(k, t, q_meas, sample.dq_meas, estimate_prev)
+            cmd = command_fn(k, t, q_meas, sample.dq_meas, estimate_prev, class_prev)
             est = update_fn(k, t, q_meas, sample.effort)
             q_r(q), dq_r(sample.dq), qm_r(q_meas), qd_r(cmd.qd), dqd_r(cmd.dqd), tc_r(cmd.tau)
             ph_r(est.phi_hat), pf_r(est.phi_hat_filtered), te_r(est.torque_estimate)
-            det_r(est.detected)
-            estimate_prev = est.phi_hat_filtered
+            det_r(est.detected), fc_r([code[kind] for kind in est.fault_class])
+            ex_r(cmd.excluded)
+            estimate_prev, class_prev = est.phi_hat_filtered, est.fault_class
             # |e_i| <= bound on Python floats; NaN fails the comparison
             if not all([abs(a - b) <= bound for a, b in zip(cmd.qd.tolist(), q.tolist())]):
                 diverged_at = k
@@ -164,13 +170,14 @@ def simulate(scenario, controller=None, variant=None):
         while len(rows['tau_applied']) < done:
             ta_r(np.full(n, np.nan))
             ef_r(np.full(n, np.nan))
-    arrays = {name: np.array(rows[name], dtype=bool if name == 'detected' else float).reshape(
-        done, n) for name in rows}
+    types = {'detected': bool, 'excluded': bool, 'fault_class': int}
+    arrays = {name: np.array(rows[name], dtype=types.get(name, float)).reshape(done, n)
+              for name in rows}
     arrays['true_fault_torque'] = arrays.pop('effort') - arrays['tau_applied']
     return SimulationRecord(
         t=dt * np.arange(done),
         joint_names=drive.plant.dynamics.joint_names, dt=dt, controller=comp.law,
-        fault_onset=sc.fault_onset, scenario=sc.name, variant=sc.variant,
+        fault_onset=sc.fault_onset, faults=sc.faults, scenario=sc.name, variant=sc.variant,
         diverged=diverged_at is not None,
         divergence_time=None if diverged_at is None else diverged_at * dt,
         divergence_reason=reason, steps_planned=steps, wall_time=wall,

@@ -14,3 +14,4 @@ encoder: {velocity_cutoff_hz: 0.0}
 model_error: {payload_mass: 1.0, mass_scale: 1.1, friction_scale: 2.0}
 faults: eq55
 substeps: 1
+reconfiguration: false       # the paper's law, not acting on a classified failed joint

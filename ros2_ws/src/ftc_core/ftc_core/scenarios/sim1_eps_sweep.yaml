@@ -17,3 +17,4 @@ variants:
   - {label: eps = 0.1, eso: {eps: 0.1}}
   - {label: eps = 0.01, eso: {eps: 0.01}}
   - {label: eps = 0.001, eso: {eps: 0.001}}
+reconfiguration: false       # the paper's law, not acting on a classified failed joint

@@ -17,3 +17,4 @@ variants:
   - {label: C1 rho2 = 0.1, faults: eq51_c1}
   - {label: C2 rho2 = 0.5, faults: eq51_c2}
   - {label: C3 rho2 = 0.9, faults: eq51_c3}
+reconfiguration: false       # the paper's law, not acting on a classified failed joint

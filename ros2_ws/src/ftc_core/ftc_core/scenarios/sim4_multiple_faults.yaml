@@ -12,3 +12,4 @@ gains: paper_simulation
 controllers: [pftc_smc, aftc_smc, aftc_ssmc]
 encoder: ideal
 faults: eq52
+reconfiguration: false       # the paper's law, not acting on a classified failed joint
