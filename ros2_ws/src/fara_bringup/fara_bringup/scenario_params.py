@@ -3,7 +3,7 @@
 The same scenario runs in the offline simulator and in the graph: the driver gets the plant's
 model error, the encoder settings, the start pose, the period and the plant sub-steps; the observer
 and the controller get the gain preset (with the scenario's ESO overrides), the law, the trajectory
-and the period; the injector gets the fault schedule (a preset name, or a YAML file written to
+and the period (and the controller the scenario's `reconfiguration`); the injector gets the fault schedule (a preset name, or a YAML file written to
 `workdir` for a scenario's own list of faults).
 """
 from pathlib import Path
@@ -36,7 +36,8 @@ def graph_parameters(scenario, controller, preset=None, workdir=None):
             else float(value)
     return {'driver': driver, 'observer': observer,
             'controller': {'dt': scenario.dt, 'preset': gains, 'controller': controller,
-                           'trajectory': scenario.trajectory},
+                           'trajectory': scenario.trajectory,
+                           'reconfiguration': scenario.reconfiguration},
             'injector': {'schedule': _schedule(scenario, workdir)}}
 
 

@@ -12,3 +12,4 @@ ftc_controller:
     wait_for_estimate: false      # true in lockstep (the launcher sets it), false in realtime
     estimate_timeout: 0.5         # s of wall time (lockstep): then answer without compensation
     max_estimate_age: 10          # steps (realtime): an older estimate is not used
+    reconfiguration: true         # take a joint classified stuck / total_failure out of the law

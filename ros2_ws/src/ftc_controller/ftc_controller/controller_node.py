@@ -26,7 +26,12 @@ step order, 2):
   nothing, an accepted one is bumpless from the next command. The other laws of the start-up
   preset are validated at start-up, so switching among them does not stall the loop (the
   sampled-loop check takes about 0.1 s; the core remembers sets that passed).
-- /diagnostics at 1 Hz of graph time and at once on a change of law, preset or estimate use.
+- Reconfiguration (parameter `reconfiguration`, default true): the classification that comes
+  with the estimate of step k-1 (FaultEstimate.fault_class) goes to Controller.command with it,
+  so the core takes a stuck or failed joint out of the law exactly as in the offline simulator;
+  ControllerState and /diagnostics report which joint, when and why.
+- /diagnostics at 1 Hz of graph time and at once on a change of law, preset, estimate use or
+  reconfiguration.
 """
 import collections
 import time
@@ -40,7 +45,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from ftc_core.control_laws import LAWS
-from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, Controller
+from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, POLICIES, Controller
 from ftc_core.gains import PRESETS_FILE, GainError, load_preset
 from ftc_core.robot_model import load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
@@ -98,6 +103,10 @@ class ControllerNode(rclpy.node.Node):
         self.max_estimate_age = self.declare_parameter('max_estimate_age', 10, _descriptor(
             I, 'realtime: an estimate more than this many steps older than the state is not '
             'used, steps (>= 1)')).value
+        reconfiguration = self.declare_parameter('reconfiguration', True, _descriptor(
+            B, 'take a joint the observer classifies stuck or total_failure out of the law '
+            '(hold / zero-torque policy, ring over the other joints); false: the paper\'s law'
+        )).value
 
         try:
             self.dt_ns = stamps.period_ns(dt)
@@ -122,7 +131,8 @@ class ControllerNode(rclpy.node.Node):
                                      f'joints, the arm has {self.n}')
         preset = self._load_preset(preset_name, ConfigurationError)
         try:
-            self.controller = Controller(self.model, desired, preset, law, self.dt, tau_switch)
+            self.controller = Controller(self.model, desired, preset, law, self.dt, tau_switch,
+                                         reconfiguration)
         except GainError as err:
             raise ConfigurationError(self._refusal(law, preset_name, err)) from None
         for other in preset.controllers:     # so that switching among them does not stall
@@ -138,7 +148,7 @@ class ControllerNode(rclpy.node.Node):
         self._cached = None              # its torque command message
         self._pending = None             # (k, stamp, q, dq) waiting for the estimate of k-1
         self._wait_since_ns = None       # steady time the wait began (a newer state keeps it)
-        self._estimates = collections.deque(maxlen=ESTIMATES_KEPT)  # (step, phi_hat_filtered)
+        self._estimates = collections.deque(maxlen=ESTIMATES_KEPT)  # (step, (phi, classes))
         self._available = True           # False while running without an estimate (fallback)
         self._fallback_steps = 0         # steps answered without an estimate so far
         self._last_command = None
@@ -247,6 +257,12 @@ class ControllerNode(rclpy.node.Node):
             self._warn(f'unusable fault estimate ({reason}); ignored')
             return
         (phi,) = arrays
+        index = self._joints.index(msg.joint_names)
+        classes = list(msg.fault_class)
+        if len(classes) != len(msg.joint_names or self.joint_names):
+            classes = None                  # no classification in this estimate
+        elif index is not None:
+            classes = [classes[i] for i in index]
         k = msg.step
         if self._estimates:
             newest = self._estimates[-1][0]
@@ -254,16 +270,17 @@ class ControllerNode(rclpy.node.Node):
                 return                      # republished for a resent state
             if k < newest:
                 self._estimates.clear()     # the observer started over (new run or restart)
-        self._estimates.append((k, phi))
+        self._estimates.append((k, (phi, classes)))
         if self._pending is not None and k >= self._pending[0] - 1:
             self._answer_pending(timed_out=False)
 
     def _estimate_for(self, k):
-        """(decided, phi or None): the estimate to use at step k >= 1, or decided=False to wait."""
+        """(decided, (phi, classes) or None): the estimate to use at step k >= 1, or
+        decided=False to wait."""
         best = None
-        for step, phi in reversed(self._estimates):
+        for step, estimate in reversed(self._estimates):
             if step <= k - 1:
-                best = (step, phi)
+                best = (step, estimate)
                 break
         if self.wait_for_estimate:
             if best is not None and best[0] == k - 1:
@@ -281,10 +298,10 @@ class ControllerNode(rclpy.node.Node):
     def _answer_pending(self, timed_out):
         k, stamp, q, dq = self._pending
         self._pending = None
-        decided, phi = self._estimate_for(k)
+        decided, estimate = self._estimate_for(k)
         if not decided:                     # timed out
-            phi = None
-        self._answer(k, stamp, q, dq, phi,
+            estimate = None
+        self._answer(k, stamp, q, dq, estimate,
                      why=f'no fault estimate of step {k - 1} within {self.estimate_timeout} s'
                      if timed_out else None)
 
@@ -328,25 +345,26 @@ class ControllerNode(rclpy.node.Node):
             return
         q, dq = arrays
         if k == 0:
-            self._answer(k, msg.header.stamp, q, dq, self._zero)
+            self._answer(k, msg.header.stamp, q, dq, (self._zero, None))
             return
-        decided, phi = self._estimate_for(k)
+        decided, estimate = self._estimate_for(k)
         if decided:
-            self._answer(k, msg.header.stamp, q, dq, phi)
+            self._answer(k, msg.header.stamp, q, dq, estimate)
         else:
             self._pending = (k, msg.header.stamp, q, dq)
             if self._wait_since_ns is None:
                 self._wait_since_ns = time.monotonic_ns()
 
-    def _answer(self, k, stamp, q, dq, phi, why=None):
-        cmd = self.controller.command(k, k * self.dt, q, dq, phi)
+    def _answer(self, k, stamp, q, dq, estimate, why=None):
+        phi, classes = (None, None) if estimate is None else estimate
+        cmd = self.controller.command(k, k * self.dt, q, dq, phi, classes)
         out = JointState(name=self.joint_names, effort=cmd.tau.tolist())
         out.header.stamp = stamp
         self.pub_torque.publish(out)        # first: the driver waits for it
         self._cached, self._last_step, self._last_command = out, k, cmd
         self._wait_since_ns = None
         self._publish_extras(k, stamp, cmd)
-        available = phi is not None
+        available = estimate is not None
         if not available:
             self._fallback_steps += 1
         if available != self._available:
@@ -382,7 +400,13 @@ class ControllerNode(rclpy.node.Node):
                                     cross_coupling_error=st.xi.tolist(),
                                     xi_integral=st.xi_integral.tolist(),
                                     sliding_surface=st.s.tolist(), torque=cmd.tau.tolist(),
-                                    torque_compensation=st.tau_ob.tolist())
+                                    torque_compensation=st.tau_ob.tolist(),
+                                    reconfiguration=self.controller.reconfiguration,
+                                    excluded=cmd.excluded.tolist(),
+                                    reconfiguration_time=cmd.reconfiguration_time.tolist(),
+                                    reconfiguration_reason=list(cmd.reconfiguration_reason),
+                                    joint_policy=[POLICIES.get(r, 'law')
+                                                  for r in cmd.reconfiguration_reason])
             state.header.stamp = stamp
             self.pub_state.publish(state)
 
@@ -391,7 +415,7 @@ class ControllerNode(rclpy.node.Node):
     def _publish_diagnostics_on_change(self):
         cmd = self._last_command
         key = (self.controller.law, self.preset_name, self._available,
-               cmd.estimate_used if cmd else None)
+               cmd.estimate_used if cmd else None, cmd.reconfiguration_reason if cmd else None)
         if key != self._status_key:
             self._publish_diagnostics()
 
@@ -400,7 +424,8 @@ class ControllerNode(rclpy.node.Node):
         law = self.controller.law
         uses_estimate = law != 'pftc_smc'
         self._status_key = (law, self.preset_name, self._available,
-                            cmd.estimate_used if cmd else None)
+                            cmd.estimate_used if cmd else None,
+                            cmd.reconfiguration_reason if cmd else None)
         values = dict(law=law, preset=self.preset_name, step=-1 if cmd is None else cmd.step,
                       estimate_used=bool(cmd and cmd.estimate_used),
                       estimate_available=self._available, fallback_steps=self._fallback_steps,
@@ -416,7 +441,26 @@ class ControllerNode(rclpy.node.Node):
                            f'{self._why or "no fault estimate"}')
         self.pub_diag.publish(diagnostics.array(
             self.get_clock().now().to_msg(),
-            [diagnostics.status(f'{NODE_NAME}: control law', level, text, **values)]))
+            [diagnostics.status(f'{NODE_NAME}: control law', level, text, **values),
+             self._reconfiguration_status(cmd)]))
+
+    def _reconfiguration_status(self, cmd):
+        """WARN with which joint, when and why while a joint is out of the law, else OK."""
+        name, enabled = f'{NODE_NAME}: reconfiguration', self.controller.reconfiguration
+        out = [] if cmd is None else [j for j, r in enumerate(cmd.reconfiguration_reason) if r]
+        values = dict(reconfiguration=enabled,
+                      excluded=','.join(self.joint_names[j] for j in out))
+        for j in out:
+            values[f'{self.joint_names[j]}.time'] = float(cmd.reconfiguration_time[j])
+            values[f'{self.joint_names[j]}.reason'] = cmd.reconfiguration_reason[j]
+            values[f'{self.joint_names[j]}.policy'] = POLICIES[cmd.reconfiguration_reason[j]]
+        if not out:
+            text = 'all joints in the law' if enabled else 'off: the law never excludes a joint'
+            return diagnostics.status(name, diagnostics.OK, text, **values)
+        text = '; '.join(f'{self.joint_names[j]} out of the law since t = '
+                         f'{cmd.reconfiguration_time[j]:.3f} s ({cmd.reconfiguration_reason[j]}, '
+                         f'{POLICIES[cmd.reconfiguration_reason[j]]} policy)' for j in out)
+        return diagnostics.status(name, diagnostics.WARN, text, **values)
 
 
 def main(args=None):

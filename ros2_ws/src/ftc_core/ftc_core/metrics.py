@@ -15,9 +15,28 @@ cyclic: eps_n = e_n - e_1):
   false_alarm             detected_i somewhere in the kept window before t_f    (bool)
   tau_rms, tau_peak       RMS and max |tau_cmd_i| over the kept window          [N m]
 isolated_joint is the joint detected first after t_f (ties: lower index), or None.
+
+Per injected fault (record.faults; the list `faults`, in the record's order), each from its own
+onset t_o and on its own joint j:
+  kind, joint, onset       the fault                                             (str, str, s)
+  detection_delay          first t >= t_o with detected_j, minus t_o; 0 if j was already
+                           detected at t_o (by an earlier fault: the flags latch)  [s]
+  isolated                 the first joint detected at or after t_o is j (ties: lower index;
+                           None if no joint is)                                  (bool)
+  expected_class           the class that names the kind (classification.EXPECTED_CLASS)
+  fault_class              j's class at the end of the record (None without fault_class)
+  class_correct            fault_class == expected_class                          (bool)
+  classification_delay     first t >= t_o with a class other than none on j, minus t_o   [s]
+  reconfiguration_delay    first t >= t_o with j excluded from the law, minus t_o
+                           (None if never, or without the `excluded` column)      [s]
+Healthy and faulty joints apart (faulty: a joint some injected fault acts on), over the window
+after t_f: e_rms_after_healthy and e_rms_after_faulty, the RMS of e over those joints and samples
+[rad] (None when there are no such joints); reconfigured_joints, the joints excluded at the end.
 RMS is over samples (uniform dt). Every value is a plain float, bool, str or None.
 """
 import numpy as np
+
+from ftc_core.classification import CLASSES, EXPECTED_CLASS, NONE
 
 DEFAULT_SETTLE = 1.0  # s; longer than the ESO peaking of the paper's gains and before any onset
 
@@ -77,6 +96,16 @@ def compute(record, settle=DEFAULT_SETTLE):
         delays.append(float(t[hits[0]] - onset) if len(hits) else None)
     values['detection_delay'] = delays
     detected = [(d, j) for j, d in enumerate(delays) if d is not None]
+    names = record.joint_names
+    faulty = sorted({f.joint for f in record.faults})
+    healthy = [j for j in range(len(names)) if j not in faulty]
+
+    def rms_over(joints):
+        if after is None or not after.any() or not joints:
+            return None
+        return float(np.sqrt(np.mean(e[after][:, joints] ** 2)))
+    excluded_end = ([] if record.excluded is None or not t.size
+                    else np.flatnonzero(record.excluded[-1]).tolist())
     return {
         'controller': record.controller,
         'dt': record.dt,
@@ -86,7 +115,39 @@ def compute(record, settle=DEFAULT_SETTLE):
         'isolated_joint': record.joint_names[min(detected)[1]] if detected else None,
         'joints': {name: {key: values[key][j] for key, _, _ in _ROWS}
                    for j, name in enumerate(record.joint_names)},
+        'faults': [_fault_metrics(record, spec) for spec in record.faults],
+        'e_rms_after_healthy': rms_over(healthy),
+        'e_rms_after_faulty': rms_over(faulty),
+        'reconfigured_joints': [names[j] for j in excluded_end],
     }
+
+
+def _first_at_or_after(t, flags, onset):
+    """t of the first True of `flags` at t >= onset, minus onset; None if none."""
+    hits = np.flatnonzero(flags & (t >= onset))
+    return float(t[hits[0]] - onset) if hits.size else None
+
+
+def _fault_metrics(record, spec):
+    """The per-fault metrics of the module docstring for one injected FaultSpec."""
+    t, j, onset = record.t, spec.joint, spec.start
+    det = record.detected
+    delay = _first_at_or_after(t, det[:, j], onset)
+    rises = [(d, i) for i in range(det.shape[1])
+             if (d := _first_at_or_after(t, det[:, i], onset)) is not None]
+    expected = EXPECTED_CLASS[spec.kind]
+    out = {'kind': spec.kind, 'joint': record.joint_names[j], 'onset': float(onset),
+           'detection_delay': delay, 'isolated': min(rises)[1] == j if rises else None,
+           'expected_class': expected, 'fault_class': None, 'class_correct': None,
+           'classification_delay': None, 'reconfiguration_delay': None}
+    if record.fault_class is not None and t.size:
+        final = CLASSES[int(record.fault_class[-1, j])]
+        out.update(fault_class=final, class_correct=final == expected,
+                   classification_delay=_first_at_or_after(
+                       t, record.fault_class[:, j] != CLASSES.index(NONE), onset))
+    if record.excluded is not None:
+        out['reconfiguration_delay'] = _first_at_or_after(t, record.excluded[:, j], onset)
+    return out
 
 
 def format_value(value):
@@ -114,4 +175,15 @@ def format_table(metrics):
                        for c, (cell, w) in enumerate(zip(row, widths))).rstrip()
              for row in rows]
     lines.insert(1, '-' * len(lines[0]))
+    for f in metrics.get('faults', []):
+        lines.append(
+            f"{f['kind']} on {f['joint']} from {f['onset']:g} s: detection delay "
+            f"{format_value(f['detection_delay'])} s, isolated {format_value(f['isolated'])}, "
+            f"class {f['fault_class'] or '-'} (expected {f['expected_class']}, after "
+            f"{format_value(f['classification_delay'])} s), reconfigured after "
+            f"{format_value(f['reconfiguration_delay'])} s")
+    if metrics.get('faults'):
+        lines.append(f"RMS |e| after onset: healthy joints "
+                     f"{format_value(metrics['e_rms_after_healthy'])} rad, faulty joints "
+                     f"{format_value(metrics['e_rms_after_faulty'])} rad")
     return '\n'.join([header] + lines)

@@ -12,3 +12,9 @@ float64[] xi_integral           # integral of xi kept by the law, rad s
 float64[] sliding_surface       # s (Eq. 24 or 47), rad/s
 float64[] torque                # commanded torque tau, N m
 float64[] torque_compensation   # tau_ob = -M(q) phi_hat, N m
+bool reconfiguration            # the controller acts on a classified stuck or failed joint
+bool[] excluded                 # per joint: taken out of the law (reconfigured)
+float64[] reconfiguration_time  # s of graph time each joint was taken out, NaN if not
+string[] reconfiguration_reason # per joint: the class it was taken out for (stuck |
+                                # total_failure), '' if not
+string[] joint_policy           # per joint: law | hold | zero (the command of an excluded joint)

@@ -10,3 +10,7 @@ float64[] threshold_upper       # N m
 bool[] detected                 # per-joint detection flags, latched
 float64[] detection_time        # s of graph time, NaN while not detected
 int32 isolated_joint            # 0-based index of the first joint detected, -1 if none
+string[] fault_class             # per joint: none | additive | multiplicative | stuck |
+                                 # total_failure (ftc_core.classification, docs/core_models.md)
+float64[] classification_time    # s of graph time of each joint's decision, NaN while none
+float64[] classification_margin  # margin of the deciding test at the decision, NaN while none

@@ -12,7 +12,8 @@ ftc_core/presets/gains.yaml, optionally overridden by parameters). Per joint sta
   steps is a new run and resets the observer; a step that skips ahead (realtime: lost samples) is
   processed as it comes, with a throttled warning giving the gap.
 - /diagnostics at 1 Hz of graph time and at once when a detection flag changes: one status per
-  joint, OK, or WARN with the size of the fault (torque estimate) and its detection time.
+  joint, OK, or WARN with the size of the fault (torque estimate), its detection time and its
+  classification (ftc_core.classification; also in every FaultEstimate).
 """
 import math
 
@@ -186,6 +187,9 @@ class ObserverNode(rclpy.node.Node):
                             torque_estimate=est.torque_estimate.tolist(),
                             detected=est.detected.tolist(),
                             detection_time=est.detection_time.tolist(),
+                            fault_class=list(est.fault_class),
+                            classification_time=list(est.class_time),
+                            classification_margin=list(est.class_margin),
                             **self._msg_template)
         out.header.stamp = msg.header.stamp
         self.pub_estimate.publish(out)
@@ -216,13 +220,15 @@ class ObserverNode(rclpy.node.Node):
                                                    **band))
                 continue
             torque = float(est.torque_estimate[j])
-            values = dict(torque_estimate=torque, step=est.step, **band)
+            values = dict(torque_estimate=torque, step=est.step, fault_class=est.fault_class[j],
+                          **band)
             if est.detected[j]:
                 when = float(est.detection_time[j])
                 statuses.append(diagnostics.status(
                     name, diagnostics.WARN,
-                    f'fault detected at t = {when:.3f} s, torque estimate {torque:.2f} N m',
-                    detection_time=when, **values))
+                    f'fault detected at t = {when:.3f} s, torque estimate {torque:.2f} N m, '
+                    f'classified {est.fault_class[j]}', detection_time=when,
+                    classification_time=float(est.class_time[j]), **values))
             else:
                 statuses.append(diagnostics.status(name, diagnostics.OK, 'no fault detected',
                                                    **values))
