@@ -32,6 +32,9 @@ with ``ftc_core.metrics.compute``; the results go into one table, one row per ca
       friction_scale: [<base>]       #   default the base scenario's model_error
       controller: [<base's laws>]    # from pftc_smc, aftc_smc, aftc_ssmc
       gains: [<base's preset>]       # gain presets of ftc_core/presets/gains.yaml
+      reconfiguration: [<base's>]    # true / false: the controller acts on a classified
+                                     # stuck or failed joint (the scenario key; absent: the
+                                     # base's, and the cases keep the base's key as it is)
     fault:                           # fixed parameters of the campaign fault
       duration: .inf                 # s, the fault window (default permanent)
       offset: 0.0                    # the profile's B
@@ -46,10 +49,11 @@ An axis is a list of values, or a range ``{min: a, max: b, num: n}`` (grid: n va
 ``log: true`` for a geometric spacing; random: drawn uniformly in [a, b], log-uniformly with
 ``log: true``; ``num`` is not needed there). In grid mode the cases are every combination,
 nested in the order kind, joint, magnitude, profile, onset, payload_mass, mass_scale,
-friction_scale, gains, controller (magnitude and profile only for the kinds that have them). In
-random mode each of the `count` draws picks kind, joint, magnitude, profile, onset and the three
-model errors in that order from ``numpy.random.default_rng(seed)``, and every draw is run with
-every gain preset and controller (so that the laws are compared on the same faults); the same seed
+friction_scale, gains, reconfiguration, controller (magnitude and profile only for the kinds that
+have them). In random mode each of the `count` draws picks kind, joint, magnitude, profile, onset
+and the three model errors in that order from ``numpy.random.default_rng(seed)``, and every draw
+is run with every gain preset, reconfiguration value and controller (so that the laws are
+compared on the same faults); the same seed
 and count give the same cases, a larger count extends them, and a draw equal to an earlier one is
 dropped.
 
@@ -102,14 +106,15 @@ from ftc_core.scenario import ScenarioError, load_scenario
 
 __all__ = ['Campaign', 'CampaignError', 'Case', 'ResultTable', 'RunSummary', 'COLUMNS',
            'CAMPAIGN_DIR', 'load_campaign', 'campaign_names', 'case_scenario', 'run_case',
-           'run_campaign', 'export_case', 'summary_markdown', 'make_figures', 'read_csv',
+           'run_campaign', 'export_case', 'summary_markdown', 'make_figures',
+           'reconfiguration_figure', 'read_csv',
            'OUTCOME_TIMING']
 
 CAMPAIGN_DIR = pathlib.Path(__file__).parent / 'campaigns'
 JOINTS = ('joint_1', 'joint_2', 'joint_3')
 NO_FAULT = 'none'
 AXES = ('kind', 'joint', 'magnitude', 'profile', 'onset', 'payload_mass', 'mass_scale',
-        'friction_scale', 'gains', 'controller')
+        'friction_scale', 'gains', 'reconfiguration', 'controller')
 _TOP_KEYS = ('name', 'description', 'base', 'variant', 'overrides', 'settle', 'mode', 'sample',
              'axes', 'fault', 'extra_faults', 'keep_base_faults')
 _OVERRIDE_KEYS = ('duration', 'dt', 'eso', 'encoder', 'model_error', 'initial_state', 'substeps',
@@ -138,7 +143,8 @@ INPUT_COLUMNS = (
     ('controller', 'TEXT'), ('gains', 'TEXT'), ('fault_kind', 'TEXT'), ('fault_joint', 'TEXT'),
     ('fault_magnitude', 'REAL'), ('fault_profile', 'TEXT'), ('fault_onset', 'REAL'),
     ('fault_duration', 'REAL'), ('extra_faults', 'INTEGER'), ('payload_mass', 'REAL'),
-    ('mass_scale', 'REAL'), ('friction_scale', 'REAL'), ('dt', 'REAL'), ('duration', 'REAL'),
+    ('mass_scale', 'REAL'), ('friction_scale', 'REAL'), ('reconfiguration', 'INTEGER'),
+    ('dt', 'REAL'), ('duration', 'REAL'),
     ('encoder', 'TEXT'), ('substeps', 'INTEGER'), ('divergence_bound', 'REAL'),
     ('settle', 'REAL'), ('scenario', 'TEXT'))
 OUTCOME_COLUMNS = (
@@ -150,7 +156,10 @@ OUTCOME_COLUMNS = (
     ('isolated_joint', 'TEXT'), ('wall_time', 'REAL'), ('finished_at', 'TEXT'),
     ('worker', 'TEXT'))
 SUMMARY_COLUMNS = (('e_rms_after_all', 'REAL'), ('e_max_after_all', 'REAL'),
-                   ('e_rms_after_faulted', 'REAL'))
+                   ('e_rms_after_faulted', 'REAL'), ('e_rms_after_healthy', 'REAL'),
+                   ('fault_detection_delay', 'REAL'), ('fault_isolated', 'INTEGER'),
+                   ('fault_class', 'TEXT'), ('fault_class_correct', 'INTEGER'),
+                   ('classification_delay', 'REAL'), ('reconfiguration_delay', 'REAL'))
 METRIC_COLUMNS = tuple(_metric_columns())
 COLUMNS = INPUT_COLUMNS + OUTCOME_COLUMNS + METRIC_COLUMNS + SUMMARY_COLUMNS
 COLUMN_NAMES = tuple(name for name, _ in COLUMNS)
@@ -396,6 +405,13 @@ def _parse(data, source, folder):
                                'axes.controller', mode, str)[1]
     _check_choice(ax['controller'], LAWS, source, 'axes.controller')
     ax['gains'] = _values(axes.get('gains', [base.gains]), source, 'axes.gains', mode, str)[1]
+    ax['reconfiguration'] = _values(axes.get('reconfiguration', [None]), source,
+                                    'axes.reconfiguration', mode, str)[1]
+    if 'reconfiguration' in axes:
+        bad = [v for v in ax['reconfiguration'] if not isinstance(v, bool)]
+        if bad or len(set(ax['reconfiguration'])) != len(ax['reconfiguration']):
+            _fail(source, 'axes.reconfiguration', f'must list true and/or false once each, got '
+                                                  f'{ax["reconfiguration"]}')
     for i, preset in enumerate(ax['gains']):
         try:
             got = load_preset(preset)
@@ -440,8 +456,10 @@ def _parse(data, source, folder):
         draws = _random(ax, sample['count'], sample.get('seed', 0))
     cases, seen, dropped = [], set(), 0
     for draw in draws:
-        for gains, law in itertools.product(ax['gains'], ax['controller']):
-            case = _make_case(dict(draw, gains=gains, controller=law), len(cases), settings)
+        for gains, reconf, law in itertools.product(ax['gains'], ax['reconfiguration'],
+                                                    ax['controller']):
+            case = _make_case(dict(draw, gains=gains, reconfiguration=reconf, controller=law),
+                              len(cases), settings)
             if case.id in seen:
                 dropped += 1
                 continue
@@ -520,6 +538,8 @@ def _make_case(draw, index, st):
     model_error.update({k: float(draw[k]) for k in _MODEL_AXES})
     scenario.update(faults=faults, model_error=model_error, gains=draw['gains'],
                     controllers=[draw['controller']])
+    if draw['reconfiguration'] is not None:
+        scenario['reconfiguration'] = draw['reconfiguration']
     cid = case_id(scenario, st['settle'])
     scenario['name'] = f'{st["name"]}-{cid}'
     scenario['description'] = (f'Case {cid} of campaign {st["name"]}: '
@@ -539,7 +559,7 @@ def _make_case(draw, index, st):
         'fault_duration': first.get('duration', math.inf) if first else None,
         'extra_faults': len(faults) - (1 if first else 0), 'payload_mass': draw['payload_mass'],
         'mass_scale': draw['mass_scale'], 'friction_scale': draw['friction_scale'],
-        'dt': sc.dt, 'duration': sc.duration, 'encoder': sc.encoder.describe(),
+        'reconfiguration': int(sc.reconfiguration), 'dt': sc.dt, 'duration': sc.duration, 'encoder': sc.encoder.describe(),
         'substeps': sc.substeps, 'divergence_bound': sc.divergence_bound,
         'settle': st['settle'], 'scenario': json.dumps(scenario, sort_keys=True)}
     return Case(id=cid, index=index, inputs=inputs, scenario=scenario, settle=st['settle'])
@@ -597,10 +617,25 @@ def run_case(payload):
         joint = payload['inputs'].get('fault_joint')
         if joint:
             row['e_rms_after_faulted'] = m['joints'][joint]['e_rms_after']
+        row['e_rms_after_healthy'] = m['e_rms_after_healthy']
+        inputs = payload['inputs']
+        mine = [f for f in m['faults'] if (f['kind'], f['joint'], f['onset']) ==
+                (inputs.get('fault_kind'), joint, inputs.get('fault_onset'))]
+        if mine:
+            f = mine[0]
+            row.update(fault_detection_delay=f['detection_delay'],
+                       fault_isolated=_flag(f['isolated']), fault_class=f['fault_class'],
+                       fault_class_correct=_flag(f['class_correct']),
+                       classification_delay=f['classification_delay'],
+                       reconfiguration_delay=f['reconfiguration_delay'])
     row['wall_time'] = time.perf_counter() - start
     row['finished_at'] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec='milliseconds')
     return row
+
+
+def _flag(value):
+    return None if value is None else int(value)
 
 
 def _error_text(err):
@@ -1022,6 +1057,7 @@ def summary_markdown(campaign, rows, run=None):
                     cells.append(f'{_fmt(max(stable) if stable else None, "g")} / '
                                  f'{_fmt(min(unstable) if unstable else None, "g")}')
                 lines.append(f'| {kind} | {_law_label(law)} | ' + ' | '.join(cells) + ' |')
+    lines += _reconfiguration_section(rows, kinds, laws)
     errors = [r for r in rows if r['status'] == 'error']
     if errors:
         lines += ['', '## Errors', '']
@@ -1029,6 +1065,91 @@ def summary_markdown(campaign, rows, run=None):
             n = sum(r['error'] == text for r in errors)
             lines.append(f'- {n} case(s): {text}')
     return '\n'.join(lines) + '\n'
+
+
+def _median(values):
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
+
+
+def _reconfiguration_section(rows, kinds, laws):
+    """Markdown lines: per fault kind and law, the healthy joints' RMS error with
+    reconfiguration off and on (cases that did not diverge), the classification and the time to
+    reconfigure; [] unless the rows hold both values."""
+    if {r['reconfiguration'] for r in rows} != {0, 1}:
+        return []
+    lines = ['', '## Reconfiguration', '',
+             '`e_rms_after_healthy`: RMS of e over the joints no fault acts on, from the onset '
+             '[rad], median over the cases that did not diverge; class: the campaign fault\'s '
+             'joint classified as its kind (classification.EXPECTED_CLASS) at the end of the run; '
+             'delays from the fault\'s own onset [s], medians.', '',
+             '| fault kind | controller | cases (off / on) | diverged (off / on) | healthy RMS off '
+             '| healthy RMS on | on / off | class correct (on) | classification delay | '
+             'reconfiguration delay |', '|---|---|---|---|---|---|---|---|---|---|']
+    for kind in kinds:
+        for law in laws:
+            sel = {flag: [r for r in rows if r['fault_kind'] == kind and r['controller'] == law
+                          and r['reconfiguration'] == flag] for flag in (0, 1)}
+            if not sel[0] or not sel[1]:
+                continue
+            med = {flag: _median([r['e_rms_after_healthy'] for r in sel[flag]
+                                  if r['status'] == 'ok']) for flag in (0, 1)}
+            ratio = med[1] / med[0] if med[0] and med[1] is not None else None
+            on = sel[1]
+            correct = [r['fault_class_correct'] for r in on if r['fault_class_correct'] is not None]
+            lines.append(
+                f'| {kind} | {_law_label(law)} | {len(sel[0])} / {len(on)} | '
+                f'{sum(r["status"] == "diverged" for r in sel[0])} / '
+                f'{sum(r["status"] == "diverged" for r in on)} | {_fmt(med[0])} | '
+                f'{_fmt(med[1])} | {_fmt(ratio)} | {sum(correct)}/{len(correct)} | '
+                f'{_fmt(_median([r["classification_delay"] for r in on]))} | '
+                f'{_fmt(_median([r["reconfiguration_delay"] for r in on]))} |')
+    return lines
+
+
+def reconfiguration_figure(rows, path):
+    """A PNG at `path`: per fault kind, the healthy joints' RMS error after the onset of every
+    case (x: faulted joint and onset), one bar per law with reconfiguration off and on ('x':
+    diverged); returns False (and writes nothing) unless the rows hold both values."""
+    if {r['reconfiguration'] for r in rows} != {0, 1}:
+        return False
+    from ftc_core.plots import LAW_STYLE, _pyplot
+    plt = _pyplot()
+    kinds = [k for k in dict.fromkeys(r['fault_kind'] for r in rows) if k != NO_FAULT]
+    laws = [law for law in LAWS if any(r['controller'] == law for r in rows)]
+    series = [(law, flag) for law in laws for flag in (0, 1)]
+    fig, axes = plt.subplots(len(kinds), 1, figsize=(8.0, 2.8 * len(kinds)), squeeze=False,
+                             layout='constrained')
+    width = 0.8 / len(series)
+    for ax, kind in zip(axes[:, 0], kinds):
+        sel = [r for r in rows if r['fault_kind'] == kind]
+        groups = sorted({(r['fault_joint'], r['fault_onset']) for r in sel})
+        for s_i, (law, flag) in enumerate(series):
+            color = LAW_STYLE.get(law, {}).get('color')
+            for g_i, group in enumerate(groups):
+                cell = [r for r in sel if (r['fault_joint'], r['fault_onset']) == group
+                        and r['controller'] == law and r['reconfiguration'] == flag]
+                x = g_i - 0.4 + width * (s_i + 0.5)
+                ok = [r['e_rms_after_healthy'] for r in cell
+                      if r['status'] == 'ok' and r['e_rms_after_healthy']]
+                if ok:
+                    ax.bar(x, float(np.median(ok)), width, color=color,
+                           alpha=1.0 if flag else 0.35, hatch=None if flag else '//',
+                           edgecolor='k', linewidth=0.4,
+                           label=f'{_law_label(law)}, reconfiguration {"on" if flag else "off"}'
+                           if g_i == 0 else None)
+                elif cell:
+                    ax.plot(x, 1e-4, 'kx')
+        ax.set_yscale('log')
+        ax.set_xticks(range(len(groups)), [f'{j}\nfrom {o:g} s' for j, o in groups], fontsize=7)
+        ax.set_ylabel('healthy joints\nRMS |e| [rad]', fontsize=8)
+        ax.set_title(f'{kind}: healthy joints\' RMS tracking error after the onset '
+                     '(x: diverged)', fontsize=9)
+        ax.grid(alpha=0.3, axis='y')
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
 
 
 _MARKERS = (dict(marker='o', ms=9, mfc='none'), dict(marker='s', ms=6, mfc='none'),
@@ -1041,7 +1162,8 @@ def make_figures(rows, out_dir, key='e_rms_after_all'):
     Per fault kind: `<kind>_rms.png` (one heat map per controller, joint x magnitude, median of
     `key` over the other axes, 'x' where every case diverged), `<kind>_ratio.png` (median
     AFTC-SSMC / AFTC-SMC ratio of `key` over matched cases) and `<kind>_stability.png`
-    (fraction of cases diverged over magnitude, one curve per controller, one panel per joint).
+    (fraction of cases diverged over magnitude, one curve per controller, one panel per joint);
+    with reconfiguration on and off in the rows, `reconfiguration.png` (reconfiguration_figure).
     """
     from ftc_core.plots import LAW_STYLE, _pyplot
     plt = _pyplot()
@@ -1174,4 +1296,6 @@ def make_figures(rows, out_dir, key='e_rms_after_all'):
         fig.savefig(out / name, dpi=100)
         plt.close(fig)
         made.append(name)
+    if reconfiguration_figure(rows, out / 'reconfiguration.png'):
+        made.append('reconfiguration.png')
     return made

@@ -47,12 +47,14 @@ the torque that was not applied as measured), adds no sample, and the windows an
 runs are emptied, so no decision uses a sample from or right after a degraded period; the
 decisions taken before stay.
 
-Defaults (ClassificationSettings) for 500 Hz: a motion window of 0.05 s (25 samples: the time to
-reconfigure is what lets the synchronised law drag the healthy joints after a lock, about
-detection + window + persistence = 0.11 s); a stuck joint moves less than 1e-5 rad in it (under
-2 counts of joint 2's encoder, 6.4e-6 rad a count; a tracking joint at the turn of the slowest
-preset trajectory, 0.5 sin(t / 2), still moves 3.9e-5 rad in 0.05 s, one of Eq. 53 1.6e-4 rad);
-persistence 10 steps (20 ms); settle 0.2 s (five filter time constants of 40 ms); a fit window
+Defaults (ClassificationSettings): a motion window of 0.03 s (15 samples at 500 Hz: the time to
+reconfigure, detection + window + persistence, about 0.04 + 0.03 + 0.01 s after a lock, is what
+lets the synchronised law drag the healthy joints; with 0.05 s and 20 ms the healthy joints'
+error after a lock on joint 3 at 7 s was 1.8x AFTC-SMC's, with these 1.3x); a stuck joint moves
+less than 5e-6 rad in it (under one count of the encoders, 6.4e-6 rad on joints 1 and 2: a
+locked joint's reading does not change at all; a tracking joint at the turn of the slowest
+preset trajectory, 0.5 sin(t / 2), still moves A w^2 W^2 / 8 = 1.4e-5 rad in W = 0.03 s, one of
+Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz); settle 0.2 s (five filter time constants of 40 ms); a fit window
 of 0.5 s, a command spread of 1 N m, r2 >= 0.9 and |b| >= 0.15 (with the model error of the
 experiment setting, psi = Delta M qdd + Delta H also follows the command, so the slope of a
 window scatters around rho: the split additive / multiplicative is the weaker half of the rule,
@@ -78,11 +80,11 @@ EXPECTED_CLASS = {'bias': ADDITIVE, 'loss_of_effectiveness': MULTIPLICATIVE,
 class ClassificationSettings:
     """The rule's windows and thresholds (module docstring); times in s, torques in N m."""
 
-    window: float = 0.05                   # the motion window
+    window: float = 0.03                   # the motion window
     fit_window: float = 0.5
-    persistence: int = 10                  # steps
+    persistence: int = 5                   # steps
     settle: float = 0.2
-    stuck_motion: float = 1e-5             # rad over the motion window
+    stuck_motion: float = 5e-6             # rad over the motion window
     min_command_spread: float = 1.0        # N m, std of u over the window for the fit
     min_fit: float = 0.9                   # r2 of z = a + b u
     multiplicative_min: float = 0.15       # |b|

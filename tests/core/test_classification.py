@@ -1,0 +1,195 @@
+"""Fault classification (classification.py): the rule on synthetic samples, the degraded-period
+handling, and on the simulator: a locked joint is classified stuck within CLASSIFY_BOUND s, a
+bias or a loss of effectiveness is not classified stuck or failed."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from ftc_core import metrics
+from ftc_core.classification import (ADDITIVE, CLASSES, FAILED_CLASSES, MULTIPLICATIVE, NONE, STUCK,
+                                     TOTAL_FAILURE, ClassificationSettings, FaultClassifier)
+from ftc_core.scenario import load_scenario
+from ftc_core.simulator import build_components, simulate
+
+DT = 0.002
+BAND = 5.0
+# Stated delays of a lock's classification: after its detection, the motion window (0.03 s) and
+# the persistence (0.01 s) less one step, 0.038 s, within CLASSIFY_AFTER_DETECTION; from its
+# onset within CLASSIFY_BOUND when the locked joint was moving (measured below: 0.078 s on joint 2
+# from 2 s; a lock at the turn of the trajectory, 1.5 s, is detected only after 0.30 s, since the
+# joint's error grows slowly there).
+CLASSIFY_AFTER_DETECTION = 0.05
+CLASSIFY_BOUND = 0.15
+
+
+def classifier(**settings):
+    return FaultClassifier([-BAND] * 3, [BAND] * 3, DT, ClassificationSettings(**settings))
+
+
+def feed(clf, steps, q, u, z, detected=(True, False, False), t0=0.0, valid=True):
+    """Feed `steps` samples; q, u, z are functions of the step index giving (3,) values."""
+    out = None
+    for k in range(steps):
+        out = clf.update(t0 + k * DT, q(k), u(k), z(k), detected,
+                         valid if isinstance(valid, bool) else valid(k))
+    return out
+
+
+def moving(k):
+    return np.array([0.3 * math.sin(0.98 * k * DT), 0.0, 0.0])
+
+
+def still(k):
+    return np.array([0.2, 0.0, 0.0])
+
+
+def test_a_joint_that_does_not_move_under_a_large_estimate_is_stuck_after_window_and_persistence():
+    clf = classifier()
+    needed = clf.size + clf.settings.persistence - 1
+    z = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731 - outside the band
+    u = lambda k: np.array([60.0 + 10 * math.sin(k * DT), 0.0, 0.0])  # noqa: E731
+    assert feed(clf, needed - 1, still, u, z).kind == (NONE, NONE, NONE)
+    got = clf.update((needed - 1) * DT, still(0), u(0), z(0), (True, False, False))
+    assert got.kind == (STUCK, NONE, NONE)
+    assert got.time[0] == pytest.approx((needed - 1) * DT) and got.margin[0] == 1.0
+    # latched: later motion does not undo it
+    assert feed(clf, 200, moving, u, z, t0=1.0).kind[0] == STUCK
+
+
+def test_a_joint_that_moved_and_then_came_to_rest_is_a_total_failure():
+    clf = classifier()
+    z = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731
+    u = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731
+    feed(clf, 100, moving, u, z)                  # moving after the detection: not at rest
+    got = feed(clf, clf.size + clf.settings.persistence, still, u, z, t0=0.2)
+    assert got.kind[0] == TOTAL_FAILURE
+
+
+def test_an_estimate_inside_the_band_or_an_undetected_joint_is_never_stuck():
+    clf = classifier()
+    inside = lambda k: np.array([2.0, 0.0, 0.0])  # noqa: E731
+    u = lambda k: np.full(3, 30.0)                # noqa: E731
+    assert feed(clf, 600, still, u, inside).kind[0] != STUCK
+    clf = classifier()
+    outside = lambda k: np.array([40.0, 40.0, 0.0])  # noqa: E731
+    assert feed(clf, 600, still, u, outside, detected=(False, False, False)).kind == (NONE,) * 3
+
+
+def test_offset_not_following_the_command_is_additive_and_a_scaled_command_multiplicative():
+    u = lambda k: np.array([50.0 + 30.0 * math.sin(2 * math.pi * k * DT), 0.0, 0.0])  # noqa
+    clf = classifier()
+    got = feed(clf, clf.fit_size + 20, moving, u, lambda k: np.array([-20.0, 0.0, 0.0]))
+    assert got.kind[0] == ADDITIVE and got.margin[0] == pytest.approx(20.0 / BAND - 1.0)
+    clf = classifier()
+    got = feed(clf, clf.fit_size + 20, moving, u, lambda k: 0.5 * u(k))
+    assert got.kind[0] == MULTIPLICATIVE
+    assert got.margin[0] == pytest.approx(min(1.0 - 0.9, 0.5 - 0.15))
+
+
+def test_no_decision_on_a_degraded_period_nor_in_its_settle_window_nor_from_samples_before_it():
+    clf = classifier()
+    z = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731
+    u = lambda k: np.array([60.0, 0.0, 0.0])      # noqa: E731
+    needed = clf.size + clf.settings.persistence - 1
+    feed(clf, needed - 1, still, u, z)            # one sample short of a decision
+    assert feed(clf, 1, still, u, z, valid=False).kind[0] == NONE   # the degraded period
+    # The settle window, then a full window and the persistence again: the samples before the
+    # degraded period do not count.
+    got = feed(clf, clf.settle_steps + needed - 1, still, u, z, t0=1.0)
+    assert got.kind[0] == NONE
+    assert feed(clf, 1, still, u, z, t0=2.0).kind[0] == STUCK
+
+
+def test_degraded_periods_keep_earlier_decisions():
+    clf = classifier()
+    z = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731
+    u = lambda k: np.array([60.0, 0.0, 0.0])      # noqa: E731
+    feed(clf, clf.size + clf.settings.persistence, still, u, z)
+    assert feed(clf, 50, still, u, z, valid=False).kind[0] == STUCK
+
+
+@pytest.mark.parametrize('bad', [dict(window=0.0), dict(persistence=0), dict(min_fit=1.5),
+                                 dict(settle=-1.0), dict(stuck_motion=math.nan)])
+def test_bad_settings_are_refused_with_the_field_named(bad):
+    with pytest.raises(ValueError, match=f'classification.{next(iter(bad))}'):
+        ClassificationSettings(**bad)
+
+
+# -- on the simulator -------------------------------------------------------------------------
+ONSET = 1.5
+
+
+def case(faults, reconfiguration=True, law='aftc_ssmc', duration=3.5):
+    raw = {k: v for k, v in load_scenario('exp_single_fault').raw.items() if k != 'variants'}
+    raw.update(duration=duration, faults=faults, controllers=[law],
+               reconfiguration=reconfiguration)
+    return raw
+
+
+@pytest.mark.parametrize('onset', [1.5, 2.0])
+def test_a_locked_joint_is_classified_stuck_within_the_stated_delay_and_reconfigured(onset):
+    rec = simulate(case([{'kind': 'lock_in_place', 'joint': 2, 'start': onset}]))
+    (fault,) = metrics.compute(rec)['faults']
+    assert fault['fault_class'] == STUCK and fault['class_correct']
+    delay = fault['classification_delay']
+    assert delay - fault['detection_delay'] <= CLASSIFY_AFTER_DETECTION
+    if onset == 2.0:
+        assert delay <= CLASSIFY_BOUND
+    # the controller acts one step later (on the estimate of the step before)
+    assert fault['reconfiguration_delay'] == pytest.approx(fault['classification_delay'] + DT)
+    assert rec.excluded[-1].tolist() == [False, True, False]
+
+
+@pytest.mark.parametrize('fault', [
+    {'kind': 'bias', 'joint': 2, 'start': ONSET, 'profile': 'constant', 'amplitude': 50.0},
+    {'kind': 'bias', 'joint': 1, 'start': ONSET, 'profile': 'ramp', 'amplitude': 100.0,
+     'rise_time': 1.0},
+    {'kind': 'loss_of_effectiveness', 'joint': 2, 'start': ONSET, 'profile': 'constant',
+     'amplitude': 0.5},
+    {'kind': 'loss_of_effectiveness', 'joint': 3, 'start': ONSET, 'profile': 'constant',
+     'amplitude': 0.75}])
+def test_a_bias_or_a_loss_of_effectiveness_is_not_classified_stuck_nor_failed(fault):
+    on = simulate(case([fault], duration=6.0))
+    kinds = metrics.compute(on)['faults'][0]
+    assert kinds['detection_delay'] is not None          # detected: the classifier did run
+    assert kinds['fault_class'] in (ADDITIVE, MULTIPLICATIVE)
+    failed = [CLASSES.index(kind) for kind in FAILED_CLASSES]
+    assert not np.isin(on.fault_class, failed).any()
+    assert not on.excluded.any()
+    off = simulate(case([fault], reconfiguration=False, duration=6.0))
+    for f in dataclasses.fields(off):
+        a, b = getattr(on, f.name), getattr(off, f.name)
+        if isinstance(a, np.ndarray) and f.name != 'wall_time':
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+
+
+def classification_time(raw, invalid=range(0)):
+    """The observer's classification time of joint 2 over the scenario `raw`, run as the
+    simulator runs it, with period_valid=False on the steps in `invalid`."""
+    comp = build_components(raw)
+    drive, ctrl, obs = comp.drive, comp.controller, comp.observer
+    phi, classes = np.zeros(3), None
+    for k in range(comp.scenario.steps):
+        t = k * DT
+        sample = drive.sample()
+        cmd = ctrl.command(k, t, sample.q_meas, sample.dq_meas, phi, classes)
+        est = obs.update(k, t, sample.q_meas, sample.effort, period_valid=k not in invalid)
+        phi, classes = est.phi_hat_filtered, est.fault_class
+        drive.apply(cmd.tau)
+    return est.class_time[1], est.fault_class[1], obs.classifier.settle_steps
+
+
+def test_the_observer_takes_period_valid_per_step():
+    """Degraded periods right after the lock's detection push the stuck decision past their
+    settle window (the default True everywhere is the simulator's run)."""
+    raw = case([{'kind': 'lock_in_place', 'joint': 2, 'start': 2.0}], duration=3.0)
+    t_ok, kind_ok, settle = classification_time(raw)
+    k0 = round(t_ok / DT) - 3               # three steps before the decision
+    t_bad, kind_bad, _ = classification_time(raw, invalid=range(k0, k0 + 5))
+    assert kind_ok == kind_bad == STUCK
+    # after the degraded periods: the settle window, then a full motion window and persistence
+    clf = classifier()
+    assert t_bad == pytest.approx((k0 + 5 + settle + clf.size + clf.settings.persistence - 2)
+                                  * DT)
