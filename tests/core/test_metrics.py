@@ -112,3 +112,41 @@ def test_record_shape_validation():
     rec = synthetic()
     with pytest.raises(ValueError, match=r'q must have shape \(10000, 3\)'):
         RunRecord(**{**rec.__dict__, 'q': np.zeros((10000, 2))})
+
+
+def test_per_fault_metrics_count_from_each_fault_s_own_onset():
+    """Two faults: a bias on joint 2 from 4 s (detected 4.1 s) and a lock of joint 1 from 4.4 s
+    (its flag rises at 4.5 s, classified stuck at 4.55 s, excluded from 4.552 s); a third, a bias
+    on joint 2 from 4.2 s, comes after joint 2's detection: no delay or isolation of its own."""
+    from ftc_core.classification import CLASSES
+    from ftc_core.faults import FaultSpec
+    rec = synthetic()
+    t = rec.t
+    rec.faults = (FaultSpec('bias', 1, 4.0, profile='constant', amplitude=3.0),
+                  FaultSpec('lock_in_place', 0, 4.4),
+                  FaultSpec('bias', 1, 4.2, profile='constant', amplitude=1.0))
+    rec.fault_class = np.zeros(rec.t.shape + (3,), dtype=int)
+    rec.fault_class[t >= 4.3, 1] = CLASSES.index('multiplicative')
+    rec.fault_class[t >= 4.55, 0] = CLASSES.index('stuck')
+    rec.excluded = np.zeros(rec.t.shape + (3,), dtype=bool)
+    rec.excluded[t >= 4.552, 0] = True
+    m = metrics.compute(rec, settle=1.0)
+    bias, lock, late = m['faults']
+    assert late['detection_delay'] is None and late['isolated'] is None
+    assert bias['detection_delay'] == pytest.approx(0.1) and bias['isolated'] is True
+    assert bias['fault_class'] == 'multiplicative' and bias['class_correct'] is False
+    assert bias['classification_delay'] == pytest.approx(0.3)
+    assert bias['reconfiguration_delay'] is None
+    # from its own onset 4.4 s, not from the first fault's 4 s; joint 1's flag (set 2.0-2.1 s)
+    # rises at 4.5 s, the first to rise after 4.4 s (joint 2's was already set)
+    assert lock['detection_delay'] == pytest.approx(0.1)
+    assert lock['isolated'] is True
+    assert lock['fault_class'] == 'stuck' and lock['class_correct'] is True
+    assert lock['classification_delay'] == pytest.approx(0.15)
+    assert lock['reconfiguration_delay'] == pytest.approx(0.152)
+    e = rec.qd - rec.q
+    after = t >= 4.0
+    assert m['e_rms_after_healthy'] == pytest.approx(np.sqrt(np.mean(e[after, 2] ** 2)))
+    assert m['e_rms_after_faulty'] == pytest.approx(np.sqrt(np.mean(e[after][:, [0, 1]] ** 2)))
+    assert m['reconfigured_joints'] == ['joint_1']
+    json.dumps(m)

@@ -19,10 +19,11 @@ isolated_joint is the joint detected first after t_f (ties: lower index), or Non
 Per injected fault (record.faults; the list `faults`, in the record's order), each from its own
 onset t_o and on its own joint j:
   kind, joint, onset       the fault                                             (str, str, s)
-  detection_delay          first t >= t_o with detected_j, minus t_o; 0 if j was already
-                           detected at t_o (by an earlier fault: the flags latch)  [s]
-  isolated                 the first joint detected at or after t_o is j (ties: lower index;
-                           None if no joint is)                                  (bool)
+  detection_delay          the first t >= t_o with detected_j, minus t_o; None if never, or if
+                           j was detected just before t_o (an earlier fault on j: the flags
+                           latch, so this fault's own detection cannot be seen)  [s]
+  isolated                 of the flags that rose at or after t_o, j's rose first (ties: lower
+                           index); None if j's did not rise at or after t_o      (bool)
   expected_class           the class that names the kind (classification.EXPECTED_CLASS)
   fault_class              j's class at the end of the record (None without fault_class)
   class_correct            fault_class == expected_class                          (bool)
@@ -132,12 +133,19 @@ def _fault_metrics(record, spec):
     """The per-fault metrics of the module docstring for one injected FaultSpec."""
     t, j, onset = record.t, spec.joint, spec.start
     det = record.detected
-    delay = _first_at_or_after(t, det[:, j], onset)
-    rises = [(d, i) for i in range(det.shape[1])
-             if (d := _first_at_or_after(t, det[:, i], onset)) is not None]
+    # when each joint's flag rose at or after the onset (None if it was set just before it)
+    k0 = int(np.searchsorted(t, onset))
+    rose = []
+    for i in range(det.shape[1]):
+        hits = np.flatnonzero(det[k0:, i])
+        already = k0 > 0 and det[k0 - 1, i]
+        rose.append(None if already or not hits.size else float(t[k0 + hits[0]]))
+    rises = [(r, i) for i, r in enumerate(rose) if r is not None]
+    delay = None if rose[j] is None else float(rose[j] - onset)
     expected = EXPECTED_CLASS[spec.kind]
     out = {'kind': spec.kind, 'joint': record.joint_names[j], 'onset': float(onset),
-           'detection_delay': delay, 'isolated': min(rises)[1] == j if rises else None,
+           'detection_delay': delay,
+           'isolated': None if rose[j] is None else min(rises)[1] == j,
            'expected_class': expected, 'fault_class': None, 'class_correct': None,
            'classification_delay': None, 'reconfiguration_delay': None}
     if record.fault_class is not None and t.size:
