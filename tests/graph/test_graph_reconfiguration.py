@@ -1,0 +1,95 @@
+"""A lock-in-place injected through ~/inject_fault is classified by the observer and acted on by
+the controller: the running graph reports the reconfiguration in ControllerState and
+/diagnostics, at the step the offline simulator takes it.
+
+Lockstep run of exp_single_fault (Eq. 53, paper_experiment gains, 2048-line encoders, plant model
+error), RUN s with AFTC-SSMC and reconfiguration on, no scheduled fault; joint 2 is locked from
+ONSET s by a request to the injector while the run goes. Offline (ftc_core.simulator, the same
+scenario with the lock scheduled): detected after 0.042 s, classified stuck after 0.078 s, taken
+out of the law one step later.
+"""
+import dataclasses
+import math
+
+import numpy as np
+
+from fara_bringup.graph import by_step, wait_until
+from fara_bringup.scenario_params import graph_parameters
+from ftc_core.scenario import load_scenario
+from ftc_core.simulator import simulate
+from ftc_interfaces.msg import ControllerState, FaultEstimate, FaultSpec
+from ftc_interfaces.srv import InjectFault, ListFaults
+from ftc_ros_common import diagnostics
+
+RUN = 2.6            # s of graph time
+ONSET = 2.0          # s, start of the lock
+DT = 0.002
+WAIT = 60.0          # s of wall time for the run to get past the reconfiguration
+
+
+def scenario(faults=()):
+    base = load_scenario('exp_single_fault')
+    return dataclasses.replace(base, duration=RUN, faults=tuple(faults),
+                               faults_label='custom' if faults else 'none',
+                               controllers=('aftc_ssmc',), reconfiguration=True)
+
+
+def offline_reconfiguration_time():
+    raw = {k: v for k, v in load_scenario('exp_single_fault').raw.items() if k != 'variants'}
+    raw.update(duration=RUN, controllers=['aftc_ssmc'], reconfiguration=True,
+               faults=[{'kind': 'lock_in_place', 'joint': 2, 'start': ONSET}])
+    rec = simulate(raw)
+    hits = np.flatnonzero(rec.excluded[:, 1])
+    assert hits.size, 'offline: joint 2 was never taken out of the law'
+    return rec.t[hits[0]]
+
+
+def test_an_injected_lock_is_classified_and_reconfigured_as_offline(start_graph, tmp_path):
+    expected = offline_reconfiguration_time()
+    params = graph_parameters(scenario(), 'aftc_ssmc', workdir=tmp_path)
+    params['driver']['duration'] = RUN
+    assert params['controller']['reconfiguration'] is True
+    graph = start_graph(clock_mode='lockstep', params=params, autostart=False)
+    graph.wait_ready(timeout=60)
+    states = graph.collect(ControllerState, '/ftc/controller_state')
+    estimates = graph.collect(FaultEstimate, '/ftc/fault_estimate')
+    graph.begin()
+    graph.wait_for_status(lambda s: s.step >= 50, 30, 'step 50')
+    response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
+                                  InjectFault.Request(fault=FaultSpec(
+                                      joint='joint_2', kind='lock_in_place', start=ONSET,
+                                      duration=0.0)))
+    assert response.success, response.message
+    faults = graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
+                                ListFaults.Request()).faults
+    assert len(faults) == 1 and faults[0].start == ONSET, f'not held as requested: {faults}'
+    status = graph.wait_for_diagnostic(
+        'ftc_controller: reconfiguration', lambda st: st.level == diagnostics.WARN, WAIT)
+    values = diagnostics.values(status)
+    assert values['excluded'] == 'joint_2' and values['joint_2.reason'] == 'stuck'
+    assert values['joint_2.policy'] == 'hold'
+    assert 'joint_2 out of the law since t = ' in status.message
+    graph.wait_for_status(lambda s: s.finished, WAIT, f'the end of the {RUN} s run')
+    # The probe takes the messages in one thread, after the driver's status: wait until it has
+    # taken every step of both topics (the estimate of the last state comes last).
+    last = round(RUN / DT) - 1
+    wait_until(lambda: len(set(by_step(states, DT))) >= last - 1
+               and by_step(estimates, DT).get(last) is not None, 30,
+               'the probe to take every step of the run')
+
+    reconfigured = [m for m in states if m.excluded[1]]
+    assert reconfigured, 'no ControllerState with joint 2 excluded'
+    first = min(reconfigured, key=lambda m: m.step)
+    assert first.reconfiguration and list(first.excluded) == [False, True, False]
+    assert list(first.reconfiguration_reason) == ['', 'stuck', '']
+    assert list(first.joint_policy) == ['law', 'hold', 'law']
+    assert first.step * DT == first.reconfiguration_time[1]
+    assert math.isclose(first.reconfiguration_time[1], expected, abs_tol=DT / 2), \
+        f'graph reconfigured at {first.reconfiguration_time[1]} s, offline at {expected} s'
+    assert math.isnan(first.reconfiguration_time[0]) and math.isnan(first.reconfiguration_time[2])
+    before = [m for m in states if m.step < first.step]
+    assert before and not any(any(m.excluded) for m in before)
+    # the observer published the class with the estimate of the step before
+    classified = [m for m in estimates if list(m.fault_class) == ['none', 'stuck', 'none']]
+    assert classified and min(m.step for m in classified) == first.step - 1
+    assert min(classified, key=lambda m: m.step).classification_time[1] == (first.step - 1) * DT
