@@ -102,6 +102,17 @@ def test_no_decision_on_a_degraded_period_nor_in_its_settle_window_nor_from_samp
     assert feed(clf, 1, still, u, z, t0=2.0).kind[0] == STUCK
 
 
+def test_a_braked_period_nan_effort_counts_as_degraded():
+    clf = classifier()
+    z = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731
+    u = lambda k: np.array([60.0, 0.0, 0.0])      # noqa: E731
+    needed = clf.size + clf.settings.persistence - 1
+    feed(clf, needed - 1, still, u, z)
+    assert feed(clf, 1, still, lambda k: np.full(3, np.nan), z).kind[0] == NONE
+    assert feed(clf, clf.settle_steps + needed - 1, still, u, z, t0=1.0).kind[0] == NONE
+    assert feed(clf, 1, still, u, z, t0=2.0).kind[0] == STUCK
+
+
 def test_degraded_periods_keep_earlier_decisions():
     clf = classifier()
     z = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731

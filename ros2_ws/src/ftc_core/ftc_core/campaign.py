@@ -559,7 +559,8 @@ def _make_case(draw, index, st):
         'fault_duration': first.get('duration', math.inf) if first else None,
         'extra_faults': len(faults) - (1 if first else 0), 'payload_mass': draw['payload_mass'],
         'mass_scale': draw['mass_scale'], 'friction_scale': draw['friction_scale'],
-        'reconfiguration': int(sc.reconfiguration), 'dt': sc.dt, 'duration': sc.duration, 'encoder': sc.encoder.describe(),
+        'reconfiguration': int(sc.reconfiguration), 'dt': sc.dt, 'duration': sc.duration,
+        'encoder': sc.encoder.describe(),
         'substeps': sc.substeps, 'divergence_bound': sc.divergence_bound,
         'settle': st['settle'], 'scenario': json.dumps(scenario, sort_keys=True)}
     return Case(id=cid, index=index, inputs=inputs, scenario=scenario, settle=st['settle'])

@@ -42,7 +42,8 @@ Rule, per joint and per control step (CLASSES, in the order of the tests):
      reconfigures on them (controller.py).
 
 Degraded loop (late, held or braked periods: a loop fault, not an actuator fault): a step given
-with period_valid=False, and the `settle` seconds after it (the ESO and its filter recover from
+with period_valid=False or with a non-finite effort (a braked period), and the `settle` seconds
+after it (the ESO and its filter recover from
 the torque that was not applied as measured), adds no sample, and the windows and persistence
 runs are emptied, so no decision uses a sample from or right after a degraded period; the
 decisions taken before stay.
@@ -54,7 +55,8 @@ error after a lock on joint 3 at 7 s was 1.8x AFTC-SMC's, with these 1.3x); a st
 less than 5e-6 rad in it (under one count of the encoders, 6.4e-6 rad on joints 1 and 2: a
 locked joint's reading does not change at all; a tracking joint at the turn of the slowest
 preset trajectory, 0.5 sin(t / 2), still moves A w^2 W^2 / 8 = 1.4e-5 rad in W = 0.03 s, one of
-Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz); settle 0.2 s (five filter time constants of 40 ms); a fit window
+Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz); settle 0.2 s (five filter time
+constants of 40 ms); a fit window
 of 0.5 s, a command spread of 1 N m, r2 >= 0.9 and |b| >= 0.15 (with the model error of the
 experiment setting, psi = Delta M qdd + Delta H also follows the command, so the slope of a
 window scatters around rho: the split additive / multiplicative is the weaker half of the rule,
@@ -90,7 +92,8 @@ class ClassificationSettings:
     multiplicative_min: float = 0.15       # |b|
 
     def __post_init__(self):
-        for name in ('window', 'fit_window', 'stuck_motion', 'min_command_spread', 'multiplicative_min'):
+        for name in ('window', 'fit_window', 'stuck_motion', 'min_command_spread',
+                     'multiplicative_min'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'classification.{name} must be a finite number > 0, '
@@ -179,7 +182,8 @@ class FaultClassifier:
         """Feed step k at time t [s]: measured q [rad], applied command u = sat(tau) [N m], torque
         estimate z [N m] and the detection flags, all (n,); period_valid=False for a degraded
         period (module docstring). Returns the Classification after this step."""
-        if not period_valid:
+        effort = np.asarray(effort, dtype=float)
+        if not period_valid or not np.isfinite(effort).all():
             self._clear()
             self._settling = self.settle_steps
             return self._result
@@ -188,7 +192,7 @@ class FaultClassifier:
             return self._result
         changed = False
         rows = zip(np.asarray(q_meas, dtype=float).tolist(),
-                   np.asarray(effort, dtype=float).tolist(),
+                   effort.tolist(),
                    np.asarray(torque_estimate, dtype=float).tolist(),
                    np.asarray(detected, dtype=bool).tolist())
         for j, (q, u, z, det) in enumerate(rows):
