@@ -9,7 +9,12 @@
    same case (the paper's AFTC-SMC: reconfiguration off).
 2. paper: every case of the paper (every scenario preset, variant and law) run with
    reconfiguration on and off: every column of the two records must be identical.
-3. campaign: the same for every bias and loss-of-effectiveness case of the default campaign.
+3. campaign: every bias and loss-of-effectiveness case of the default campaign, run with
+   reconfiguration on: no joint may be excluded, and no step classified stuck or total_failure.
+   That is the same test: the controller's reconfiguration changes nothing until it excludes a
+   joint (Controller._reconfigure returns at once without a newly failed class), and the
+   observer does not depend on it; --literal runs these cases off as well and compares the
+   records, as for the paper's (twice the time).
 
 Prints one line per lock case and a count per part; exits 0 if every target holds, 1 if one
 does not (EXIT_RUN_FAILED), 2 for bad arguments, 130 when interrupted.
@@ -22,6 +27,7 @@ import sys
 import numpy as np
 
 from ftc_core.campaign import load_campaign
+from ftc_core.classification import CLASSES, FAILED_CLASSES
 from ftc_core.scenario import load_scenario, scenario_names
 from ftc_core.simulator import simulate
 from ftc_ros_common.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED
@@ -50,8 +56,18 @@ def _healthy_rms(job):
     return job, float(np.sqrt(np.mean(e[:, healthy] ** 2))), rec.diverged
 
 
+def _acted(job):
+    """(label, what went wrong, excluded) of one scenario mapping run with reconfiguration on."""
+    label, raw = job
+    on = simulate(dict(raw, reconfiguration=True))
+    failed = np.isin(on.fault_class, [CLASSES.index(k) for k in FAILED_CLASSES])
+    return label, ['a stuck or total_failure class'] if failed.any() else [], \
+        bool(on.excluded.any())
+
+
 def _same(job):
-    """(label, differing fields) of one scenario mapping run with reconfiguration on and off."""
+    """(label, differing fields, excluded) of one scenario mapping run with reconfiguration on
+    and off."""
     label, raw = job
     on = simulate(dict(raw, reconfiguration=True))
     off = simulate(dict(raw, reconfiguration=False))
@@ -88,6 +104,8 @@ def main(argv=None):
     parser.add_argument('--jobs', type=int, default=None, help='worker processes (default: '
                         'the machine\'s cores)')
     parser.add_argument('--only', choices=('lock', 'paper', 'campaign'), help='one part only')
+    parser.add_argument('--literal', action='store_true', help='campaign part: run each case '
+                        'off as well and compare the records')
     args = parser.parse_args(argv)
     ok = True
     with multiprocessing.get_context('fork').Pool(args.jobs) as pool:
@@ -105,15 +123,18 @@ def main(argv=None):
                     ok &= good
                     print(f'  joint_{j} from {o:g} s: AFTC-SSMC {ssmc:.5f}  AFTC-SMC {smc:.5f}  '
                           f'ratio {ssmc / smc:.2f}  {"ok" if good else "FAILS"}')
-        for part, jobs in (('paper', paper_jobs), ('campaign', campaign_jobs)):
+        for part, jobs, literal in (('paper', paper_jobs, True),
+                                    ('campaign', campaign_jobs, args.literal)):
             if args.only not in (None, part):
                 continue
             jobs = jobs()
-            results = pool.map(_same, jobs, chunksize=1)
+            results = pool.map(_same if literal else _acted, jobs, chunksize=1)
             bad = [(label, differ, ex) for label, differ, ex in results if differ or ex]
             ok &= not bad
-            print(f'{part}: {len(jobs)} runs with reconfiguration on and off, '
-                  f'{len(jobs) - len(bad)} identical, {len(bad)} not')
+            print(f'{part}: {len(jobs)} runs with reconfiguration on'
+                  + (f' and off, {len(jobs) - len(bad)} identical, {len(bad)} not' if literal else
+                     f', {len(jobs) - len(bad)} with no joint excluded and no stuck or '
+                     f'total_failure class, {len(bad)} not'))
             for label, differ, ex in bad:
                 print(f'  {label}: differs in {", ".join(differ) or "-"}; '
                       f'{"a joint was excluded" if ex else "no joint excluded"}')

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from ftc_core.classification import CLASSES
 from ftc_recorder.bag_writer import BagWriter, qos_dict, run_metadata
 
 ALL_TOPICS = ('/sim/true_joint_states', '/joint_states', '/sim/driver_status',
@@ -115,14 +116,20 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
                 torque_estimate=record.torque_estimate[k], threshold_lower=lower,
                 threshold_upper=upper, detected=np.asarray(detected, dtype=bool),
                 detection_time=detection_time.copy(),
-                isolated_joint=int(first[0]) if first.size else -1))
+                isolated_joint=int(first[0]) if first.size else -1,
+                fault_class=['none'] * n if record.fault_class is None else
+                [CLASSES[c] for c in record.fault_class[k]],
+                classification_time=np.full(n, np.nan), classification_margin=np.full(n, np.nan)))
             put('/joint_torque_command', k, js(k, effort=record.tau_cmd[k]))
         put('/desired_joint_states', k, js(k, record.qd[k], record.dqd[k]))
         put('/ftc/controller_state', k, T['ftc_interfaces/msg/ControllerState'](
             header=stamp(k), step=k, joint_names=names, law=law, estimate_used=True,
             error=record.qd[k] - record.q[k], error_rate=zeros, sync_error=zeros,
             cross_coupling_error=zeros, xi_integral=zeros, sliding_surface=zeros,
-            torque=record.tau_cmd[k], torque_compensation=zeros))
+            torque=record.tau_cmd[k], torque_compensation=zeros, reconfiguration=False,
+            excluded=np.zeros(n, dtype=bool) if record.excluded is None else record.excluded[k],
+            reconfiguration_time=np.full(n, np.nan), reconfiguration_reason=[''] * n,
+            joint_policy=['law'] * n))
     if close:
         writer.close()
     else:
