@@ -63,8 +63,9 @@ def test_a_joint_that_moved_and_then_came_to_rest_is_a_total_failure():
     z = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731
     u = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731
     feed(clf, 100, moving, u, z)                  # moving after the detection: not at rest
-    got = feed(clf, clf.size + clf.settings.persistence, still, u, z, t0=0.2)
-    assert got.kind[0] == TOTAL_FAILURE
+    # at rest for less than failure_persistence (a joint sticking at a reversal): no decision
+    assert feed(clf, clf.size + clf.failure_steps - 2, still, u, z, t0=0.2).kind[0] == NONE
+    assert feed(clf, 1, still, u, z, t0=2.0).kind[0] == TOTAL_FAILURE
 
 
 def test_an_estimate_inside_the_band_or_an_undetected_joint_is_never_stuck():

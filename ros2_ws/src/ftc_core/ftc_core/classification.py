@@ -36,7 +36,9 @@ Rule, per joint and per control step (CLASSES, in the order of the tests):
                        margin = |mean z| / band - 1, how far the offset lies outside the band
                        (negative once the estimate is back inside it)
   3. Decision: a candidate that holds for `persistence` consecutive steps is decided, with the
-     time of the step that completes the run and its margin at that step. additive and
+     time of the step that completes the run and its margin at that step; total_failure must
+     hold for `failure_persistence` seconds (a joint with friction sticks at the reversal of its
+     motion, and a weak one, rho = 0.95, for 0.35 s: a failed joint stays at rest). additive and
      multiplicative may be revised later by the same rule (a fault that turns out to scale with
      the command); stuck and total_failure are latched until reset(), because the controller
      reconfigures on them (controller.py).
@@ -85,6 +87,7 @@ class ClassificationSettings:
     window: float = 0.03                   # the motion window
     fit_window: float = 0.5
     persistence: int = 5                   # steps
+    failure_persistence: float = 1.0       # s at rest before total_failure
     settle: float = 0.2
     stuck_motion: float = 5e-6             # rad over the motion window
     min_command_spread: float = 1.0        # N m, std of u over the window for the fit
@@ -92,8 +95,8 @@ class ClassificationSettings:
     multiplicative_min: float = 0.15       # |b|
 
     def __post_init__(self):
-        for name in ('window', 'fit_window', 'stuck_motion', 'min_command_spread',
-                     'multiplicative_min'):
+        for name in ('window', 'fit_window', 'failure_persistence', 'stuck_motion',
+                     'min_command_spread', 'multiplicative_min'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'classification.{name} must be a finite number > 0, '
@@ -130,6 +133,7 @@ class FaultClassifier:
         self.size = max(2, int(round(self.settings.window / dt)))
         self.fit_size = max(2, int(round(self.settings.fit_window / dt)))
         self.settle_steps = int(round(self.settings.settle / dt))
+        self.failure_steps = max(1, int(round(self.settings.failure_persistence / dt)))
         self.reset()
 
     def reset(self):
@@ -205,7 +209,8 @@ class FaultClassifier:
                 continue
             self._run[j] = self._run[j] + 1 if kind == self._candidate[j] else 1
             self._candidate[j] = kind
-            if self._run[j] >= self.settings.persistence and kind != self._kind[j]:
+            needed = self.failure_steps if kind == TOTAL_FAILURE else self.settings.persistence
+            if self._run[j] >= needed and kind != self._kind[j]:
                 self._kind[j], self._time[j], self._margin[j] = kind, float(t), float(margin)
                 changed = True
         if changed:
