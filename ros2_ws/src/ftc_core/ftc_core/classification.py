@@ -57,12 +57,13 @@ error after a lock on joint 3 at 7 s was 1.8x AFTC-SMC's, with these 1.3x); a st
 less than 5e-6 rad in it (under one count of the encoders, 6.4e-6 rad on joints 1 and 2: a
 locked joint's reading does not change at all; a tracking joint at the turn of the slowest
 preset trajectory, 0.5 sin(t / 2), still moves A w^2 W^2 / 8 = 1.4e-5 rad in W = 0.03 s, one of
-Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz); settle 0.2 s (five filter time
-constants of 40 ms); a fit window
-of 0.5 s, a command spread of 1 N m, r2 >= 0.9 and |b| >= 0.15 (with the model error of the
-experiment setting, psi = Delta M qdd + Delta H also follows the command, so the slope of a
-window scatters around rho: the split additive / multiplicative is the weaker half of the rule,
-and nothing acts on it).
+Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz), 1 s for total_failure; settle 0.2 s
+(five filter time constants of 40 ms); a fit window of 0.5 s, a command spread of 1 N m,
+r2 >= 0.9 and |b| >= 0.15 (with the model error of the experiment setting, psi = Delta M qdd +
+Delta H also follows the command, so the slope of a window scatters around rho: the split
+additive / multiplicative is the weaker half of the rule, and nothing acts on it). A joint
+already detected for an earlier fault has moved since its detection, so a later lock of it is
+called total_failure (after 1 s at rest) rather than stuck.
 """
 import math
 from collections import deque
