@@ -9,6 +9,8 @@ per step k with the encoder position q_k and the torque the drive applied over [
     torque_estimate_k   -M(q_k) phi_hat_filtered_k [N m], the estimate of zeta (Eq. 8), which
                         is the compensation tau_ob of Eq. 25 and what detection watches
     detected_k          per-joint threshold detection (Figs. 10, 13; detection.py)
+    fault_class_k       per-joint kind of the detected fault, with the time and margin of its
+                        decision (classification.py)
 
 The first sample has no period before it: it homes the ESO at q_0 (x2_hat = 0, phi_hat = 0) and
 the estimate of step 0 is zero (`reset(initial_error)` offsets that homing).
@@ -42,12 +44,16 @@ controller holds every few tens of periods) would keep detection suspended for g
 a suspension that follows observed periods a joint is still detected once its estimate has
 stayed outside the band for `suspended_persistence_time` (0.5 s, against 10 ms normally): the
 transients after held periods are shorter, a real fault is not.
+
+The classifier (classification.py) takes no decision on an unobserved or braked period, nor
+while detection is suspended (the loop-fault rule above), and for its own settle window after.
 """
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_core.classification import FaultClassifier
 from ftc_core.detection import FaultDetector
 from ftc_core.eso import ExtendedStateObserver, LowPassFilter, torque_equivalent
 
@@ -72,18 +78,23 @@ class Estimate:
     detected: np.ndarray
     detection_time: np.ndarray   # s, NaN while not detected
     isolated_joint: int          # 0-based, -1 if none
+    fault_class: tuple           # per joint, one of classification.CLASSES
+    class_time: tuple            # s of each joint's classification decision, NaN while none
+    class_margin: tuple          # margin of that decision's test, NaN while none
     suspended: bool = False      # detection suspended: an unobserved period or its settle time
 
 
 class FaultObserver:
-    """ESO + filter + detection on the nominal model.
+    """ESO + filter + detection + classification on the nominal model.
 
     model: the nominal RobotDynamics; eso: ftc_core.gains.EsoGains; detection: a
-    ftc_core.gains.DetectionSettings (thresholds [N m] and persistence); dt: sample time [s].
+    ftc_core.gains.DetectionSettings (thresholds [N m] and persistence); dt: sample time [s];
+    classification: a classification.ClassificationSettings (default: its defaults).
     """
 
     def __init__(self, model, eso, detection, dt, settle_time=DEFAULT_SETTLE_TIME,
-                 suspended_persistence_time=DEFAULT_SUSPENDED_PERSISTENCE_TIME):
+                 suspended_persistence_time=DEFAULT_SUSPENDED_PERSISTENCE_TIME,
+                 classification=None):
         for name, value in (('settle_time', settle_time),
                             ('suspended_persistence_time', suspended_persistence_time)):
             if not (math.isfinite(value) and value >= 0.0):
@@ -96,6 +107,7 @@ class FaultObserver:
         self.eso = ExtendedStateObserver(eso.alpha, eso.eps, dt, n)
         self.filter = LowPassFilter(eso.v, n)
         self.detector = FaultDetector(detection.lower, detection.upper, detection.persistence)
+        self.classifier = FaultClassifier(detection.lower, detection.upper, dt, classification)
         self.reset()
 
     def reset(self, initial_error=None):
@@ -109,6 +121,7 @@ class FaultObserver:
         self.filter.reset()
         self.detector.reset()
         self._initial_error = None if initial_error is None else np.asarray(initial_error, float)
+        self.classifier.reset()
         self._started = False
         self._suspended_until = -1      # last step of the current detection hold-off
         self._unobserved_until = -1     # last step of the hold-off after an unobserved period
@@ -155,5 +168,8 @@ class FaultObserver:
             detected = self.detector.update(t, torque, self.suspended_persistence)
         else:                                  # unobserved, or re-converging after one
             detected = self.detector.hold()
+        kind, when, margin = self.classifier.update(t, q_meas, tau_prev, torque, detected,
+                                                    period_valid and not suspended)
         return Estimate(step, t, phi, phi_f, torque, detected,
-                        self.detector.detection_time.copy(), self.detector.isolated, suspended)
+                        self.detector.detection_time.copy(), self.detector.isolated,
+                        kind, when, margin, suspended)

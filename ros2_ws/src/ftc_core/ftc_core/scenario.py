@@ -28,12 +28,15 @@ also in docs/scenarios.md). Units SI; times in s.
                                      # ESO's start from its homing at (q_meas(0), 0); default none
     substeps: 1                      # RK4 steps of the plant per period, integer >= 1
     divergence_bound: 1.0            # rad: a run whose |e_i| exceeds it stops as diverged
+    reconfiguration: true            # the controller acts on a classified stuck or failed joint
+                                     # (ftc_core.controller); default true; the paper's presets
+                                     # set false, so that they run the paper's law
     variants:                        # optional labelled overrides, run one by one
       - {label: 'eps = 0.1', eso: {eps: 0.1}}
 
 A variant is a mapping with a unique ``label`` and any of the keys ``duration, dt, eso,
 encoder, model_error, actuator_limits, faults, initial_state, eso_initial_error, substeps,
-divergence_bound``; mapping values (``eso``, ``model_error``, ``encoder``, ``initial_state``,
+divergence_bound, reconfiguration``; mapping values (``eso``, ``model_error``, ``encoder``, ``initial_state``,
 ``eso_initial_error``) are merged key by key into the base
 scenario's, the others replace it. Every error is a :class:`ScenarioError` that names the file
 and the key. Numbers are held to physical bounds (docs/scenarios.md): every fault to
@@ -72,9 +75,10 @@ MAX_DURATION = MAX_FAULT_TIME   # s: the longest run, one day of graph time
 
 _REQUIRED = ('name', 'description', 'paper', 'duration', 'trajectory', 'gains', 'controllers')
 _OPTIONAL = ('dt', 'eso', 'encoder', 'model_error', 'actuator_limits', 'faults', 'initial_state',
-             'eso_initial_error', 'substeps', 'divergence_bound', 'variants')
+             'eso_initial_error', 'substeps', 'divergence_bound', 'reconfiguration', 'variants')
 _VARIANT_KEYS = ('duration', 'dt', 'eso', 'encoder', 'model_error', 'actuator_limits', 'faults',
-                 'initial_state', 'eso_initial_error', 'substeps', 'divergence_bound')
+                 'initial_state', 'eso_initial_error', 'substeps', 'divergence_bound',
+                 'reconfiguration')
 _MERGED = ('eso', 'encoder', 'model_error', 'initial_state', 'eso_initial_error')
 _ESO_KEYS = ('alpha', 'eps', 'v')
 _ENCODER_KEYS = ('velocity_cutoff_hz',)
@@ -132,6 +136,7 @@ class Scenario:
     variants: tuple                # of Variant (empty for a resolved variant)
     actuator_limits: bool = True   # False: ideal actuators (no torque saturation, no end stops)
     eso_initial_error: np.ndarray | None = None   # (2, n) x1, x2 offsets of the ESO's start
+    reconfiguration: bool = True   # the controller acts on a classified stuck or failed joint
     variant: str | None = None     # label of the resolved variant
     raw: Mapping = field(default_factory=dict, repr=False, compare=False)
 
@@ -359,6 +364,10 @@ def _parse(data, source, where=''):
     bound = _number(data.get('divergence_bound', DEFAULT_DIVERGENCE_BOUND), source,
                     k('divergence_bound'), 0.0, low_open=True)
 
+    reconfiguration = data.get('reconfiguration', True)
+    if not isinstance(reconfiguration, bool):
+        _fail(source, k('reconfiguration'), f'must be true or false, got {reconfiguration!r}')
+
     variants = []
     raw_variants = data.get('variants') or []
     if not isinstance(raw_variants, list):
@@ -381,7 +390,7 @@ def _parse(data, source, where=''):
                         initial_dq=initial_dq, substeps=substeps, divergence_bound=bound,
                         eso_overrides=eso_overrides, variants=tuple(variants),
                         actuator_limits=actuator_limits, eso_initial_error=eso_initial_error,
-                        raw=dict(data))
+                        reconfiguration=reconfiguration, raw=dict(data))
     for v in variants:  # validate every variant now, so that a bad one fails at load time
         scenario.resolve(v.label)
     return scenario

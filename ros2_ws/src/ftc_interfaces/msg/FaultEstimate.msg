@@ -13,3 +13,7 @@ int32 isolated_joint            # 0-based index of the first joint detected, -1 
 bool detection_suspended        # a loop fault, not an actuator fault: the period was not observed
                                 # (braked, or its state never arrived) or is within the settle
                                 # time after one; detection is suspended (docs/core_models.md)
+string[] fault_class             # per joint: none | additive | multiplicative | stuck |
+                                 # total_failure (ftc_core.classification, docs/core_models.md)
+float64[] classification_time    # s of graph time of each joint's decision, NaN while none
+float64[] classification_margin  # margin of the deciding test at the decision, NaN while none

@@ -26,3 +26,4 @@ variants:
   - {label: eps = 0.1 x1 off 1 mrad, eso: {eps: 0.1}, eso_initial_error: {x1: [0.001, 0.001, 0.001]}}
   - {label: eps = 0.01 x1 off 1 mrad, eso: {eps: 0.01}, eso_initial_error: {x1: [0.001, 0.001, 0.001]}}
   - {label: eps = 0.001 x1 off 1 mrad, eso: {eps: 0.001}, eso_initial_error: {x1: [0.001, 0.001, 0.001]}}
+reconfiguration: false       # the paper's law, not acting on a classified failed joint

@@ -13,3 +13,4 @@ controllers: [pftc_smc, aftc_smc, aftc_ssmc]
 encoder: ideal
 actuator_limits: false   # ideal actuators: the paper's MATLAB study mentions no limit
 faults: eq50
+reconfiguration: false       # the paper's law, not acting on a classified failed joint

@@ -22,3 +22,4 @@ variants:
   # ours, not the paper's: C3 on our arm's real actuators (torque limits 229.2 / 229.2 / 95 N m
   # and end stops, docs/robot_model.md), to show the physical boundary
   - {label: C3 rho2 = 0.9 our limits, faults: eq51_c3, actuator_limits: true}
+reconfiguration: false       # the paper's law, not acting on a classified failed joint
