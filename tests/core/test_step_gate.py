@@ -53,3 +53,13 @@ def test_step_zero_is_a_new_run_only_once_the_run_went_silent():
 def test_bad_settings_are_refused(kwargs):
     with pytest.raises(ValueError):
         StepGate(**kwargs)
+
+
+def test_describe_says_why_a_state_is_not_acted_on():
+    gate = StepGate(window=10)
+    gate.admit(5, 0)
+    assert gate.describe(gate.admit(100, 1), 100) == (
+        'far-future joint state of step 100 after step 5; ignored (a loop fault: not a step of '
+        'this run)')
+    assert gate.describe(gate.admit(3, 2), 3) == 'stale joint state of step 3 after step 5; ignored'
+    assert gate.describe(gate.admit(6, 3), 6) is None

@@ -334,9 +334,7 @@ class ControllerNode(rclpy.node.Node):
                 self._publish_extras(k, self._cached.header.stamp, self._last_command)
             return
         if verdict in (STALE, JUMP):
-            self._warn(f'{"stale" if verdict == STALE else "far-future"} joint state of step {k} '
-                       f'after step {self._gate.last}; ignored'
-                       + ('' if verdict == STALE else ' (a loop fault: not a step of this run)'))
+            self._warn(self._gate.describe(verdict, k))
             return
         self._pending = None                # a newer (or new-run) state replaces it
         if verdict == NEW_RUN:
@@ -345,9 +343,7 @@ class ControllerNode(rclpy.node.Node):
             self._estimates.clear()
             self._available = True
         elif verdict == REANCHOR:
-            self.get_logger().warning(
-                f'loop fault: {self._gate.stale_limit} states older than the reference came in a '
-                f'row; the reference was not the driver\'s; following step {k} again')
+            self.get_logger().warning(self._gate.describe(verdict, k))
         elif self._gate.gap:
             self._warn(f'joint states skipped before step {k} (gap of {self._gate.gap} steps)')
         arrays = self._joint_arrays(msg)

@@ -76,6 +76,19 @@ class StepGate:
             return self._take(k, now_ns, REANCHOR)
         return STALE
 
+    def describe(self, verdict, k):
+        """One line for a state of step k the node does not simply act on (STALE, JUMP,
+        REANCHOR), else None."""
+        if verdict == STALE:
+            return f'stale joint state of step {k} after step {self.last}; ignored'
+        if verdict == JUMP:
+            return (f'far-future joint state of step {k} after step {self.last}; ignored (a loop '
+                    'fault: not a step of this run)')
+        if verdict == REANCHOR:
+            return (f'loop fault: {self.stale_limit} states older than the reference came in a '
+                    f"row; the reference was not the driver's; following step {k} again")
+        return None
+
     def _take(self, k, now_ns, verdict):
         self.last, self.last_ns = k, now_ns
         self._stale.clear()

@@ -183,17 +183,13 @@ class ObserverNode(rclpy.node.Node):
                 self.pub_estimate.publish(self._cached)
             return
         if verdict in (STALE, JUMP):
-            self._warn(f'{"stale" if verdict == STALE else "far-future"} joint state of step {k} '
-                       f'after step {self._gate.last}; ignored'
-                       + ('' if verdict == STALE else ' (a loop fault: not a step of this run)'))
+            self._warn(self._gate.describe(verdict, k))
             return
         if verdict == NEW_RUN:
             self.get_logger().info('step 0: new run, observer reset')
             self.observer.reset()
         elif verdict == REANCHOR:
-            self.get_logger().warning(
-                f'loop fault: {self._gate.stale_limit} states older than the reference came in a '
-                f'row; the reference was not the driver\'s; following step {k} again')
+            self.get_logger().warning(self._gate.describe(verdict, k))
         observed = self._gate.gap == 0          # the period [t_{k-1}, t_k) was seen
         if not observed:
             self._skipped += self._gate.gap
