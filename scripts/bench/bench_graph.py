@@ -57,7 +57,7 @@ def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='af
         bag = Path(workdir) / 'bag'
         if recorder:
             params['recorder'] = {'output': str(bag), 'metadata': json.dumps(
-                {'controller': law, 'dt': scenario.dt})}
+                {'controller': law, 'dt': scenario.dt, 'trajectory': scenario.trajectory})}
         graph = Graph(GraphConfig(clock_mode=clock, params=params, nodes=nodes, echo=False,
                                   autostart=False, composed=composed, fifo=fifo))
         graph.start()
