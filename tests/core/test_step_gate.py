@@ -63,3 +63,30 @@ def test_describe_says_why_a_state_is_not_acted_on():
         'this run)')
     assert gate.describe(gate.admit(3, 2), 3) == 'stale joint state of step 3 after step 5; ignored'
     assert gate.describe(gate.admit(6, 3), 6) is None
+
+
+def test_estimate_buffer_lockstep_waits_for_the_estimate_of_the_step_before():
+    from ftc_core.step_gate import WAIT, EstimateBuffer
+    buf = EstimateBuffer(wait=True, max_age=10)
+    assert buf.choose(1) is WAIT                      # the estimate of step 0 is still to come
+    assert buf.add(0, 'e0') and not buf.add(0, 'e0')  # a resend is not kept twice
+    assert buf.choose(1) == 'e0' and buf.choose(2) is WAIT
+    buf.add(3, 'e3')                                  # 1 and 2 skipped: 1 will not come
+    assert buf.choose(2) == 'e0' and buf.choose(4) == 'e3'
+    buf.available = False                             # the observer is gone: do not wait
+    assert buf.choose(5) is None
+    buf.add(1, 'e1')                                  # an older step: the observer started over
+    assert buf.newest == 1 and buf.choose(3) is None and buf.choose(2) == 'e1'
+
+
+def test_estimate_buffer_realtime_takes_the_newest_up_to_max_age():
+    from ftc_core.step_gate import EstimateBuffer
+    buf = EstimateBuffer(wait=False, max_age=3, kept=4)
+    assert buf.choose(1) is None
+    for k in range(6):
+        buf.add(k, f'e{k}')
+    assert buf.choose(6) == 'e5' and buf.choose(4) == 'e3'    # never an estimate of step k or later
+    assert buf.choose(8) == 'e5' and buf.choose(9) is None    # 4 steps old: too old
+    assert buf.choose(2) is None                              # e1 fell out of the 4 kept
+    with pytest.raises(ValueError):
+        EstimateBuffer(wait=False, max_age=0)

@@ -35,7 +35,6 @@ step order, 2):
 - /diagnostics at 1 Hz of graph time and at once on a change of law, preset, estimate use or
   reconfiguration.
 """
-import collections
 import time
 
 import numpy as np
@@ -49,7 +48,8 @@ from sensor_msgs.msg import JointState
 from ftc_core.control_laws import LAWS
 from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, POLICIES, Controller
 from ftc_core.gains import PRESETS_FILE, GainError, load_preset
-from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, StepGate
+from ftc_core.step_gate import (JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, WAIT, EstimateBuffer,
+                               StepGate)
 from ftc_core.robot_model import load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 from ftc_interfaces.msg import ControllerState, FaultEstimate
@@ -61,7 +61,6 @@ from ftc_ros_common.node_main import ConfigurationError, run
 NODE_NAME = 'ftc_controller'
 DIAGNOSTICS_PERIOD = 1.0  # s of graph time
 WARN_THROTTLE = 1.0       # s between repeated per-step warnings
-ESTIMATES_KEPT = 16       # newest fault estimates kept, by step
 WAIT_CHECKS = 10          # checks of the estimate wait per estimate_timeout (its resolution)
 
 
@@ -152,8 +151,8 @@ class ControllerNode(rclpy.node.Node):
         self._cached = None              # its torque command message
         self._pending = None             # (k, stamp, q, dq) waiting for the estimate of k-1
         self._wait_since_ns = None       # steady time the wait began (a newer state keeps it)
-        self._estimates = collections.deque(maxlen=ESTIMATES_KEPT)  # (step, (phi, classes))
-        self._available = True           # False while running without an estimate (fallback)
+        # the estimate each step uses (ftc_core.step_gate.EstimateBuffer): (phi, classes)
+        self._estimates = EstimateBuffer(self.wait_for_estimate, self.max_estimate_age)
         self._fallback_steps = 0         # steps answered without an estimate so far
         self._last_command = None
         self._switch_message = ''
@@ -269,42 +268,16 @@ class ControllerNode(rclpy.node.Node):
         elif index is not None:
             classes = [classes[i] for i in index]
         k = msg.step
-        if self._estimates:
-            newest = self._estimates[-1][0]
-            if k == newest:
-                return                      # republished for a resent state
-            if k < newest:
-                self._estimates.clear()     # the observer started over (new run or restart)
-        self._estimates.append((k, (phi, classes)))
+        if not self._estimates.add(k, (phi, classes)):
+            return                          # republished for a resent state
         if self._pending is not None and k >= self._pending[0] - 1:
             self._answer_pending(timed_out=False)
-
-    def _estimate_for(self, k):
-        """(decided, (phi, classes) or None): the estimate to use at step k >= 1, or
-        decided=False to wait."""
-        best = None
-        for step, estimate in reversed(self._estimates):
-            if step <= k - 1:
-                best = (step, estimate)
-                break
-        if self.wait_for_estimate:
-            if best is not None and best[0] == k - 1:
-                return True, best[1]
-            newest = self._estimates[-1][0] if self._estimates else None
-            if newest is None or newest < k - 1:
-                # Not here yet: wait for it, unless the observer is known to be gone (then
-                # waiting every step would slow the run to one step per timeout).
-                return (False, None) if self._available else (True, None)
-            # newest >= k: the estimate of k-1 will not come (skipped); take the newest before
-        if best is not None and k - best[0] <= self.max_estimate_age:
-            return True, best[1]
-        return True, None
 
     def _answer_pending(self, timed_out):
         k, stamp, q, dq = self._pending
         self._pending = None
-        decided, estimate = self._estimate_for(k)
-        if not decided:                     # timed out
+        estimate = self._estimates.choose(k)
+        if estimate is WAIT:                # timed out
             estimate = None
         self._answer(k, stamp, q, dq, estimate,
                      why=f'no fault estimate of step {k - 1} within {self.estimate_timeout} s'
@@ -340,8 +313,7 @@ class ControllerNode(rclpy.node.Node):
         if verdict == NEW_RUN:
             self.get_logger().info('step 0: new run, controller reset')
             self.controller.reset()
-            self._estimates.clear()
-            self._available = True
+            self._estimates.reset()
         elif verdict == REANCHOR:
             self.get_logger().warning(self._gate.describe(verdict, k))
         elif self._gate.gap:
@@ -353,8 +325,8 @@ class ControllerNode(rclpy.node.Node):
         if k == 0:
             self._answer(k, msg.header.stamp, q, dq, (self._zero, None))
             return
-        decided, estimate = self._estimate_for(k)
-        if decided:
+        estimate = self._estimates.choose(k)
+        if estimate is not WAIT:
             self._answer(k, msg.header.stamp, q, dq, estimate)
         else:
             self._pending = (k, msg.header.stamp, q, dq)
@@ -373,14 +345,14 @@ class ControllerNode(rclpy.node.Node):
         available = estimate is not None
         if not available:
             self._fallback_steps += 1
-        if available != self._available:
-            self._available = available
+        if available != self._estimates.available:
+            self._estimates.available = available
             if available:
                 self.get_logger().info(f'fault estimates are back at step {k}: '
                                        f'{cmd.law} compensates again (bumpless)')
             else:
                 if why is None:
-                    newest = self._estimates[-1][0] if self._estimates else None
+                    newest = self._estimates.newest
                     why = ('no fault estimate yet' if newest is None else
                            f'newest fault estimate is of step {newest}, {k - newest} steps '
                            f'before state {k} (max_estimate_age {self.max_estimate_age})')
@@ -420,7 +392,7 @@ class ControllerNode(rclpy.node.Node):
 
     def _publish_diagnostics_on_change(self):
         cmd = self._last_command
-        key = (self.controller.law, self.preset_name, self._available,
+        key = (self.controller.law, self.preset_name, self._estimates.available,
                cmd.estimate_used if cmd else None, cmd.reconfiguration_reason if cmd else None)
         if key != self._status_key:
             self._publish_diagnostics()
@@ -429,18 +401,19 @@ class ControllerNode(rclpy.node.Node):
         cmd = self._last_command
         law = self.controller.law
         uses_estimate = law != 'pftc_smc'
-        self._status_key = (law, self.preset_name, self._available,
+        self._status_key = (law, self.preset_name, self._estimates.available,
                             cmd.estimate_used if cmd else None,
                             cmd.reconfiguration_reason if cmd else None)
         values = dict(law=law, preset=self.preset_name, step=-1 if cmd is None else cmd.step,
                       estimate_used=bool(cmd and cmd.estimate_used),
-                      estimate_available=self._available, fallback_steps=self._fallback_steps,
+                      estimate_available=self._estimates.available,
+                      fallback_steps=self._fallback_steps,
                       wait_for_estimate=self.wait_for_estimate)
         if cmd is None:
             level, text = diagnostics.OK, f'{law}: waiting for /joint_states'
         elif not uses_estimate:
             level, text = diagnostics.OK, f'{law}: no fault compensation (by design)'
-        elif self._available:
+        elif self._estimates.available:
             level, text = diagnostics.OK, f'{law}: fault estimate used'
         else:
             level, text = (diagnostics.WARN, f'{law} running without compensation: '

@@ -93,3 +93,65 @@ class StepGate:
         self.last, self.last_ns = k, now_ns
         self._stale.clear()
         return verdict
+
+
+WAIT = 'wait'                      # EstimateBuffer.choose: the estimate of k-1 is still to come
+ESTIMATES_KEPT = 16                # newest fault estimates an EstimateBuffer keeps, by step
+
+
+class EstimateBuffer:
+    """Which fault estimate the controller uses at step k (docs/architecture.md: that of k-1).
+
+    wait: lockstep, the estimate of step k-1 is waited for (`choose` returns WAIT) unless the
+    observer is known to be gone (`available` False: waiting every step would slow the run to
+    one step per timeout); without it (realtime), and when the estimate of k-1 will not come
+    (a newer one is here), the newest estimate of a step before k is used if it is at most
+    `max_age` steps old. `choose` returns the estimate's payload, or None (run uncompensated).
+    """
+
+    def __init__(self, wait, max_age, kept=ESTIMATES_KEPT):
+        if int(max_age) != max_age or max_age < 1:
+            raise ValueError(f'max_age must be an integer >= 1 steps, got {max_age}')
+        self.wait, self.max_age, self.kept = bool(wait), int(max_age), int(kept)
+        self.reset()
+
+    def reset(self):
+        self._steps, self._payloads = [], []
+        self.available = True       # False while the controller runs without an estimate
+
+    @property
+    def newest(self):
+        """Step of the newest estimate kept, or None."""
+        return self._steps[-1] if self._steps else None
+
+    def add(self, step, payload):
+        """Keep the estimate of `step`; returns False for a copy of the newest (a resend).
+        An older step than the newest means the observer started over: the rest is dropped."""
+        if self._steps:
+            if step == self._steps[-1]:
+                return False
+            if step < self._steps[-1]:
+                self._steps.clear()
+                self._payloads.clear()
+        self._steps.append(step)
+        self._payloads.append(payload)
+        if len(self._steps) > self.kept:
+            del self._steps[0], self._payloads[0]
+        return True
+
+    def choose(self, k):
+        """The payload to use at step k >= 1, None (uncompensated), or WAIT."""
+        best = None
+        for step, payload in zip(reversed(self._steps), reversed(self._payloads)):
+            if step <= k - 1:
+                best = (step, payload)
+                break
+        if self.wait:
+            if best is not None and best[0] == k - 1:
+                return best[1]
+            if self.newest is None or self.newest < k - 1:
+                return WAIT if self.available else None
+            # newest >= k: the estimate of k-1 will not come (skipped); take the newest before
+        if best is not None and k - best[0] <= self.max_age:
+            return best[1]
+        return None
