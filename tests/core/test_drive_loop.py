@@ -169,3 +169,26 @@ def test_loop_health_levels(robot):
         loop.offer(tau, loop.step)
         health.record(loop.tick(), 0.0005)
     assert health.level()[0] == OK
+
+
+def test_drive_status_names_the_condition_of_the_drive(robot):
+    loop = make_loop(robot, watchdog_cycles=2)
+    assert loop.drive_status(armed=False) == (OK, 'holding step 0 until ~/start')
+    assert loop.drive_status() == (OK, 'waiting for the first command answering step 0')
+    loop.offer(hold_pose(robot, loop), 0)
+    loop.tick()
+    assert loop.drive_status() == (OK, 'running (realtime)')
+    loop.offer([1e4, 0.0, 0.0], 1)
+    loop.tick()
+    assert loop.drive_status() == (WARN, 'command saturated: joint_1')
+    loop.tick()
+    loop.tick()
+    assert loop.drive_status() == (ERROR, 'brakes engaged: no valid command for 2 periods or more')
+    assert loop.drive_status(failed='x') == (ERROR, 'plant stopped: x')
+
+
+def test_unexpected_publishers_of_the_driver_inputs():
+    from ftc_core.drive_loop import unexpected_publishers
+    assert unexpected_publishers(['/ftc_controller'], ['/ftc_fault_injector']) == ''
+    assert unexpected_publishers(['/ftc_controller', '/rogue'], ['/ftc_fault_injector', '/x']) \
+        == '2 commanders (/ftc_controller, /rogue); active faults from /x'

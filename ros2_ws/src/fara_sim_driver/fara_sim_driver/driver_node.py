@@ -1,6 +1,6 @@
 """fara_sim_driver: the simulated 500 Hz FARA-AT2 joint driver (docs/architecture.md).
 
-(Longer than a thin node should be, about 740 lines, because it holds the wall-clock machinery
+(Longer than a thin node should be, about 700 lines, because it holds the wall-clock machinery
 of both clock modes (the realtime thread with its absolute-deadline sleep, the lockstep timers),
 the checks of its 20 parameters, and five topics and two diagnostics; every rule of a control
 step is in ftc_core.drive_loop, unit-tested there.)
@@ -60,7 +60,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ftc_core.drive import LoopTiming, SimulatedDrive, command_order
-from ftc_core.drive_loop import PENDING, REJECTED, REPEAT, DriveLoop, LoopHealth
+from ftc_core.drive_loop import (PENDING, REJECTED, REPEAT, DriveLoop, LoopHealth,
+                                 unexpected_publishers)
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet, FaultSpecError
 from ftc_core.robot_model import ModelError, load_robot
@@ -305,7 +306,8 @@ class DriverNode(Node):
         self.create_service(Trigger, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
-        self._input_publishers = {}          # topic -> node names of its publishers (checked at 1 Hz)
+        self._rogue = ''               # unexpected publishers of the inputs (checked at 1 Hz)
+        self._command_publishers = 0
         self.create_timer(PUBLISHER_CHECK_PERIOD, self._check_publishers, clock=steady)
         self._loop_thread = None
         self._watchdog_timer = None
@@ -395,38 +397,19 @@ class DriverNode(Node):
         return response
 
     def _check_publishers(self):
-        """Who publishes on the driver's inputs: a second commander on /joint_torque_command, or
-        an /ftc/active_faults publisher other than the injector, is reported (warning and the
-        loop diagnostic); rclpy gives no publisher identity per message, so their messages are
-        not told apart: only the first answer to each step is applied (DriveLoop)."""
-        for topic, expected in ((COMMAND_TOPIC, 1), (FAULTS_TOPIC, 1)):
-            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                           for i in self.get_publishers_info_by_topic(topic))
-            if names == self._input_publishers.get(topic, []):
-                continue
-            self._input_publishers[topic] = names
-            if topic == FAULTS_TOPIC:
-                others = [x for x in names if not x.endswith('/ftc_fault_injector')]
-                if others:
-                    self.get_logger().warning(
-                        f'{FAULTS_TOPIC} has publishers other than the fault injector: '
-                        f'{", ".join(others)}; faults come from the injector only by convention')
-            elif len(names) > expected:
-                self.get_logger().warning(
-                    f'{len(names)} publishers on {COMMAND_TOPIC} ({", ".join(names)}): a second '
-                    'commander; only the first answer to each step is applied')
-
-    def _rogue_publishers(self):
-        """A description of the unexpected publishers on the driver's inputs, or ''."""
-        commanders = self._input_publishers.get(COMMAND_TOPIC, [])
-        others = [x for x in self._input_publishers.get(FAULTS_TOPIC, [])
-                  if not x.endswith('/ftc_fault_injector')]
-        parts = []
-        if len(commanders) > 1:
-            parts.append(f'{len(commanders)} commanders on {COMMAND_TOPIC}')
-        if others:
-            parts.append(f'{FAULTS_TOPIC} from {", ".join(others)}')
-        return '; '.join(parts)
+        """Who publishes on the driver's inputs (ftc_core.drive_loop.unexpected_publishers): a
+        second commander, or an active-faults publisher other than the injector, is logged once
+        and shown on the loop diagnostic; rclpy gives no publisher identity per message, so
+        their messages are not told apart: only the first answer to each step is applied."""
+        names = {topic: sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                               for i in self.get_publishers_info_by_topic(topic))
+                 for topic in (COMMAND_TOPIC, FAULTS_TOPIC)}
+        self._command_publishers = len(names[COMMAND_TOPIC])
+        rogue = unexpected_publishers(names[COMMAND_TOPIC], names[FAULTS_TOPIC])
+        if rogue and rogue != self._rogue:
+            self.get_logger().warning(f'unexpected publishers of the driver\'s inputs: {rogue}; '
+                                      'only the first answer to each step is applied')
+        self._rogue = rogue
 
     # -- lockstep ----------------------------------------------------------------------------------
 
@@ -489,7 +472,7 @@ class DriverNode(Node):
             self._last_pub_ns = now
             self._pub_ns[self._loop.step % _PUB_RING] = now   # latency counts from the latest copy
             if now - self._last_diag_ns >= stamps.NS_PER_S:
-                self._publish_diagnostics(self._diag_level())
+                self._publish_diagnostics(self._loop.drive_status(self._failed, self._armed))
 
     # -- realtime ----------------------------------------------------------------------------------
 
@@ -642,32 +625,10 @@ class DriverNode(Node):
 
     # -- diagnostics -------------------------------------------------------------------------------
 
-    def _diag_level(self):
-        """(level, message) of the drive: the plant, its limits and the actuators' commands."""
-        drive, names = self._drive, self._joint_names
-        if self._failed:
-            return DiagnosticStatus.ERROR, f'plant stopped: {self._failed}'
-        if drive.brakes:
-            limit = (f'{self._loop.watchdog.limit} periods' if self._mode == 'realtime' else
-                     f'{self._lockstep_timeout_ns / 1e9:g} s')
-            return DiagnosticStatus.ERROR, f'brakes engaged: no valid command for {limit} or more'
-        if drive.at_limit.any():
-            hit = ', '.join(names[j] for j in np.flatnonzero(drive.at_limit))
-            return DiagnosticStatus.ERROR, f'position limit hit: {hit}'
-        if drive.saturated.any():
-            sat = ', '.join(names[j] for j in np.flatnonzero(drive.saturated))
-            return DiagnosticStatus.WARN, f'command saturated: {sat}'
-        if self._loop.finished:
-            return DiagnosticStatus.OK, f'run finished at step {self._loop.step}'
-        if not self._loop.started:
-            return DiagnosticStatus.OK, ('waiting for the first command answering step 0'
-                                         if self._armed else 'holding step 0 until ~/start')
-        return DiagnosticStatus.OK, f'running ({self._mode})'
-
     def _diagnose(self, periodic):
         """Publish at 1 Hz of graph time (the worst status since the last one) and at once when
         the drive's or the loop's status gets worse than the one last published."""
-        level, message = self._diag_level()
+        level, message = self._loop.drive_status(self._failed, self._armed)
         if level > self._diag_window[0] or not self._diag_window[1]:
             self._diag_window = (level, message)
         loop_level = self._health.level()[0]
@@ -691,7 +652,7 @@ class DriverNode(Node):
             values[f'position_limit_hit.{name}'] = bool(drive.position_limit_hit[j])
         statuses = [diagnostics.status(f'{NODE_NAME}: drive', level, message, **values)]
         loop_level, loop_message = self._health.level()
-        rogue = self._rogue_publishers()
+        rogue = self._rogue
         if self._failed:
             loop_level, loop_message = DiagnosticStatus.ERROR, 'stopped: the plant diverged'
         elif rogue:
@@ -699,8 +660,7 @@ class DriverNode(Node):
             loop_message = f'{loop_message}; {rogue}'
         statuses.append(diagnostics.status(f'{NODE_NAME}: loop', loop_level, loop_message,
                                            **self._health.values(), late_cycles=loop.late,
-                                           command_publishers=len(
-                                               self._input_publishers.get(COMMAND_TOPIC, [])),
+                                           command_publishers=self._command_publishers,
                                            missed_cycles=loop.missed, overruns=self._overruns,
                                            brakes_engaged=bool(drive.brakes)))
         self._pub_diag.publish(diagnostics.array(stamps.step_stamp(loop.step, self._dt_ns),

@@ -35,6 +35,7 @@ import numpy as np
 
 from ftc_core.drive import CommandWatchdog, check_command
 
+OK, WARN, ERROR = b'\x00', b'\x01', b'\x02'   # diagnostic_msgs/DiagnosticStatus levels (byte)
 CLOCK_MODES = ('realtime', 'lockstep')
 
 APPLY = 'apply'          # lockstep: the answer to state k; call advance(tau) now
@@ -206,6 +207,30 @@ class DriveLoop:
         return Period(k, self.applied_step, late, brakes, released, self.drive.saturated.copy(),
                       self.max_command_age)
 
+    def drive_status(self, failed=None, armed=True):
+        """(OK | WARN | ERROR, message) of the drive: the plant (failed: why it stopped), the
+        brakes, the end stops, saturation and the run's phase; the loop's own health is
+        LoopHealth's."""
+        drive, names = self.drive, self.drive.plant.dynamics.joint_names
+        if failed:
+            return ERROR, f'plant stopped: {failed}'
+        if drive.brakes:
+            limit = (f'{self.watchdog.limit} periods' if self.mode == 'realtime' else
+                     f'{self.lockstep_timeout_ns / 1e9:g} s')
+            return ERROR, f'brakes engaged: no valid command for {limit} or more'
+        if drive.at_limit.any():
+            return ERROR, 'position limit hit: ' + ', '.join(
+                names[j] for j in np.flatnonzero(drive.at_limit))
+        if drive.saturated.any():
+            return WARN, 'command saturated: ' + ', '.join(
+                names[j] for j in np.flatnonzero(drive.saturated))
+        if self.finished:
+            return OK, f'run finished at step {self.step}'
+        if not self.started:
+            return OK, ('waiting for the first command answering step 0' if armed else
+                        'holding step 0 until ~/start')
+        return OK, f'running ({self.mode})'
+
     def watchdog_due(self, now_ns):
         """Lockstep: True when a braked period must be taken now (no answer to state k within the
         timeout, or, braked, no answer while holding state k for a controller answering again)."""
@@ -220,9 +245,6 @@ class DriveLoop:
             return True
         return (self.waiting_since_ns is not None
                 and now_ns - self.waiting_since_ns >= self.lockstep_timeout_ns)
-
-
-OK, WARN, ERROR = b'\x00', b'\x01', b'\x02'   # diagnostic_msgs/DiagnosticStatus levels (byte)
 
 
 class LoopHealth:
@@ -280,3 +302,15 @@ class LoopHealth:
         if braked > 0 or late > self.warn_share:
             return WARN, f'loop degraded: {text}'
         return OK, f'loop closes in time: {text}'
+
+
+def unexpected_publishers(commanders, fault_publishers, injector='ftc_fault_injector'):
+    """A description of who should not publish the driver's inputs, or '': more than one node
+    on the torque command topic, or a node other than the injector on the active faults."""
+    others = [x for x in fault_publishers if x.rsplit('/', 1)[-1] != injector]
+    parts = []
+    if len(commanders) > 1:
+        parts.append(f'{len(commanders)} commanders ({", ".join(commanders)})')
+    if others:
+        parts.append(f'active faults from {", ".join(others)}')
+    return '; '.join(parts)
