@@ -51,15 +51,21 @@ def test_an_initial_error_offsets_the_homing_until_the_next_reset(robot):
     np.testing.assert_array_equal(obs.eso.x1_hat, q0)   # the default homing again
 
 
-def test_constant_bias_is_estimated_and_detected(robot):
-    """Exact model, ideal sensing, gravity-compensating torque, a -8 N m bias on joint 2 from
-    0.5 s: torque_estimate -> zeta = -f = +8 N m on joint 2, 0 elsewhere (within 0.05 N m)."""
+def bias_drive(robot):
+    """Exact model, ideal sensing, a -8 N m bias on joint 2 from 0.5 s, at rest at q = 0."""
     faults = FaultSet(robot.joint_names)
     faults.add(FaultSpec('bias', 1, 0.5, profile='constant', amplitude=-8.0))
     dtr = robot.drive_train
     drive = SimulatedDrive(load_robot(), faults,
                            Encoder(dtr.encoder_lines, dtr.gear_ratio, DT, ideal=True), DT)
     drive.reset(np.zeros(3))
+    return drive
+
+
+def test_constant_bias_is_estimated_and_detected(robot):
+    """Exact model, ideal sensing, gravity-compensating torque, a -8 N m bias on joint 2 from
+    0.5 s: torque_estimate -> zeta = -f = +8 N m on joint 2, 0 elsewhere (within 0.05 N m)."""
+    drive = bias_drive(robot)
     obs = observer(robot)
     for k in range(1250):   # 2.5 s
         s = drive.sample()
@@ -192,12 +198,7 @@ def test_late_and_held_periods_raise_no_fault_and_a_real_one_is_detected(starve)
 def test_a_loop_that_stays_degraded_still_detects_a_persistent_fault(robot):
     """Held periods noted every 20 steps keep detection suspended; a -8 N m bias from 0.5 s is
     still detected once it has stayed outside the band for the suspended persistence (0.5 s)."""
-    faults = FaultSet(robot.joint_names)
-    faults.add(FaultSpec('bias', 1, 0.5, profile='constant', amplitude=-8.0))
-    dtr = robot.drive_train
-    drive = SimulatedDrive(load_robot(), faults,
-                           Encoder(dtr.encoder_lines, dtr.gear_ratio, DT, ideal=True), DT)
-    drive.reset(np.zeros(3))
+    drive = bias_drive(robot)
     obs = observer(robot)
     for k in range(1000):   # 2 s
         if k % 20 == 0:
