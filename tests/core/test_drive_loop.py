@@ -5,7 +5,7 @@ import pytest
 
 from ftc_core.drive import SimulatedDrive
 from ftc_core.drive_loop import (APPLY, ERROR, OK, PENDING, REJECTED, REPEAT, WARN, DriveLoop,
-                                 LoopHealth)
+                                 LoopHealth, start_refusal, unexpected_publishers)
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet
 from ftc_core.robot_model import load_robot
@@ -188,7 +188,18 @@ def test_drive_status_names_the_condition_of_the_drive(robot):
 
 
 def test_unexpected_publishers_of_the_driver_inputs():
-    from ftc_core.drive_loop import unexpected_publishers
     assert unexpected_publishers(['/ftc_controller'], ['/ftc_fault_injector']) == ''
     assert unexpected_publishers(['/ftc_controller', '/rogue'], ['/ftc_fault_injector', '/x']) \
         == '2 commanders (/ftc_controller, /rogue); active faults from /x'
+
+
+def test_a_run_starts_only_once_the_named_subscriptions_are_matched():
+    matched = {'/joint_states': 2, '/clock': 1}
+    assert start_refusal([], [], matched) == ''
+    assert start_refusal(['/joint_states', '/clock'], [2, 1], matched) == ''
+    assert start_refusal(['/joint_states', '/clock'], [3, 1], matched) == \
+        'waiting for subscriptions to match: /joint_states 2 of 3'
+    assert start_refusal(['/joint_states'], [1, 2], matched).startswith(
+        'invalid request: 1 topics but 2 subscription counts')
+    assert start_refusal(['/cmd'], [1], matched) == \
+        'invalid request: the driver does not publish /cmd (its outputs: /clock, /joint_states)'

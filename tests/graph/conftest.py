@@ -36,6 +36,8 @@ os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 TEST_DOMAINS = range(150, 231)   # ROS_DOMAIN_IDs of the graphs of these tests
+STOP_GRACE = 10.0                 # s from SIGINT to SIGKILL at teardown: a node's DDS teardown
+                                  # can stall for seconds on a loaded machine
 
 
 def _pid_alive(pid):
@@ -111,7 +113,7 @@ class GraphStarter:
     def problems(self, graph):
         """Stop `graph` (once) and list what ended wrongly."""
         if id(graph) not in self.stopped:
-            self.stopped[id(graph)] = graph.stop()
+            self.stopped[id(graph)] = graph.stop(grace=STOP_GRACE)
             ended = list(graph.ended) + list(graph.processes.values())
             if any((p.returncode or 0) < 0 for p in ended):
                 clean_dead_shm_segments()

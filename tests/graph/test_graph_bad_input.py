@@ -8,7 +8,8 @@
   refuse (unknown law, unknown preset, a preset whose sampled closed loop is unstable at 2 ms):
   success false with the reason, nothing changed, the loop steps on. These share one graph.
 - Start-up: a node given a parameter set it cannot run with, or a malformed parameter file,
-  exits 2 with one line, no traceback.
+  exits 2 with one line, no traceback. A start request naming more subscriptions than the driver
+  has matched, or a topic it does not publish, is refused with the reason and the run stays held.
 
 Theorem 2 (k3 > kappa) cannot be violated through the graph: the controller takes gain presets by
 name from ftc_core/presets/gains.yaml only (no preset-file parameter, no gain overrides), and both
@@ -27,7 +28,7 @@ from sensor_msgs.msg import JointState
 from fara_bringup.graph import by_step
 from ftc_core.gains import PRESETS_FILE
 from ftc_interfaces.msg import ControllerState, FaultSpec
-from ftc_interfaces.srv import InjectFault, ListFaults, SetController
+from ftc_interfaces.srv import InjectFault, ListFaults, SetController, StartRun
 from ftc_ros_common import diagnostics
 from ftc_ros_common.stamps import period_ns, step_stamp
 
@@ -303,6 +304,27 @@ def test_a_forged_joint_state_stamp_does_not_take_over_or_freeze_the_loop(start_
     state = graph.wait_for_message(ControllerState, '/ftc/controller_state',
                                    lambda m: m.step > after.step, timeout=10)
     print(f'\nforged step +{offset}: {braked} braked periods; controller at step {state.step}')
+
+
+def test_a_start_waits_for_the_subscriptions_it_names(start_graph):
+    graph = start_graph(clock_mode='lockstep', autostart=False)
+    graph.wait_ready(timeout=60)
+    seen = graph.probe.count_subscribers('/joint_states')
+
+    def start(topics, subscriptions):
+        return graph.call_service(StartRun, '/fara_sim_driver/start', StartRun.Request(
+            topics=topics, subscriptions=subscriptions))
+    response = start(['/joint_states'], [seen + 1])
+    assert not response.started
+    assert re.fullmatch(rf'waiting for subscriptions to match: /joint_states \d+ of {seen + 1}',
+                        response.message), response.message
+    response = start(['/joint_torque_command'], [1])
+    assert not response.started and response.message.startswith(
+        'invalid request: the driver does not publish /joint_torque_command'), response.message
+    held = graph.wait_for_status(lambda s: True, 10, 'a status while held')
+    assert held.step == 0 and not held.started
+    graph.begin()
+    keeps_stepping(graph, 'the start')
 
 
 @pytest.mark.timeout(90)

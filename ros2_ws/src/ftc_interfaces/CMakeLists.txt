@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ListFaults.srv"
   "srv/SetController.srv"
   "srv/FlushRecording.srv"
+  "srv/StartRun.srv"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

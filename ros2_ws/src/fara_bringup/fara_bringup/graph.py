@@ -37,8 +37,7 @@ from fara_bringup.domain import apply_network, graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, forward_line, stop_all
 from diagnostic_msgs.msg import DiagnosticArray
 from ftc_interfaces.msg import DriverStatus
-from ftc_interfaces.srv import FlushRecording
-from std_srvs.srv import Trigger
+from ftc_interfaces.srv import FlushRecording, StartRun
 from ftc_ros_common import qos, stamps
 
 
@@ -82,6 +81,7 @@ GRAPH_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/drive
 FINAL_STEP_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status',
                      '/ftc/fault_estimate', '/joint_torque_command', '/desired_joint_states',
                      '/ftc/controller_state')
+DRIVER_OUTPUTS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status')
 RECORDER_FLUSH = '/ftc_recorder/flush'   # ftc_interfaces/FlushRecording of the recorder node
 SERVICES = {'driver': ('/fara_sim_driver/start',),
             'injector': ('/ftc_fault_injector/inject_fault', '/ftc_fault_injector/clear_faults',
@@ -468,12 +468,25 @@ class Graph:
             time.sleep(0.02)
 
     def begin(self, timeout=30.0):
-        """Start a run held at step 0 (autostart off) and wait for the first closed-loop step."""
-        response = self.call_service(Trigger, '/fara_sim_driver/start', Trigger.Request(),
-                                     timeout)
-        if not response.success:
-            raise RuntimeError(f'the driver did not start: {response.message}')
-        return self.wait_for_status(lambda s: s.step >= 1, timeout, 'the first closed-loop step')
+        """Start a run held at step 0 (autostart off) and wait for the first closed-loop step.
+
+        Every subscription this process sees on the driver's outputs (the recorder's, the
+        observer's, the controller's, this probe's) gets the run from step 0: the start request
+        names them, and the driver refuses until its publishers have matched them all
+        (ftc_interfaces/StartRun); the request is repeated until then, within `timeout`."""
+        deadline = time.monotonic() + timeout
+        while True:
+            request = StartRun.Request(topics=list(DRIVER_OUTPUTS), subscriptions=[
+                self.probe.count_subscribers(topic) for topic in DRIVER_OUTPUTS])
+            response = self.call_service(StartRun, '/fara_sim_driver/start', request,
+                                         max(1.0, deadline - time.monotonic()))
+            if response.started:
+                break
+            if not response.message.startswith('waiting') or time.monotonic() > deadline:
+                raise RuntimeError(f'the driver did not start: {response.message}')
+            time.sleep(0.02)
+        return self.wait_for_status(lambda s: s.step >= 1, max(1.0, deadline - time.monotonic()),
+                                    'the first closed-loop step')
 
     # -- active checks (tests, scenario runner) ------------------------------------------------
     def wait_for_message(self, msg_type, topic, predicate=lambda msg: True, timeout=10.0,

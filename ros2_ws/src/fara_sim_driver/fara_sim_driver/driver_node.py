@@ -50,6 +50,7 @@ import rclpy
 import rclpy.logging
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from ftc_interfaces.msg import ActiveFaults, DriverStatus
+from ftc_interfaces.srv import StartRun
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
@@ -57,11 +58,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 
 from ftc_core.drive import LoopTiming, SimulatedDrive, command_order
 from ftc_core.drive_loop import (PENDING, REJECTED, REPEAT, DriveLoop, LoopHealth,
-                                 unexpected_publishers)
+                                 start_refusal, unexpected_publishers)
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet, FaultSpecError
 from ftc_core.robot_model import ModelError, load_robot
@@ -303,7 +303,7 @@ class DriverNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, qos.CONTROL)
         self.create_subscription(ActiveFaults, FAULTS_TOPIC, self._on_faults, qos.LATCHED)
-        self.create_service(Trigger, '~/start', self._on_start, qos_profile=qos.SERVICES)
+        self.create_service(StartRun, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
         self._rogue = ''               # unexpected publishers of the inputs (checked at 1 Hz)
@@ -384,16 +384,23 @@ class DriverNode(Node):
                                + (f', {skipped} invalid skipped' if skipped else ''))
 
     def _on_start(self, request, response):
-        """~/start: let the run begin (with the next valid command answering step 0)."""
+        """~/start: let the run begin (with the next valid command answering step 0) once the
+        subscriptions the request names are matched (ftc_core.drive_loop.start_refusal)."""
+        matched = {pub.topic_name: pub.get_subscription_count() for pub in (
+            self._pub_clock, self._pub_state, self._pub_true, self._pub_status)}
         with self._lock:
             if self._armed:
-                response.success, response.message = False, (
+                response.started, response.message = False, (
                     'already started' if self._loop.started else 'already armed (autostart)')
+                return response
+            refusal = start_refusal(list(request.topics), list(request.subscriptions), matched)
+            if refusal:
+                response.started, response.message = False, refusal
                 return response
             self._armed = True
             self._republish()    # prompt the controller's answer to step 0
         self.get_logger().info('start requested: the run begins with the next command for step 0')
-        response.success, response.message = True, 'started'
+        response.started, response.message = True, 'started'
         return response
 
     def _check_publishers(self):

@@ -314,3 +314,21 @@ def unexpected_publishers(commanders, fault_publishers, injector='ftc_fault_inje
     if others:
         parts.append(f'active faults from {", ".join(others)}')
     return '; '.join(parts)
+
+
+def start_refusal(topics, wanted, matched):
+    """Why a run cannot begin yet (ftc_interfaces/StartRun), or '' when it can.
+
+    `topics` and `wanted` are the request's parallel arrays: each topic must have at least that
+    many subscriptions matched by the driver's publisher; `matched` is {output topic: subscriptions
+    matched now}. A topic the driver does not publish, or arrays of different lengths, are refused
+    with the reason (the caller's mistake, not a wait).
+    """
+    if len(topics) != len(wanted):
+        return f'invalid request: {len(topics)} topics but {len(wanted)} subscription counts'
+    unknown = [t for t in topics if t not in matched]
+    if unknown:
+        return (f'invalid request: the driver does not publish {", ".join(unknown)} '
+                f'(its outputs: {", ".join(sorted(matched))})')
+    short = [f'{t} {matched[t]} of {n}' for t, n in zip(topics, wanted) if matched[t] < n]
+    return f'waiting for subscriptions to match: {", ".join(short)}' if short else ''

@@ -26,8 +26,9 @@ composed graph). Everything below holds for both.
 - After set-up, `gc.collect(); gc.freeze()` moves every object made so far out of the garbage
   collector's reach, which removes the 10-20 ms full-collection pauses seen in 500 Hz nodes.
 - SIGINT and SIGTERM end the process with exit code 0 after the node is destroyed, within the
-  spin timeout (0.1 s) plus the callback that runs. A callback that raises ends the process with
-  its traceback (exit code 1).
+  spin timeout (0.1 s) plus the callback that runs. From the first of them on, both are ignored:
+  the teardown is not cut short, only SIGKILL ends it sooner. A callback that raises ends the
+  process with its traceback (exit code 1).
 """
 import gc
 import os
@@ -185,6 +186,11 @@ def run_nodes(nodes, args=None, prog=None):
     spinner = threading.Thread(target=spin, name='executor', daemon=True)
     spinner.start()
     stop.wait()
+    # Stopping now: a second SIGINT/SIGTERM must not cut the teardown short. An ignored signal
+    # stays ignored through the interpreter's finalisation (which resets handled ones to the
+    # default action) and the DDS library's exit handlers, where a stall of seconds was seen.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
     spinner.join(STOP_TIMEOUT)
     if spinner.is_alive():
         # The executor did not come back from a callback or a wait: leave rather than hang.
