@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ftc_core.drive import SimulatedDrive
-from ftc_core.drive_loop import (APPLY, ERROR, OK, PENDING, REJECTED, REPEAT, WARN, DriveLoop,
-                                 LoopHealth, start_refusal, unexpected_publishers)
+from ftc_core.drive_loop import (APPLY, CONTEST_STEPS, ERROR, OK, PENDING, REJECTED, REPEAT, WARN,
+                                 DriveLoop, LoopHealth, start_refusal, unexpected_publishers)
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet
 from ftc_core.robot_model import load_robot
@@ -46,9 +46,12 @@ def test_realtime_in_time_late_and_held_periods(robot):
     p = loop.tick()
     assert p.late and p.command_step == 1 and p.command_age == 1 and loop.late == 2
     np.testing.assert_array_equal(loop.drive.effort, tau + 1.0)
-    # an answer older than max_command_age is stale
-    verdict, reason = loop.offer(tau, 0)
-    assert verdict == REJECTED and reason.startswith('stale stamp: answers step 0') \
+    # a copy of an answer already taken is ignored; an answer older than max_command_age, stale
+    assert loop.offer(tau, 0) == (REPEAT, None)
+    loop.tick()
+    loop.tick()
+    verdict, reason = loop.offer(tau, 2)
+    assert verdict == REJECTED and reason.startswith('stale stamp: answers step 2') \
         and loop.rejected == 1
 
 
@@ -89,6 +92,74 @@ def test_one_answer_per_step_a_second_commander_is_rejected(robot):
         if mode == 'realtime':
             loop.tick()
         np.testing.assert_array_equal(loop.drive.effort, tau)   # the first answer was applied
+
+
+def test_a_second_commander_answering_first_contests_the_loop_until_one_remains(robot):
+    """Lockstep: a rogue publisher answers each state before the controller, with another
+    torque. Its first answer drives one period; the controller's answer to the same step then
+    contests the loop: nothing is applied (the watchdog brakes) while both answer, and the loop
+    is the controller's again once only one commander answers."""
+    loop = make_loop(robot, 'lockstep', lockstep_timeout_ns=500 * MS)
+    loop.commanders = 2
+    tau = hold_pose(robot, loop)
+    rogue = tau + 50.0
+    assert loop.offer(rogue, 0, 0) == (APPLY, None)
+    loop.advance(rogue, 0)
+    verdict, reason = loop.offer(tau, 0, 1 * MS)             # the controller's answer to step 0
+    assert verdict == REJECTED and 'second, different answer' in reason
+    assert loop.contested and loop.contests == 1
+    assert loop.drive_status()[0] == ERROR and 'contested' in loop.drive_status()[1]
+    for step in range(1, 30):                                 # both answer every state
+        for answer in (rogue, tau):
+            verdict, reason = loop.offer(answer, loop.step, step * MS)
+            assert verdict == REJECTED, (step, reason)
+        if step == 1:
+            assert loop.watchdog_due(600 * MS)                # no command applied: braked
+        p = loop.tick()
+        assert p.braked
+    assert loop.contests == 1 and loop.started
+    # the rogue falls silent: CONTEST_STEPS steps with one answer each end the contest
+    for _ in range(CONTEST_STEPS):
+        assert loop.offer(tau, loop.step)[0] == REJECTED
+        loop.tick()
+    assert loop.offer(tau, loop.step) == (APPLY, None) and not loop.contested
+    assert loop.advance(tau).released
+
+
+def test_a_commander_running_the_lockstep_loop_far_ahead_is_seen_by_the_late_answers(robot):
+    """Lockstep: a second commander answers ANSWERS_KEPT + 100 states before the controller's
+    first answer (to state 3) comes: that answer is stale, and unbraked every earlier state was
+    answered, by the other: the loop is contested. With one commander it is only stale."""
+    from ftc_core.drive_loop import ANSWERS_KEPT
+    for commanders, contested in ((2, True), (1, False)):
+        loop = make_loop(robot, 'lockstep')
+        loop.commanders = commanders
+        tau = hold_pose(robot, loop)
+        for _ in range(ANSWERS_KEPT + 100):
+            assert loop.offer(tau, loop.step)[0] == APPLY
+            loop.advance(tau)
+        verdict, reason = loop.offer(tau + 1.0, 3)
+        assert verdict == REJECTED and reason.startswith('stale') and loop.contested == contested
+
+
+def test_a_contest_ends_when_one_commander_remains_and_needs_two(robot):
+    loop = make_loop(robot)                                   # realtime
+    tau = hold_pose(robot, loop)
+    loop.offer(tau, 0)
+    loop.tick()
+    # one publisher answering a step twice (a controller restarted): rejected, no contest
+    assert loop.offer(tau, 1)[0] == PENDING
+    assert loop.offer(tau + 1.0, 1)[0] == REJECTED and not loop.contested
+    loop.tick()
+    loop.commanders = 2
+    assert loop.offer(tau + 9.0, 2)[0] == PENDING             # the other's answer comes first
+    assert loop.offer(tau, 2)[0] == REJECTED and loop.contested
+    assert loop.pending is None                               # nothing of either is applied
+    p = loop.tick()
+    assert p.late and p.command_step == 1
+    np.testing.assert_array_equal(loop.drive.effort, tau)
+    loop.commanders = 1                                       # the graph shows one again
+    assert not loop.contested and loop.offer(tau, 3)[0] == PENDING
 
 
 def test_realtime_watchdog_brakes_then_the_first_command_releases(robot):
@@ -203,3 +274,15 @@ def test_a_run_starts_only_once_the_named_subscriptions_are_matched():
         'invalid request: 1 topics but 2 subscription counts')
     assert start_refusal(['/cmd'], [1], matched) == \
         'invalid request: the driver does not publish /cmd (its outputs: /clock, /joint_states)'
+
+
+def test_recent_answers_keep_the_first_answer_of_the_last_answers_kept_steps():
+    from ftc_core.drive_loop import ANSWERS_KEPT, RecentAnswers
+    recent = RecentAnswers()
+    for step in range(0, 3 * ANSWERS_KEPT, 3):            # steps with gaps, as in realtime
+        recent.add(step, np.full(3, float(step)))
+    newest = 3 * ANSWERS_KEPT - 3
+    oldest = min(k for k in range(0, newest + 1, 3) if k > newest - ANSWERS_KEPT)
+    np.testing.assert_array_equal(recent.get(oldest), oldest)
+    assert recent.get(oldest - 3) is None                   # forgotten
+    assert len(recent._by_step) == len(recent._order) <= ANSWERS_KEPT

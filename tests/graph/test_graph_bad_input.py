@@ -20,6 +20,8 @@ refusal tested here is the other gain check of the same path, the sampled closed
 import copy
 import math
 import re
+import signal
+import threading
 
 import pytest
 import yaml
@@ -27,9 +29,9 @@ from sensor_msgs.msg import JointState
 
 from fara_bringup.graph import by_step
 from ftc_core.gains import PRESETS_FILE
-from ftc_interfaces.msg import ControllerState, FaultSpec
+from ftc_interfaces.msg import ActiveFaults, ControllerState, DriverStatus, FaultSpec
 from ftc_interfaces.srv import InjectFault, ListFaults, SetController, StartRun
-from ftc_ros_common import diagnostics
+from ftc_ros_common import diagnostics, qos
 from ftc_ros_common.stamps import period_ns, step_stamp
 
 NAMES = ['joint_1', 'joint_2', 'joint_3']
@@ -328,25 +330,113 @@ def test_a_start_waits_for_the_subscriptions_it_names(start_graph):
 
 
 @pytest.mark.timeout(90)
-def test_a_second_commander_is_reported_and_does_not_take_over(start_graph):
-    """A second publisher on /joint_torque_command that answers the current state with another
-    torque: the driver reports two commanders on its loop diagnostic, applies only the first
-    answer to each step (the controller's, which is in the loop) and keeps stepping."""
+def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph):
+    """A second publisher on /joint_torque_command answers every state before the controller
+    does, with 500 N m on each joint. The driver cannot tell whose answers are whose (rclpy gives
+    no publisher identity per message), so two commanders answering the same steps contest the
+    loop: it applies none (the brakes engage by the watchdog), reports it on /diagnostics, and is
+    the controller's again once the other publisher is gone. The rogue drives at most the few
+    periods before the contest is seen: no end stop is hit."""
     graph = start_graph(clock_mode='lockstep', autostart=False)
     graph.wait_ready(timeout=60)
     rogue = graph.publisher(JointState, '/joint_torque_command')
+    answered = []
+
+    def answer_first(state):
+        msg = JointState(name=NAMES, effort=[500.0, 500.0, 500.0])
+        msg.header.stamp = state.header.stamp
+        rogue.publish(msg)
+        answered.append(state.header.stamp)
+    listener = graph.probe.create_subscription(JointState, '/joint_states', answer_first,
+                                               qos.CONTROL)
+    graph.begin()
+    status = graph.wait_for_diagnostic(LOOP_DIAG, lambda st: 'contested' in st.message,
+                                       timeout=15)
+    assert status.level == diagnostics.ERROR, status.message
+    assert diagnostics.values(status)['command_publishers'] == '2'
+    k = graph.status.step
+    braked = graph.wait_for_status(lambda s: s.brakes_engaged and s.step >= k + 100, 20,
+                                   '100 braked steps while contested')
+    assert not any(braked.position_limit_hit), braked.position_limit_hit
+    assert len(answered) > 100
+    graph.probe.destroy_subscription(listener)
+    graph.probe.destroy_publisher(rogue)
+    released = graph.wait_for_status(lambda s: not s.brakes_engaged, 20,
+                                     'the brakes released once the rogue is gone')
+    keeps_stepping(graph, 'the rogue left')
+    after = graph.status
+    assert not after.brakes_engaged and not any(after.position_limit_hit)
+    assert after.rejected_commands == released.rejected_commands, 'still rejecting'
+    loop = graph.wait_for_diagnostic(LOOP_DIAG, timeout=10)
+    # (a rogue that misses 50 states in a row ends a contest; its next answer begins another)
+    contests = int(diagnostics.values(loop)['contests'])
+    assert 'contested' not in loop.message and contests >= 1
+    print(f'\ncontested by step {k} ({contests} contests); released at step {released.step}; '
+          f'{after.rejected_commands} commands rejected')
+
+
+@pytest.mark.timeout(90)
+def test_a_flood_of_commands_does_not_delay_the_watchdog(start_graph):
+    """The controller stops; a publisher floods /joint_torque_command with stale commands as
+    fast as it can. The lockstep watchdog runs on its own thread: it brakes about 1 s after the
+    last answer (the driver logs the wall time it waited), not seconds later, and the flood's
+    messages the driver took are counted as rejected."""
+    graph = start_graph(clock_mode='lockstep', autostart=False)
+    graph.wait_ready(timeout=60)
+    flood = graph.publisher(JointState, '/joint_torque_command')
     graph.begin()
     keeps_stepping(graph, 'the start')
+    before = graph.status.rejected_commands
+    stop = threading.Event()
+    sent = [0]
+
+    def flooding():
+        msg = JointState(name=NAMES, effort=[1.0, 1.0, 1.0])
+        msg.header.stamp = step_stamp(0, DT_NS)
+        while not stop.is_set():
+            flood.publish(msg)
+            sent[0] += 1
+    thread = threading.Thread(target=flooding, daemon=True)
+    thread.start()
+    try:
+        graph.processes['controller'].send(signal.SIGINT)
+        line = graph.processes['driver'].wait_for_line(
+            r'no valid command for step \d+ within \d+ ms of wall time: brakes engaged', 30)
+    finally:
+        stop.set()
+        thread.join(5)
+    waited = int(re.search(r'within (\d+) ms', line).group(1))
+    graph.expected_exit_codes['controller'] = 0
+    status = graph.wait_for_message(DriverStatus, '/sim/driver_status',
+                                    lambda s: s.rejected_commands > before, timeout=10)
+    print(f'\nflood of {sent[0]} commands: watchdog after {waited} ms (limit 1000 ms); '
+          f'{status.rejected_commands - before} rejected')
+    assert waited < 1500, line
+
+
+def test_active_faults_come_from_the_injector_only(start_graph):
+    """A latched /ftc/active_faults message from another node (a total failure of joint 2) is
+    refused while that node publishes there: the driver keeps the injector's faults (none),
+    reports it, and takes the injector's list again once the other publisher is gone."""
+    graph = start_graph(clock_mode='lockstep', autostart=False)
+    graph.wait_ready(timeout=60)
+    graph.begin()
+    rogue = graph.publisher(ActiveFaults, '/ftc/active_faults', qos.LATCHED)
+    rogue.publish(ActiveFaults(faults=[FaultSpec(id=7, joint='joint_2', kind='total_failure')]))
+    graph.processes['driver'].wait_for_line(r'active faults refused \(1 so far\)', 10)
     status = graph.wait_for_diagnostic(
-        LOOP_DIAG, lambda st: diagnostics.values(st).get('command_publishers') == '2', timeout=10)
-    assert status.level == diagnostics.WARN and '2 commanders' in status.message, status.message
-    before = graph.status
-    for _ in range(20):      # answers to states the controller has answered already
-        k = graph.status.step
-        msg = JointState(name=NAMES, effort=[500.0, 500.0, 500.0])
-        msg.header.stamp = step_stamp(k - 1, DT_NS)
-        rogue.publish(msg)
-    keeps_stepping(graph, 'the second commander')
-    after = graph.status
-    assert after.rejected_commands > before.rejected_commands
-    assert not after.brakes_engaged and not any(after.position_limit_hit)
+        DRIVER_DIAG, lambda st: diagnostics.values(st)['active_faults_refused'] == '1', 10)
+    assert diagnostics.values(status)['active_faults'] == '0'
+    loop = graph.wait_for_diagnostic(LOOP_DIAG, lambda st: 'active faults from' in st.message,
+                                     10)
+    assert loop.level == diagnostics.WARN, loop.message
+    assert graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
+                              ListFaults.Request()).faults == []
+    graph.probe.destroy_publisher(rogue)
+    graph.processes['driver'].wait_for_line(r'only the injector publishes on /ftc/active_faults', 10)
+    response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
+                                  InjectFault.Request(fault=FaultSpec(
+                                      joint='joint_1', kind='bias', profile='constant', amplitude=1.0)))
+    assert response.success, response.message
+    graph.wait_for_diagnostic(DRIVER_DIAG,
+                              lambda st: diagnostics.values(st)['active_faults'] == '1', 10)

@@ -61,7 +61,8 @@ from sensor_msgs.msg import JointState
 
 from ftc_core.drive import LoopTiming, SimulatedDrive, command_order
 from ftc_core.drive_loop import (PENDING, REJECTED, REPEAT, DriveLoop, LoopHealth,
-                                 start_refusal, unexpected_publishers)
+                                 foreign_fault_publishers, start_refusal,
+                                 unexpected_publishers)
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet, FaultSpecError
 from ftc_core.robot_model import ModelError, load_robot
@@ -74,6 +75,8 @@ CLOCK_MODES = ('realtime', 'lockstep')
 _PUB_RING = 256               # publish times kept for the latency of late answers [steps]
 LOOP_HEALTH_WINDOW = 1.0      # s of graph time over which the loop's health is judged
 PUBLISHER_CHECK_PERIOD = 1.0  # s of wall time between checks of who publishes the inputs
+RECHECK_NS = 100_000_000     # ns: at most this often again when a second answer comes
+_WATCHDOG_IDLE_NS = 50_000_000   # ns between looks of the lockstep watchdog before the start
 COMMAND_TOPIC, FAULTS_TOPIC = '/joint_torque_command', '/ftc/active_faults'
 
 # (name, default or type, description with unit)
@@ -302,23 +305,22 @@ class DriverNode(Node):
         self._pub_status = self.create_publisher(DriverStatus, '/sim/driver_status', qos.CONTROL)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, qos.CONTROL)
-        self.create_subscription(ActiveFaults, FAULTS_TOPIC, self._on_faults, qos.LATCHED)
+        self._faults_sub = self._subscribe_faults()
+        self._faults_refused = 0       # active-faults messages not taken (a foreign publisher)
+        self._faults_stale = False     # one was refused: take the injector's again once alone
         self.create_service(StartRun, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
         self._rogue = ''               # unexpected publishers of the inputs (checked at 1 Hz)
-        self._command_publishers = 0
+        self._publishers_checked_ns = 0
+        self._contests_logged = 0
         self.create_timer(PUBLISHER_CHECK_PERIOD, self._check_publishers, clock=steady)
-        self._loop_thread = None
-        self._watchdog_timer = None
-        if self._mode == 'lockstep':
-            # Started (reset) by the first command, restarted by every step.
-            self._watchdog_timer = self.create_timer(self._dt, self._on_watchdog_period,
-                                                     clock=steady, autostart=False)
-        else:
-            self._loop_thread = threading.Thread(target=self._realtime_loop,
-                                                 name='fara_sim_driver_loop', daemon=True)
-            self._loop_thread.start()
+        # Realtime: the loop's periods; lockstep: the watchdog. A thread of its own, so that no
+        # flood of messages in the executor delays a period or the brakes.
+        target = self._realtime_loop if self._mode == 'realtime' else self._lockstep_watchdog
+        self._loop_thread = threading.Thread(target=target, name='fara_sim_driver_loop',
+                                             daemon=True)
+        self._loop_thread.start()
 
     # -- subscriptions -----------------------------------------------------------------------------
 
@@ -354,19 +356,48 @@ class DriverNode(Node):
                 loop.last_rejection = reason
             if reason is not None:
                 self._reject(reason, step, current, arrival)
+                recheck = (reason.startswith('a second') and loop.commanders <= 1
+                           and arrival - self._publishers_checked_ns > RECHECK_NS)
+            else:
+                self._lockstep_advance(tau, arrival)
                 return
-        self._lockstep_advance(tau, arrival)
+        if recheck:        # a second answer: is there a second commander?
+            self._check_publishers()
 
     def _reject(self, reason, step, current, arrival):
         """Report an invalid command (under the lock; the loop counted it)."""
         if step is not None and current - _PUB_RING < step < current:
             # a late answer: its latency still tells how late the loop was
             self._timing.latency((arrival - int(self._pub_ns[step % _PUB_RING])) / 1e9)
-        self.get_logger().warning(f'command rejected ({reason}); {self._loop.rejected} rejected '
+        loop = self._loop
+        if loop.contests > self._contests_logged:
+            self._contests_logged = loop.contests
+            self.get_logger().error(f'{loop.contest_reason()} (contest {loop.contests}); the '
+                                    'brakes engage by the watchdog')
+        self.get_logger().warning(f'command rejected ({reason}); {loop.rejected} rejected '
                                   'so far, the previous command stays applied',
                                   throttle_duration_sec=1.0)
 
+    def _subscribe_faults(self):
+        return self.create_subscription(ActiveFaults, FAULTS_TOPIC, self._on_faults, qos.LATCHED)
+
+    def _fault_publishers(self):
+        return [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                for i in self.get_publishers_info_by_topic(FAULTS_TOPIC)]
+
     def _on_faults(self, msg):
+        foreign = foreign_fault_publishers(self._fault_publishers())
+        if foreign:
+            # rclpy gives no publisher identity per message: refuse them all while another
+            # node publishes there, and keep the faults installed
+            self._faults_refused += 1
+            self._faults_stale = True
+            self.get_logger().error(
+                f'active faults refused ({self._faults_refused} so far): {", ".join(foreign)} '
+                f'publish on {FAULTS_TOPIC} beside the injector; the '
+                f'{len(self._drive.faults.specs)} faults installed stay until only the injector '
+                'publishes there')
+            return
         faults = FaultSet(self._joint_names)
         skipped = 0
         for spec_msg in msg.faults:
@@ -406,16 +437,27 @@ class DriverNode(Node):
     def _check_publishers(self):
         """Who publishes on the driver's inputs (ftc_core.drive_loop.unexpected_publishers): a
         second commander, or an active-faults publisher other than the injector, is logged once
-        and shown on the loop diagnostic; rclpy gives no publisher identity per message, so
-        their messages are not told apart: only the first answer to each step is applied."""
-        names = {topic: sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                               for i in self.get_publishers_info_by_topic(topic))
-                 for topic in (COMMAND_TOPIC, FAULTS_TOPIC)}
-        self._command_publishers = len(names[COMMAND_TOPIC])
-        rogue = unexpected_publishers(names[COMMAND_TOPIC], names[FAULTS_TOPIC])
+        and shown on the loop diagnostic. rclpy gives no publisher identity per message, so the
+        loop learns how many commanders there are: two that answer the same steps contest it
+        (DriveLoop: nothing is applied until one remains)."""
+        commanders = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                      for i in self.get_publishers_info_by_topic(COMMAND_TOPIC)]
+        fault_publishers = self._fault_publishers()
+        self._publishers_checked_ns = time.monotonic_ns()
+        with self._lock:
+            self._loop.commanders = len(commanders)
+        if self._faults_stale and not foreign_fault_publishers(fault_publishers):
+            # the injector alone again: subscribe anew to be given its latest (latched) list
+            self._faults_stale = False
+            self.destroy_subscription(self._faults_sub)
+            self._faults_sub = self._subscribe_faults()
+            self.get_logger().info(f'only the injector publishes on {FAULTS_TOPIC} again; '
+                                   'taking its latest active faults')
+        rogue = unexpected_publishers(sorted(commanders), sorted(fault_publishers))
         if rogue and rogue != self._rogue:
             self.get_logger().warning(f'unexpected publishers of the driver\'s inputs: {rogue}; '
-                                      'only the first answer to each step is applied')
+                                      'two commanders answering the same steps brake the arm '
+                                      'until one remains')
         self._rogue = rogue
 
     # -- lockstep ----------------------------------------------------------------------------------
@@ -425,8 +467,6 @@ class DriverNode(Node):
         latency = (arrival - self._last_pub_ns) / 1e9
         self._timing.latency(latency)
         self._timing.tick(None, True)
-        if not self._loop.started:
-            self._watchdog_timer.reset()     # the watchdog runs from the first command on
         braked = self._loop.brakes
         self._step_period(lambda: self._loop.advance(tau, time.monotonic_ns()), latency=latency)
         if braked:
@@ -436,13 +476,26 @@ class DriverNode(Node):
         self.get_logger().info(f'valid command for step {self._loop.applied_step}: brakes '
                                f'released after {self._loop.braked_streak} braked periods')
 
-    def _on_watchdog_period(self):
-        """A wall period dt passed with no valid command for the current state (lockstep)."""
+    def _lockstep_watchdog(self):
+        """Lockstep: take a braked period when the loop's watchdog is due (DriveLoop
+        .watchdog_wait_ns), then one every dt of wall time while no valid command comes."""
+        wait_ns = 0
+        while not self._stop.wait(wait_ns / 1e9):
+            now = time.monotonic_ns()
+            with self._lock:
+                if self._loop.finished or self._failed:
+                    return
+                wait_ns = self._loop.watchdog_wait_ns(now)
+                if wait_ns == 0:
+                    self._watchdog_period(now)
+                    wait_ns = max(0, now + self._dt_ns - time.monotonic_ns())
+                elif wait_ns is None:
+                    wait_ns = _WATCHDOG_IDLE_NS    # not started: nothing to watch yet
+
+    def _watchdog_period(self, now):
+        """A braked period (under the lock): no valid command for the current state in time."""
         loop = self._loop
-        if self._failed:
-            return
         holding, braked = loop.holding_since_ns is not None, loop.brakes
-        now = time.monotonic_ns()
         if not loop.watchdog_due(now):
             return
         if holding:
@@ -561,8 +614,6 @@ class DriverNode(Node):
         self._health.record(done, latency)
         loop = self._loop
         if loop.finished:
-            if self._watchdog_timer is not None:
-                self._watchdog_timer.cancel()
             self._resend_timer.cancel()
             self.get_logger().info(f'run finished at step {loop.step} '
                                    f'(duration {loop.step * self._dt:g} s); no more steps')
@@ -653,7 +704,8 @@ class DriverNode(Node):
                       missed_cycles=loop.missed, rejected_commands=loop.rejected,
                       last_rejection=loop.last_rejection or '-', overruns=self._overruns,
                       brakes_engaged=bool(drive.brakes),
-                      active_faults=len(drive.faults.specs))
+                      active_faults=len(drive.faults.specs),
+                      active_faults_refused=self._faults_refused)
         for j, name in enumerate(self._joint_names):
             values[f'saturation_count.{name}'] = int(drive.saturation_count[j])
             values[f'position_limit_hit.{name}'] = bool(drive.position_limit_hit[j])
@@ -662,12 +714,14 @@ class DriverNode(Node):
         rogue = self._rogue
         if self._failed:
             loop_level, loop_message = DiagnosticStatus.ERROR, 'stopped: the plant diverged'
+        elif loop.contested:
+            loop_level, loop_message = DiagnosticStatus.ERROR, f'{loop.contest_reason()}; {rogue}'
         elif rogue:
             loop_level = max(loop_level, DiagnosticStatus.WARN)
             loop_message = f'{loop_message}; {rogue}'
         statuses.append(diagnostics.status(f'{NODE_NAME}: loop', loop_level, loop_message,
                                            **self._health.values(), late_cycles=loop.late,
-                                           command_publishers=self._command_publishers,
+                                           command_publishers=loop.commanders, contests=loop.contests,
                                            missed_cycles=loop.missed, overruns=self._overruns,
                                            brakes_engaged=bool(drive.brakes)))
         self._pub_diag.publish(diagnostics.array(stamps.step_stamp(loop.step, self._dt_ns),

@@ -11,8 +11,15 @@ Admission (`offer`), in both clock modes:
 - invalid (wrong length, NaN or Inf, stamp off the grid): rejected and counted;
 - from the future (answers a step after k): rejected;
 - the same answer again (to a republished state): ignored, not counted;
-- a second, different answer to a step already answered: rejected ("one commander": the first
-  answer to a step wins, so a second publisher cannot take over the loop by answering too);
+- a second, different answer to a step answered in the last ANSWERS_KEPT steps: rejected ("one
+  commander": the first answer to a step wins). With more than one publisher on the command topic
+  (`commanders`, from the node's graph query) it also *contests* the loop, as does, in lockstep
+  and unbraked, a stale answer (every earlier state was answered: by another commander): rclpy gives no
+  publisher identity per message, so the driver cannot tell which answers are the controller's,
+  and a second commander that answers first would otherwise drive the arm. While contested every
+  command is rejected (the brakes engage by the watchdog, a loop fault the observer excludes);
+  the contest ends when one commander remains, or after CONTEST_STEPS steps with no second
+  answer (the other publisher is silent);
 - lockstep: only an answer to state k is applied, at once (`advance`); an older one is stale.
   Braked, a valid stale answer shows a controller answering again (a restarted one catching up):
   the loop then holds state k for its answer, up to the lockstep timeout (`watchdog_due`);
@@ -29,6 +36,7 @@ A period (`tick` in realtime, `advance` or a braked `tick` in lockstep) integrat
 The drive reports each period in `Period`; a braked period's effort is NaN (ftc_core.drive), so
 the observer excludes it (ftc_core.fault_observer).
 """
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +50,10 @@ APPLY = 'apply'          # lockstep: the answer to state k; call advance(tau) no
 PENDING = 'pending'      # realtime: kept for the next tick
 REPEAT = 'repeat'        # the same answer again: nothing to do
 REJECTED = 'rejected'    # counted; the reason says why
+
+ANSWERS_KEPT = 500       # steps (1 s at 500 Hz) whose first answer is kept to recognise a second
+                         # one: a controller waiting for its estimate answers up to 0.5 s late
+CONTEST_STEPS = 50       # steps without a second answer that end a contest (0.1 s at 500 Hz)
 
 
 @dataclass(frozen=True)
@@ -67,6 +79,24 @@ class Period:
         """No answer within the admission window came: an older command was held (a loop
         fault: the controller did not answer for more than max_command_age + 1 periods)."""
         return self.command_age > self.max_command_age
+
+class RecentAnswers:
+    """The first answer taken for each of the last ANSWERS_KEPT steps (step -> torque)."""
+
+    def __init__(self):
+        self._by_step = {}
+        self._order = deque()
+
+    def get(self, step):
+        return self._by_step.get(step)
+
+    def add(self, step, tau):
+        if step not in self._by_step:
+            self._order.append(step)
+        self._by_step[step] = tau
+        while self._order and self._order[0] <= step - ANSWERS_KEPT:
+            self._by_step.pop(self._order.popleft(), None)
+
 
 class DriveLoop:
     """The driver's periods: admission of commands, hold, watchdog, brakes, counters.
@@ -103,6 +133,11 @@ class DriveLoop:
         self.late = self.missed = self.rejected = 0
         self.braked_streak = 0           # braked periods since the brakes last engaged
         self.last_rejection = ''
+        self.answers = RecentAnswers()   # the answer accepted for each recent step
+        self.commanders = 1              # publishers on the command topic (the node's count)
+        self.contests = 0                # contests begun (a second commander answered)
+        self.contested_since_step = None   # the step of the latest second answer, contested
+        self._contest_seen = RecentAnswers()   # contested: the first answer seen per step
         self.waiting_since_ns = None     # lockstep: the wait for state k's answer began then
         self.holding_since_ns = None     # lockstep, braked: holding state k for a controller
                                          # that answers again, since then
@@ -130,12 +165,20 @@ class DriveLoop:
         if reason is None and step > current:
             reason = f'stamp from the future: step {step}, the current step is {current}'
         if reason is None:
+            contested = self.contested
             answered = self._answer_to(step)
+            if answered is None and contested:
+                answered = self._contest_seen.get(step)
             if answered is not None:
                 if np.array_equal(answered, tau):
                     return REPEAT, None
                 reason = (f'a second, different answer to step {step}: the first answer to a '
                           'step is applied (one commander)')
+                if self.commanders > 1:
+                    self._contest()
+            elif contested:
+                self._contest_seen.add(step, tau)
+                reason = self.contest_reason()
         if reason is None and step < self.applied_step:
             reason = (f'stale stamp: answers step {step}, the command applied answers step '
                       f'{self.applied_step}')
@@ -143,14 +186,19 @@ class DriveLoop:
             reason = (f'stale stamp: answers step {step}, the current step is {current}'
                       + (f' (at most {self.max_command_age} periods old)'
                          if self.max_command_age else ''))
-        if (reason is not None and reason.startswith('stale') and self.mode == 'lockstep'
-                and self.brakes and self.holding_since_ns is None):
-            self.holding_since_ns = now_ns     # a controller answers again: hold for it
+        if reason is not None and reason.startswith('stale') and self.mode == 'lockstep':
+            if self.brakes and self.holding_since_ns is None:
+                self.holding_since_ns = now_ns     # a controller answers again: hold for it
+            elif not self.brakes and self.commanders > 1:
+                # unbraked, every state before k was answered: by another commander, which
+                # runs the loop ahead of this one (older than ANSWERS_KEPT steps)
+                self._contest()
         if reason is not None:
             self.rejected += 1
             self.last_rejection = reason
             return REJECTED, reason
         if self.mode == 'lockstep':
+            self._accept(tau, step)
             return APPLY, None
         if self.pending is not None and step < self.pending[1]:
             self.rejected += 1
@@ -158,15 +206,40 @@ class DriveLoop:
                                    f'{self.pending[1]} is waiting')
             return REJECTED, self.last_rejection
         self.pending = (tau, step)
+        self._accept(tau, step)
         return PENDING, None
 
     def _answer_to(self, step):
         """The command already accepted for `step`, or None."""
         if self.pending is not None and self.pending[1] == step:
             return self.pending[0]
-        if self.applied_step == step and self.started:
-            return self.held
-        return None
+        return self.answers.get(step)
+
+    def _accept(self, tau, step):
+        self.answers.add(step, tau)
+
+    # -- a contested command topic ------------------------------------------------------------------
+
+    @property
+    def contested(self):
+        """Two commanders answer the same steps: no command is applied (see the module)."""
+        if self.contested_since_step is None:
+            return False
+        if self.commanders <= 1 or self.step > self.contested_since_step + CONTEST_STEPS:
+            self.contested_since_step = None
+            self._contest_seen = RecentAnswers()
+            return False
+        return True
+
+    def _contest(self):
+        if not self.contested:
+            self.contests += 1
+        self.contested_since_step = self.step
+        self.pending = None                 # it may be the other commander's
+
+    def contest_reason(self):
+        return (f'contested: {self.commanders} publishers answer the same steps on the command '
+                'topic; no command is applied until one remains')
 
     # -- periods ---------------------------------------------------------------------------------
 
@@ -214,6 +287,8 @@ class DriveLoop:
         drive, names = self.drive, self.drive.plant.dynamics.joint_names
         if failed:
             return ERROR, f'plant stopped: {failed}'
+        if self.contested:
+            return ERROR, self.contest_reason()
         if drive.brakes:
             limit = (f'{self.watchdog.limit} periods' if self.mode == 'realtime' else
                      f'{self.lockstep_timeout_ns / 1e9:g} s')
@@ -231,20 +306,28 @@ class DriveLoop:
                         'holding step 0 until ~/start')
         return OK, f'running ({self.mode})'
 
-    def watchdog_due(self, now_ns):
-        """Lockstep: True when a braked period must be taken now (no answer to state k within the
-        timeout, or, braked, no answer while holding state k for a controller answering again)."""
+    def watchdog_wait_ns(self, now_ns):
+        """Lockstep: ns until a braked period is due (0: now), None while there is no watchdog
+        (not started, or finished). Due: no answer to state k within the timeout; braked, every
+        period; braked and holding state k for a controller that answers again, when the
+        hold times out."""
         if not self.started or self.finished:
-            return False
+            return None
         if self.holding_since_ns is not None:
-            if now_ns - self.holding_since_ns < self.lockstep_timeout_ns:
-                return False
-            self.holding_since_ns = None
-            return True
+            return max(0, self.holding_since_ns + self.lockstep_timeout_ns - now_ns)
         if self.brakes:
-            return True
-        return (self.waiting_since_ns is not None
-                and now_ns - self.waiting_since_ns >= self.lockstep_timeout_ns)
+            return 0
+        if self.waiting_since_ns is None:
+            return None
+        return max(0, self.waiting_since_ns + self.lockstep_timeout_ns - now_ns)
+
+    def watchdog_due(self, now_ns):
+        """Lockstep: True when a braked period must be taken now (watchdog_wait_ns is 0); a
+        hold that timed out ends."""
+        if self.watchdog_wait_ns(now_ns) != 0:
+            return False
+        self.holding_since_ns = None
+        return True
 
 
 class LoopHealth:
@@ -304,10 +387,19 @@ class LoopHealth:
         return OK, f'loop closes in time: {text}'
 
 
-def unexpected_publishers(commanders, fault_publishers, injector='ftc_fault_injector'):
+INJECTOR = 'ftc_fault_injector'   # the one node whose active faults the driver takes
+
+
+def foreign_fault_publishers(fault_publishers, injector=INJECTOR):
+    """The publishers of the active faults (node names, with namespace) other than the injector.
+    While there is one, the driver takes no active-faults message: it cannot tell whose it is."""
+    return [x for x in fault_publishers if x.rsplit('/', 1)[-1] != injector]
+
+
+def unexpected_publishers(commanders, fault_publishers, injector=INJECTOR):
     """A description of who should not publish the driver's inputs, or '': more than one node
     on the torque command topic, or a node other than the injector on the active faults."""
-    others = [x for x in fault_publishers if x.rsplit('/', 1)[-1] != injector]
+    others = foreign_fault_publishers(fault_publishers, injector)
     parts = []
     if len(commanders) > 1:
         parts.append(f'{len(commanders)} commanders ({", ".join(commanders)})')
