@@ -155,9 +155,9 @@ def test_a_contest_ends_when_one_commander_remains_and_needs_two(robot):
     assert loop.offer(tau + 9.0, 2)[0] == PENDING             # the other's answer comes first
     assert loop.offer(tau, 2)[0] == REJECTED and loop.contested
     assert loop.pending is None                               # nothing of either is applied
-    p = loop.tick()
-    assert p.late and p.command_step == 1
-    np.testing.assert_array_equal(loop.drive.effort, tau)
+    p = loop.tick()                                           # braked at once: the command
+    assert p.braked and p.late and p.command_step == 1        # held may be the other's
+    assert np.isnan(loop.drive.effort).all()
     loop.commanders = 1                                       # the graph shows one again
     assert not loop.contested and loop.offer(tau, 3)[0] == PENDING
 

@@ -330,14 +330,15 @@ def test_a_start_waits_for_the_subscriptions_it_names(start_graph):
 
 
 @pytest.mark.timeout(90)
-def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph):
+@pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
+def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph, clock_mode):
     """A second publisher on /joint_torque_command answers every state before the controller
     does, with 500 N m on each joint. The driver cannot tell whose answers are whose (rclpy gives
     no publisher identity per message), so two commanders answering the same steps contest the
     loop: it applies none (the brakes engage by the watchdog), reports it on /diagnostics, and is
     the controller's again once the other publisher is gone. The rogue drives at most the few
     periods before the contest is seen: no end stop is hit."""
-    graph = start_graph(clock_mode='lockstep', autostart=False)
+    graph = start_graph(clock_mode=clock_mode, autostart=False)
     graph.wait_ready(timeout=60)
     rogue = graph.publisher(JointState, '/joint_torque_command')
     answered = []
@@ -365,14 +366,17 @@ def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph):
                                      'the brakes released once the rogue is gone')
     keeps_stepping(graph, 'the rogue left')
     after = graph.status
-    assert not after.brakes_engaged and not any(after.position_limit_hit)
-    assert after.rejected_commands == released.rejected_commands, 'still rejecting'
-    loop = graph.wait_for_diagnostic(LOOP_DIAG, timeout=10)
+    assert not any(after.position_limit_hit)
+    if clock_mode == 'lockstep':   # (realtime: a loaded machine may brake it for lateness)
+        assert not after.brakes_engaged
+        assert after.rejected_commands == released.rejected_commands, 'still rejecting'
+    loop = graph.wait_for_diagnostic(LOOP_DIAG, lambda st: 'contested' not in st.message,
+                                     timeout=10)
     # (a rogue that misses 50 states in a row ends a contest; its next answer begins another)
     contests = int(diagnostics.values(loop)['contests'])
-    assert 'contested' not in loop.message and contests >= 1
-    print(f'\ncontested by step {k} ({contests} contests); released at step {released.step}; '
-          f'{after.rejected_commands} commands rejected')
+    assert contests >= 1
+    print(f'\n{clock_mode}: contest seen at step {k} ({contests} contests); released at step '
+          f'{released.step}; {after.rejected_commands} commands rejected')
 
 
 @pytest.mark.timeout(90)

@@ -18,12 +18,12 @@ broadcasters are; 0 sends them every period.
 
 Clock modes (parameter `clock_mode`):
 
-- lockstep: no thread of its own. The subscription callback applies the valid command answering
-  state k, integrates [t_k, t_{k+1}) and publishes state k+1 at once. While it waits, a steady
-  timer republishes state k every `resend_period`; after the first command a steady watchdog
-  timer of period dt measures the wall time waited for the current step's command; after
-  `lockstep_watchdog_timeout` the brakes engage and the same timer steps the plant every dt of
-  wall time with the brakes on, until a valid command for the current step releases them. A
+- lockstep: the subscription callback applies the valid command answering state k, integrates
+  [t_k, t_{k+1}) and publishes state k+1 at once. While it waits, a steady timer republishes
+  state k every `resend_period`; after the first command a watchdog thread of its own (no flood
+  of messages in the executor can delay it) wakes when the wait for the current step's command
+  reaches `lockstep_watchdog_timeout`: the brakes engage and it steps the plant every dt of wall
+  time with the brakes on, until a valid command for the current step releases them. A
   valid but stale command while braked shows that a controller answers again (a restarted one
   catching up): the driver then holds the current step for its answer, up to
   `lockstep_watchdog_timeout`, so the loop closes again however slowly it runs.
@@ -373,7 +373,7 @@ class DriverNode(Node):
         if loop.contests > self._contests_logged:
             self._contests_logged = loop.contests
             self.get_logger().error(f'{loop.contest_reason()} (contest {loop.contests}); the '
-                                    'brakes engage by the watchdog')
+                                    'arm is braked until one remains')
         self.get_logger().warning(f'command rejected ({reason}); {loop.rejected} rejected '
                                   'so far, the previous command stays applied',
                                   throttle_duration_sec=1.0)

@@ -17,7 +17,8 @@ Admission (`offer`), in both clock modes:
   and unbraked, a stale answer (every earlier state was answered: by another commander): rclpy gives no
   publisher identity per message, so the driver cannot tell which answers are the controller's,
   and a second commander that answers first would otherwise drive the arm. While contested every
-  command is rejected (the brakes engage by the watchdog, a loop fault the observer excludes);
+  command is rejected and every period is braked (realtime at once, as the command held may be
+  the other's; lockstep by the watchdog): a loop fault the observer excludes;
   the contest ends when one commander remains, or after CONTEST_STEPS steps with no second
   answer (the other publisher is silent);
 - lockstep: only an answer to state k is applied, at once (`advance`); an older one is stale.
@@ -252,7 +253,8 @@ class DriveLoop:
             self.started = True
         got = pending is not None
         brakes = self.watchdog.cycle(got) if self.mode == 'realtime' else True
-        return self._integrate(brakes)
+        # contested, the command held may be the other commander's: brake at once
+        return self._integrate(brakes or self.contested)
 
     def advance(self, tau, now_ns=0):
         """Lockstep: apply the command answering state k (offer gave APPLY) and integrate."""
