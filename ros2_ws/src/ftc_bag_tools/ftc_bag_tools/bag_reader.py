@@ -8,9 +8,12 @@ schemas, else `Stores.ROS2_JAZZY` plus the `.msg` files of the installed `ftc_in
     /joint_states            q_meas (step k); effort of step k+1 = sat(tau_cmd[k]) as applied
     /desired_joint_states    qd, dqd
     /joint_torque_command    tau_cmd (effort)
-    /ftc/fault_estimate      phi_hat, phi_hat_filtered, torque_estimate, detected, thresholds
-    /ftc/active_faults       fault onset = the earliest `start` of any fault it held
-    /ftc/controller_state    the law(s) that ran (else the `controller` of the run metadata)
+    /ftc/fault_estimate      phi_hat, phi_hat_filtered, torque_estimate, detected, thresholds,
+                             fault_class (the observer's classification)
+    /ftc/active_faults       faults = every fault it held (by id); fault onset = the earliest
+                             `start` of them
+    /ftc/controller_state    the law(s) that ran (else the `controller` of the run metadata);
+                             excluded (the joints taken out of the law: reconfiguration)
     /sim/driver_status       late and missed cycles, the last step and whether the run
                              finished (the counters of the last status: the run's verdict)
 
@@ -47,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ftc_core.classification import CLASSES, NONE
 from ftc_core.run_record import RunRecord
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 
@@ -624,7 +628,7 @@ def read_bag(path, dt=None):
                  topics=counts, first_step=int(steps[0]))
     _read_estimate(run, store, raws.get(ESTIMATE), dt_ns, steps, joint_names, index)
     _read_faults(run, store, raws.get(ACTIVE_FAULTS))
-    _read_controller(run, store, raws.get(CONTROLLER_STATE), meta)
+    _read_controller(run, store, raws.get(CONTROLLER_STATE), meta, steps, index)
     _read_status(run, store, raws.get(DRIVER_STATUS))
     run.dropped_duplicates = dropped
     run.read_time = time.perf_counter() - start
@@ -642,14 +646,27 @@ def _read_estimate(run, store, raws, dt_ns, steps, joint_names, index):
         return
     paths = ('header.stamp.sec', 'header.stamp.nanosec') + names + (
         'detected', 'threshold_lower', 'threshold_upper')
-    groups = decode(store, TOPIC_TYPES[ESTIMATE], raws, paths, ('joint_names',))
-    table = index(ESTIMATE, groups, names + ('detected', 'threshold_lower', 'threshold_upper'),
-                  'joint_names')
+    groups = decode(store, TOPIC_TYPES[ESTIMATE], raws, paths, ('joint_names', 'fault_class'))
+    none = CLASSES.index(NONE)
+    unknown = set()
+    for g in groups:     # the classes as codes (ftc_core.classification.CLASSES), per row
+        names_of_row = g.strings['joint_names']
+        codes = [CLASSES.index(c) if c in CLASSES else none for c in g.strings['fault_class']]
+        unknown.update(c for c in g.strings['fault_class'] if c not in CLASSES)
+        if len(codes) != len(names_of_row):
+            codes = [none] * len(names_of_row)
+        g.values['fault_class'] = np.tile(np.array(codes, dtype=np.int64), (g.rows.size, 1))
+    if unknown:
+        run.notes.append(f'{ESTIMATE}: unknown fault class(es) {", ".join(sorted(unknown))} '
+                         'read as none')
+    table = index(ESTIMATE, groups, names + ('detected', 'threshold_lower', 'threshold_upper',
+                                             'fault_class'), 'joint_names')
     absent = 0
     for name in names:
         values, absent = table.take(steps, name, np.nan)
         getattr(rec, name)[:] = values
     rec.detected[:] = table.take(steps, 'detected', False)[0]
+    rec.fault_class = table.take(steps, 'fault_class', none)[0]
     if absent:
         run.unavailable.update(names + ('detected',))
         run.notes.append(f'{ESTIMATE}: {absent} of {steps.size} steps missing')
@@ -659,24 +676,40 @@ def _read_estimate(run, store, raws, dt_ns, steps, joint_names, index):
 
 
 def _read_faults(run, store, raws):
+    """The faults of the run: every fault any /ftc/active_faults message held (by id; one
+    cleared later was still injected), as the record's `faults`, and the first onset."""
     if not raws:
         run.notes.append(f'no {ACTIVE_FAULTS}: fault onset unknown, no before/after split')
         return
-    starts = []
+    from ftc_core.faults import FaultSpecError
+    from ftc_ros_common.fault_msgs import spec_from_msg
+    specs = {}
     for raw in raws:          # latched: a handful of messages
         msg = store.deserialize_cdr(raw, TOPIC_TYPES[ACTIVE_FAULTS])
-        starts += [float(f.start) for f in msg.faults]
-    if starts:
-        run.record.fault_onset = min(starts)
+        for fault in msg.faults:
+            if fault.id in specs:
+                continue
+            try:
+                specs[fault.id] = spec_from_msg(fault, run.record.joint_names)
+            except FaultSpecError as err:
+                run.notes.append(f'{ACTIVE_FAULTS}: fault {fault.id} not read: {err}')
+    if specs:
+        run.record.faults = tuple(specs[i] for i in sorted(specs))
+        run.record.fault_onset = min(spec.start for spec in run.record.faults)
     else:
         run.notes.append(f'{ACTIVE_FAULTS} held no fault: no before/after split')
 
 
-def _read_controller(run, store, raws, meta):
+def _read_controller(run, store, raws, meta, steps, index):
     laws = []
     if raws:
-        paths = ('header.stamp.sec', 'header.stamp.nanosec')
-        groups = decode(store, TOPIC_TYPES[CONTROLLER_STATE], raws, paths, ('law',))
+        paths = ('header.stamp.sec', 'header.stamp.nanosec', 'excluded')
+        groups = decode(store, TOPIC_TYPES[CONTROLLER_STATE], raws, paths,
+                        ('law', 'joint_names'))
+        # the joints taken out of the law at each step (reconfiguration); a step the
+        # controller did not answer keeps none out
+        run.record.excluded = index(CONTROLLER_STATE, groups, ('excluded',),
+                                    'joint_names').take(steps, 'excluded', False)[0]
         by_row = []
         for g in groups:
             step = g.values['header.stamp.sec'].astype(np.int64) * NS \
