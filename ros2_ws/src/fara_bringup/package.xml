@@ -16,6 +16,10 @@
   <exec_depend>ftc_observer</exec_depend>
   <exec_depend>ftc_controller</exec_depend>
   <exec_depend>ftc_fault_injector</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>ftc_core</exec_depend>
+  <exec_depend>ftc_recorder</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

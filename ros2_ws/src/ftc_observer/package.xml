@@ -13,6 +13,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ftc_interfaces</exec_depend>
   <exec_depend>ftc_core</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ftc_ros_common</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
