@@ -7,7 +7,7 @@ VENV   := .venv
 VPY    := $(VENV)/bin/python
 STAMPS := $(VENV)/.stamps
 
-PY_PACKAGES := fara_description ftc_core ftc_ros_common fara_sim_driver ftc_observer ftc_controller ftc_fault_injector ftc_recorder fara_bringup ftc_bag_tools
+PY_PACKAGES := fara_description ftc_core ftc_ros_common fara_sim_driver ftc_observer ftc_controller ftc_fault_injector ftc_recorder fara_bringup ftc_bag_tools ftc_foxglove_bridge
 INTERFACE_FILES := $(wildcard ros2_ws/src/ftc_interfaces/msg/*.msg ros2_ws/src/ftc_interfaces/srv/*.srv) \
                    ros2_ws/src/ftc_interfaces/CMakeLists.txt ros2_ws/src/ftc_interfaces/package.xml
 PACKAGE_FILES := $(foreach p,$(PY_PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)
@@ -38,7 +38,12 @@ $(STAMPS)/packages: $(STAMPS)/interfaces $(PACKAGE_FILES) Makefile
 	  && echo 'make setup: .venv ready (rclpy, pinocchio, ftc_interfaces and the project packages import)'
 	@touch $@
 
-test: setup
+# What only the tests need (requirements-test.txt: colcon), installed by `make test` alone.
+$(STAMPS)/test-deps: requirements-test.txt constraints.txt $(STAMPS)/deps
+	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements-test.txt -c constraints.txt
+	@touch $@
+
+test: setup $(STAMPS)/test-deps
 	$(VPY) -m pytest tests
 
 demo: setup

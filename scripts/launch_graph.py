@@ -3,7 +3,7 @@
 
     .venv/bin/python scripts/launch_graph.py [--controller aftc_ssmc] [--preset paper_experiment]
         [--clock lockstep|realtime] [--duration S] [--scenario NAME|FILE] [--domain N]
-        [--composed] [--no-fifo]
+        [--composed] [--no-fifo] [--foxglove [PORT]]
 
 Each node runs in a process of its own, or, with --composed, all of them in one container
 process under one executor (fara_bringup.container, as a ROS 2 component container runs
@@ -11,6 +11,9 @@ components). In realtime mode the driver and the controller (or the container) a
 SCHED_FIFO priority 50, as ros2_control's controller manager does, which a real-time loop on a
 loaded machine needs (docs/performance.md); where the system refuses (no root, CAP_SYS_NICE or
 rtprio limit) each says so in one warning and runs on. --no-fifo keeps the default scheduler.
+--foxglove [PORT] also starts the Foxglove bridge (ftc_foxglove_bridge; port 8765 by default, 0
+for a free one): open ws://127.0.0.1:PORT in Foxglove to watch the graph live, with the layout
+ros2_ws/src/fara_bringup/config/foxglove_layout.json (README, "Live in Foxglove").
 
 The graph runs on a private ROS_DOMAIN_ID (one is reserved unless --domain is given) with
 discovery kept on localhost; the launcher prints the domain, waits until every node is up and the
@@ -31,13 +34,13 @@ import tempfile
 import threading
 import time
 
-from fara_bringup.graph import Graph, GraphConfig
+from fara_bringup.graph import FOXGLOVE_PORT, GRAPH_NODES, Graph, GraphConfig
 from fara_bringup.processes import forward_line
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.control_laws import LAWS
 from ftc_core.run_verdict import status_verdict
 from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
-from ftc_ros_common.cli import ArgumentParser, domain_id
+from ftc_ros_common.cli import ArgumentParser, domain_id, port_number
 from ftc_ros_common.exit_codes import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED,
                                        EXIT_UNREACHABLE, EXIT_USAGE)
 
@@ -64,6 +67,9 @@ def parse_args(argv):
     parser.add_argument('--no-fifo', dest='fifo', action='store_false',
                         help='realtime: keep the default scheduler for the driver and the '
                         'controller (default: they ask for SCHED_FIFO 50)')
+    parser.add_argument('--foxglove', nargs='?', type=port_number, const=FOXGLOVE_PORT,
+                        metavar='PORT', help='also start the Foxglove bridge, its WebSocket '
+                        f'server on PORT (default {FOXGLOVE_PORT}; 0 = a free port)')
     parser.add_argument('--ready-timeout', type=float, default=60.0,
                         help='seconds to wait for the graph to come up (default 60)')
     return parser.parse_args(argv)
@@ -89,8 +95,12 @@ def main(argv=None):
     except ValueError as err:            # a scenario the graph cannot run (an offline setting)
         return fail(EXIT_USAGE, err)
     params['driver']['duration'] = duration
+    nodes = GRAPH_NODES
+    if args.foxglove is not None:
+        nodes += ('foxglove',)
+        params['foxglove'] = {'port': args.foxglove}
     graph = Graph(GraphConfig(clock_mode=args.clock, params=params, domain_id=args.domain,
-                              autostart=False, composed=args.composed,
+                              nodes=nodes, autostart=False, composed=args.composed,
                               fifo=args.fifo))
 
     stop = threading.Event()
@@ -112,6 +122,9 @@ def main(argv=None):
         except TimeoutError as err:
             unreachable = err
             raise
+        if args.foxglove is not None:
+            forward_line(f'launch_graph: Foxglove: open ws://127.0.0.1:{graph.foxglove_port()} '
+                         '(Open connection, Foxglove WebSocket)')
         graph.begin()
         forward_line('launch_graph: graph ready, loop closed')
         started = time.monotonic()

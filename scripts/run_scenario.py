@@ -3,7 +3,7 @@
 
     .venv/bin/python scripts/run_scenario.py SCENARIO [--controller LAW [LAW ...]]
         [--clock lockstep|realtime] [--out DIR] [--variant LABEL] [--domain N]
-        [--plot DIR [--format png|svg|pdf]] [--composed] [--no-fifo]
+        [--plot DIR [--format png|svg|pdf]] [--composed] [--no-fifo] [--foxglove [PORT]]
 
 For each controller (default: every law the scenario compares) the graph is started with the
 recorder on a private ROS domain; the scenario's faults are applied through the injector's
@@ -16,6 +16,8 @@ Bags go to DIR/<scenario>_<law>/, the analysis to DIR/<scenario>_<law>[_<law> ..
 --composed runs every node, the recorder included, in one process (scripts/launch_graph.py);
 In realtime the driver and the controller (or that process) ask for SCHED_FIFO 50 (as
 scripts/launch_graph.py; refused: one warning each); --no-fifo keeps the default scheduler.
+--foxglove [PORT] also starts the Foxglove bridge (as scripts/launch_graph.py): each run is live
+in Foxglove at ws://127.0.0.1:PORT (8765 by default) while it is recorded.
 
 Exit codes (ftc_ros_common.exit_codes): 0 every run lasted its duration with a healthy loop;
 1 a run FAILED: a node exited with an error, or its verdict from the recorded /sim/driver_status
@@ -35,7 +37,7 @@ from pathlib import Path
 
 import yaml
 
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
+from fara_bringup.graph import FOXGLOVE_PORT, GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
 from fara_bringup.processes import forward_line, show_status
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.analysis import analyze, compare, format_report
@@ -46,7 +48,7 @@ from ftc_core.plots import FORMATS
 from ftc_core.robot_model import load_robot
 from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
 from ftc_interfaces.srv import InjectFault
-from ftc_ros_common.cli import ArgumentParser, domain_id
+from ftc_ros_common.cli import ArgumentParser, domain_id, port_number
 from ftc_ros_common.exit_codes import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED,
                                        EXIT_UNREACHABLE, EXIT_USAGE)
 from ftc_ros_common.fault_msgs import spec_to_msg
@@ -76,6 +78,9 @@ def parse_args(argv):
     parser.add_argument('--no-fifo', dest='fifo', action='store_false',
                         help='realtime: keep the default scheduler for the driver and the '
                         'controller (default: they ask for SCHED_FIFO 50)')
+    parser.add_argument('--foxglove', nargs='?', type=port_number, const=FOXGLOVE_PORT,
+                        metavar='PORT', help='also start the Foxglove bridge, its WebSocket '
+                        f'server on PORT (default {FOXGLOVE_PORT}; 0 = a free port)')
     parser.add_argument('--quiet', action='store_true', help="do not echo the nodes' logs")
     return parser.parse_args(argv)
 
@@ -142,8 +147,10 @@ class Progress:
             show_status('', sys.stderr)
 
 
-def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=True):
-    """One recorded run of `law`; returns the exit codes of the nodes."""
+def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=True,
+            foxglove=None):
+    """One recorded run of `law` (with the Foxglove bridge on port `foxglove` unless None);
+    returns the exit codes of the nodes."""
     with tempfile.TemporaryDirectory(prefix='run_scenario_') as workdir:
         try:
             params = graph_parameters(scenario, law, workdir=workdir)
@@ -153,8 +160,12 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
         params['injector']['schedule'] = ''      # the faults come through the service
         params['recorder'] = {'output': str(bag),
                               'metadata': json.dumps(run_metadata(scenario, law, clock_mode))}
+        nodes = GRAPH_NODES + ('recorder',)
+        if foxglove is not None:
+            nodes += ('foxglove',)
+            params['foxglove'] = {'port': foxglove}
         graph = Graph(GraphConfig(clock_mode=clock_mode, params=params, domain_id=domain,
-                                  nodes=GRAPH_NODES + ('recorder',), autostart=False, echo=echo,
+                                  nodes=nodes, autostart=False, echo=echo,
                                   composed=composed, fifo=fifo))
         try:
             graph.start()
@@ -175,6 +186,9 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                                    f'{response.message}')
                 forward_line(f'run_scenario: {response.message}')   # 'fault N: ...'
             graph.wait_recording(GRAPH_TOPICS)   # every topic recorded, publishers matched
+            if foxglove is not None:
+                forward_line(f'run_scenario: Foxglove: open ws://127.0.0.1:'
+                             f'{graph.foxglove_port()} (Open connection, Foxglove WebSocket)')
             graph.begin()
             progress = Progress(f'{scenario.name} {law}', scenario.duration)
             while not stop.is_set():
@@ -233,7 +247,7 @@ def main(argv=None):
               f'{scenario.duration:g} s -> {bag}', flush=True)
         try:
             codes = run_one(scenario, law, args.clock, bag, args.domain, not args.quiet, stop,
-                            args.composed, args.fifo)
+                            args.composed, args.fifo, args.foxglove)
         except BadInput as err:
             return fail(EXIT_USAGE, f'{law}: {err}')
         except Unreachable as err:

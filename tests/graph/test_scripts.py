@@ -53,6 +53,8 @@ def test_a_domain_out_of_range_is_one_usage_line(script, args):
     ('analyze_bag.py', ('/no/such/bag',), '/no/such/bag: no such bag'),
     ('replay_bag.py', ('/no/such/bag',), '/no/such/bag: no such bag'),
     ('run_scenario.py', ('exp_single_fault', '--clock', 'sometimes'), "invalid choice"),
+    ('launch_graph.py', ('--foxglove', '70000'), "must be a TCP port in 0..65535"),
+    ('run_scenario.py', ('exp_single_fault', '--foxglove', 'web'), "must be a TCP port"),
 ])
 def test_bad_input_exits_2_with_one_line(script, args, said):
     proc = run(script, *args)

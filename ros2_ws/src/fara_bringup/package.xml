@@ -20,6 +20,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ftc_core</exec_depend>
   <exec_depend>ftc_recorder</exec_depend>
+  <exec_depend>ftc_foxglove_bridge</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

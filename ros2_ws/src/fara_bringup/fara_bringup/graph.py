@@ -12,6 +12,8 @@ ROS domain with discovery kept on this machine, and watches them through a probe
 - with the recorder: `wait_recording()` before a run (every topic recorded, its publishers
   matched) and `flush_recording()` after it (the nodes' answers to the final state recorded,
   everything received on disk), both through the recorder's ~/flush service;
+- with the Foxglove bridge (node key `foxglove`, not in GRAPH_NODES): `foxglove_port()`, the
+  port its WebSocket server listens on;
 - `stop()` ends every child within about 5 s (processes.stop_all) and frees the domain.
 
 Helpers for tests of a running graph: `publisher()` (the probe publishes, e.g. bad commands),
@@ -24,6 +26,7 @@ the venv without any environment set by hand.
 """
 import json
 import os
+import re
 import sys
 import threading
 import time
@@ -66,7 +69,10 @@ NODES = (
              'ftc_fault_injector', 'InjectorNode'),
     NodeSpec('recorder', 'ftc_recorder', 'ftc_recorder.recorder_node', 'ftc_recorder',
              'RecorderNode'),
+    NodeSpec('foxglove', 'ftc_foxglove_bridge', 'ftc_foxglove_bridge.bridge_node',
+             'ftc_foxglove_bridge', 'FoxgloveBridgeNode'),
 )
+FOXGLOVE_PORT = 8765    # the bridge's default port (Foxglove's, as foxglove_bridge's)
 COMPOSED_KEY = 'container'   # the one process of a composed graph
 FIFO_PRIORITY = 50                      # SCHED_FIFO of a realtime graph's critical path, as
 FIFO_NODES = ('driver', 'controller')   # ros2_control's: state k -> command k -> tick k+1
@@ -288,6 +294,9 @@ class Graph:
             params['wait_for_estimate'] = self.config.clock_mode == 'lockstep'
         if spec.key in FIFO_NODES and self.config.fifo and self.config.clock_mode == 'realtime':
             params['realtime_priority'] = FIFO_PRIORITY
+        if spec.key == 'foxglove' and dict(os.environ, **self.config.env).get('FTC_NETWORK') \
+                == 'open':     # the graph opened on purpose: the WebSocket server as well
+            params['address'] = '0.0.0.0'
         params.update(self.config.params.get(spec.key, {}))
         params_file = self.config.params_files.get(spec.key) or config_file(spec.package,
                                                                               spec.node_name)
@@ -396,6 +405,13 @@ class Graph:
             self.wait_for_status(lambda s: True, left, 'the driver holding step 0')
         elif {'driver', 'controller'} <= set(self.config.nodes):
             self.wait_for_status(lambda s: s.step >= 1, left, 'the first closed-loop step')
+
+    def foxglove_port(self, timeout=30.0):
+        """The TCP port the Foxglove bridge listens on, from its start-up line (its `port`
+        parameter may be 0: a free port); TimeoutError if it does not listen in time."""
+        process = self.processes[COMPOSED_KEY if self.config.composed else 'foxglove']
+        line = process.wait_for_line(r'foxglove: listening on ws://\S+:\d+', timeout)
+        return int(re.search(r'ws://\S+:(\d+)', line).group(1))
 
     def flush_recorder(self, timeout=10.0):
         """Call the recorder's ~/flush once: every message it received before the call is

@@ -101,6 +101,9 @@ class TypeCatalog:
 
     `definition('pkg/msg/Type') -> (text, 'RIHS01_...')`; raises KeyError naming the type when
     neither the Jazzy store nor an installed `.msg` file defines it (or one of its fields' types).
+    `service_definitions('pkg/srv/Name') -> (request text, response text)`: the same full
+    definitions of a service's two messages, from the installed `.srv` file (the `ros2msg`
+    schemas of a service, as foxglove_bridge advertises them).
     """
 
     def __init__(self, prefixes=None):
@@ -113,9 +116,9 @@ class TypeCatalog:
         self._loaded_packages = set()
         self._cache = {}
 
-    def _msg_dir(self, package):
+    def _share_dir(self, package, kind='msg'):
         for prefix in self._prefixes:
-            folder = prefix / 'share' / package / 'msg'
+            folder = prefix / 'share' / package / kind
             if folder.is_dir():
                 return folder
         return None
@@ -126,7 +129,7 @@ class TypeCatalog:
         if package in self._loaded_packages:
             return False
         self._loaded_packages.add(package)
-        folder = self._msg_dir(package)
+        folder = self._share_dir(package)
         if folder is None:
             return False
         types = {}
@@ -156,6 +159,27 @@ class TypeCatalog:
             raise KeyError(f'no message definition for {type_name}')
         self._cache[type_name] = (text, digest)
         return text, digest
+
+    def service_definitions(self, service_type):
+        from rosbags.typesys import get_types_from_msg
+        package, _kind, name = service_type.split('/')
+        folder = self._share_dir(package, 'srv')
+        path = None if folder is None else folder / f'{name}.srv'
+        if path is None or not path.is_file():
+            raise KeyError(f'no service definition for {service_type} (no {name}.srv installed '
+                           f'in share/{package}/srv of {", ".join(map(str, self._prefixes))})')
+        parts = re.split(r'^---[ \t]*$', path.read_text(), maxsplit=1, flags=re.MULTILINE)
+        if len(parts) != 2:
+            raise KeyError(f'no service definition for {service_type}: {path} has no --- line')
+        texts = []
+        for part, text in zip(('Request', 'Response'), parts):
+            # Registered as a message of the package: rosbags resolves the field types of a
+            # definition relative to its name's namespace (pkg/msg/).
+            alias = f'{package}/msg/{name}_{part}'
+            if alias not in self._store.fielddefs:
+                self._store.register(get_types_from_msg(text, alias))
+            texts.append(self.definition(alias)[0])
+        return tuple(texts)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -71,13 +71,22 @@ def _descriptor(description, kind, **extra):
     return ParameterDescriptor(description=description, type=kind, read_only=True, **extra)
 
 
-def _endpoint_qos(profile):
+def endpoint_qos(profile):
     """rclpy QoSProfile of a publisher -> the dict rosbag2 writes in offered_qos_profiles."""
     return qos_dict(profile.history.name, profile.depth, profile.reliability.name,
                     profile.durability.name, profile.liveliness.name,
                     profile.deadline.nanoseconds, profile.lifespan.nanoseconds,
                     profile.liveliness_lease_duration.nanoseconds,
                     profile.avoid_ros_namespace_conventions)
+
+
+def matching_profile(offered, depth):
+    """The QoSProfile of a subscription that receives from every publisher whose offered QoS
+    (endpoint_qos dicts) are `offered` (bag_writer.subscription_qos), keep-last `depth`. The
+    recorder's, and the Foxglove bridge's."""
+    reliability, durability = subscription_qos(offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=_RELIABILITY[reliability], durability=_DURABILITY[durability])
 
 
 def _stamped(msg_type):
@@ -239,7 +248,7 @@ class RecorderNode(Node):
         except (ImportError, AttributeError, ValueError) as err:
             self._skip(topic, f'type {type_name} not importable ({err})')
             return
-        offered = [_endpoint_qos(info.qos_profile) for info in publishers]
+        offered = [endpoint_qos(info.qos_profile) for info in publishers]
         type_hash = next((str(i.topic_type_hash) for i in publishers
                           if str(i.topic_type_hash).startswith('RIHS')), None)
         try:
@@ -247,14 +256,13 @@ class RecorderNode(Node):
         except KeyError as err:
             self._skip(topic, f'no message definition ({err})')
             return
-        reliability, durability = subscription_qos(offered)
-        profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._queue_depth,
-                             reliability=_RELIABILITY[reliability],
-                             durability=_DURABILITY[durability])
+        profile = matching_profile(offered, self._queue_depth)
         self._stamped[topic] = _stamped(msg_type)
         self._recording[topic] = self.create_subscription(
             msg_type, topic, self._callback(channel), profile, raw=True)
-        self.get_logger().info(f'recording {topic} [{type_name}] ({reliability}, {durability})')
+        self.get_logger().info(f'recording {topic} [{type_name}] ('
+                               f'{profile.reliability.name.lower()}, '
+                               f'{profile.durability.name.lower()})')
 
     def _callback(self, channel):
         write = self._writer.write

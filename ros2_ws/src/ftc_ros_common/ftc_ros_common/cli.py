@@ -1,4 +1,4 @@
-"""What the command-line tools share: their argument parser and the --domain argument.
+"""What the command-line tools share: their argument parser, the --domain argument and TCP ports.
 
 Their exit codes are those of ftc_ros_common.exit_codes (README, "Exit codes").
 """
@@ -19,6 +19,18 @@ def domain_id(text):
     if not 0 <= value <= DOMAIN_MAX:
         raise argparse.ArgumentTypeError(f'must be a ROS domain id in 0..{DOMAIN_MAX}, '
                                          f'got {text!r}')
+    return value
+
+
+def port_number(text):
+    """argparse type of a TCP port to listen on (--foxglove): an integer in 0..65535, 0 meaning a
+    free port (argparse then exits 2 with one line naming the option)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f'must be a TCP port in 0..65535, got {text!r}')
     return value
 
 

@@ -1,0 +1,215 @@
+"""The Foxglove bridge node: the running graph live in Foxglove.
+
+The Python graph's counterpart of foxglove_bridge (C++), on foxglove-sdk's WebSocket server (the
+Foxglove WebSocket protocol; foxglove-sdk 0.30 speaks the subprotocol `foxglove.sdk.v1`). Open
+Foxglove, "Open connection", Foxglove WebSocket, `ws://127.0.0.1:8765` (README, "Live in
+Foxglove").
+
+- Topics: every `discovery_period` s the node polls the graph and advertises each new topic
+  (every topic of the graph but hidden ones, as the recorder: ftc_recorder's TopicFilter) as a
+  channel of encoding `cdr` with its `ros2msg` schema (ftc_foxglove_bridge.schemas: the schema of
+  the recorded bags). It subscribes to a topic only while a client is subscribed to its channel
+  (at the next poll), raw (`raw=True`: the serialized CDR, forwarded as it came, never
+  re-encoded), with the QoS that matches every publisher (the recorder's matching_profile), so a
+  graph that nobody watches pays nothing for the bridge. A message's log time is the node's clock
+  when it is taken: graph time (/clock) with `use_sim_time`, as in the bags.
+- Services: the injector's inject_fault, clear_faults and list_faults and the controller's
+  set_controller (schemas.BRIDGED_SERVICES) are Foxglove services of the same names, request and
+  response in `cdr` with `ros2msg` schemas. A call's request is deserialized into the ROS request,
+  sent to the ROS service, and answered with the ROS reply serialized; a service that is not up,
+  does not answer within `service_timeout` s, or a request that does not decode, is a service-call
+  failure whose message says why. foxglove-sdk runs each call on a thread of its own, outside the
+  executor, which meanwhile takes the ROS reply.
+
+The server binds to `address` (loopback by default, as every socket of the graph; the bring-up
+passes 0.0.0.0 with FTC_NETWORK=open) and `port` (0: a free port); it logs
+`foxglove: listening on ws://ADDRESS:PORT` once it listens. A port in use ends the node at start
+with exit code 2.
+"""
+import threading
+
+import foxglove
+from foxglove.websocket import Capability, Service
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
+
+from ftc_foxglove_bridge.schemas import BRIDGED_SERVICES, ENCODING, channel_schema, service_schema
+from ftc_recorder.bag_writer import TopicFilter, TypeCatalog
+from ftc_recorder.recorder_node import endpoint_qos, matching_profile, message_class
+from ftc_ros_common import qos
+from ftc_ros_common.node_main import ConfigurationError, run
+
+NODE_NAME = 'ftc_foxglove_bridge'
+
+
+class _Subscribers:
+    """The channels that clients are subscribed to (foxglove-sdk calls the listener on its own
+    threads; the node reads the set at each poll)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._count = {}    # channel id -> subscribed clients
+
+    def on_subscribe(self, client, channel):
+        with self._lock:
+            self._count[channel.id] = self._count.get(channel.id, 0) + 1
+
+    def on_unsubscribe(self, client, channel):
+        with self._lock:
+            left = self._count.get(channel.id, 0) - 1
+            if left > 0:
+                self._count[channel.id] = left
+            else:
+                self._count.pop(channel.id, None)
+
+    def channels(self):
+        with self._lock:
+            return set(self._count)
+
+
+class FoxgloveBridgeNode(Node):
+    """The graph on the Foxglove WebSocket protocol; see the module docstring."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        S, D, I = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
+                   ParameterType.PARAMETER_INTEGER)
+        params = {
+            'address': ('127.0.0.1', 'address the WebSocket server binds to', S),
+            'port': (8765, 'TCP port of the WebSocket server (0 = a free port)', I),
+            'discovery_period': (0.2, 's of wall time between two polls of the graph for new '
+                                      'topics and for the channels clients subscribed to', D),
+            'queue_depth': (10, 'messages: keep-last depth of each forwarding subscription', I),
+            'service_timeout': (5.0, 's a bridged service call waits for the ROS reply', D),
+        }
+        for name, (default, description, kind) in params.items():
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=description, type=kind, read_only=True))
+        p = {name: self.get_parameter(name).value for name in params}
+        if not 0 <= p['port'] <= 65535:
+            raise ConfigurationError(f"port: must be in 0..65535, got {p['port']}")
+        for name in ('discovery_period', 'service_timeout'):
+            if not p[name] > 0:
+                raise ConfigurationError(f'{name}: must be > 0 s, got {p[name]}')
+        if p['queue_depth'] < 1:
+            raise ConfigurationError(f"queue_depth: must be >= 1, got {p['queue_depth']}")
+        self._queue_depth = p['queue_depth']
+        self._service_timeout = p['service_timeout']
+
+        self._catalog = TypeCatalog()
+        self._filter = TopicFilter((), '', '', False)    # every topic of the graph, not hidden
+        self._foxglove = foxglove.Context()
+        self._subscribers = _Subscribers()
+        self._channels = {}        # topic -> foxglove Channel
+        self._types = {}           # topic -> type name
+        self._forwarding = {}      # topic -> raw Subscription, while a client is subscribed
+        self._skipped = set()      # topics that cannot be advertised (warned once)
+        self._bridged = {}         # service name -> (rclpy Client, service class)
+        services = []
+        for name, service_type in BRIDGED_SERVICES.items():
+            srv_class = message_class(service_type)
+            self._bridged[name] = (
+                self.create_client(srv_class, name, qos_profile=qos.SERVICES), srv_class)
+            services.append(Service(name, schema=service_schema(self._catalog, service_type),
+                                    handler=self._on_call))
+        try:
+            self._server = foxglove.start_server(
+                name=NODE_NAME, host=p['address'], port=p['port'],
+                capabilities=[Capability.Services], supported_encodings=[ENCODING],
+                services=services, server_listener=self._subscribers, context=self._foxglove)
+        except Exception as err:     # foxglove-sdk raises a RuntimeError of its own (bind)
+            raise ConfigurationError(f"port: cannot listen on {p['address']}:{p['port']}: "
+                                     f'{err}') from None
+        self.get_logger().info(f"foxglove: listening on ws://{p['address']}:{self._server.port}"
+                               f' ({len(services)} services bridged)')
+        self._now = self.get_clock().handle.get_now
+        self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._poll()
+
+    # -- topics ------------------------------------------------------------------------------
+    def _poll(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._channels or topic in self._skipped or not self._filter.wants(topic):
+                continue
+            if len(types) != 1:
+                self._skip(topic, f'more than one type on the topic ({", ".join(types)})')
+                continue
+            try:
+                schema = channel_schema(self._catalog, types[0])
+            except KeyError as err:
+                self._skip(topic, f'no message definition ({err})')
+                continue
+            self._channels[topic] = foxglove.Channel(topic, schema=schema,
+                                                     message_encoding=ENCODING,
+                                                     context=self._foxglove)
+            self._types[topic] = types[0]
+        watched = self._subscribers.channels()
+        for topic, channel in self._channels.items():
+            wanted = channel.id() in watched
+            if wanted and topic not in self._forwarding:
+                self._forward(topic, channel)
+            elif not wanted and topic in self._forwarding:
+                self.destroy_subscription(self._forwarding.pop(topic))
+                self.get_logger().info(f'foxglove: no client on {topic}; not forwarded')
+
+    def _skip(self, topic, reason):
+        self._skipped.add(topic)
+        self.get_logger().warning(f'foxglove: not advertising {topic}: {reason}')
+
+    def _forward(self, topic, channel):
+        publishers = self.get_publishers_info_by_topic(topic)
+        if not publishers:
+            return       # no publisher left: retried at the next poll
+        profile = matching_profile([endpoint_qos(i.qos_profile) for i in publishers],
+                                   self._queue_depth)
+        log, now = channel.log, self._now
+
+        def on_message(data):
+            log(data, log_time=now().nanoseconds)
+        self._forwarding[topic] = self.create_subscription(
+            message_class(self._types[topic]), topic, on_message, profile, raw=True)
+        self.get_logger().info(f'foxglove: forwarding {topic} [{self._types[topic]}]')
+
+    # -- services ----------------------------------------------------------------------------
+    def _on_call(self, request):
+        """A Foxglove service call (on a foxglove-sdk thread): the ROS call's reply, serialized.
+        An exception is the call's failure; foxglove-sdk sends its message to the client."""
+        client, srv_class = self._bridged[request.service_name]
+        if request.encoding != ENCODING:
+            raise ValueError(f'request encoding must be {ENCODING}, got {request.encoding!r}')
+        if srv_class.Request.get_fields_and_field_types():
+            try:
+                ros_request = deserialize_message(request.payload, srv_class.Request)
+            except Exception as err:     # rclpy raises a bare Exception for bad CDR
+                raise ValueError(f'request does not decode as {srv_class.__name__} request: '
+                                 f'{err}') from None
+        else:        # a request without fields carries nothing (its CDR is a padding byte)
+            ros_request = srv_class.Request()
+        if not client.service_is_ready():
+            raise RuntimeError(f'ROS service {request.service_name} is not available')
+        done = threading.Event()
+        future = client.call_async(ros_request)
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(self._service_timeout):
+            client.remove_pending_request(future)
+            raise TimeoutError(f'ROS service {request.service_name} did not answer within '
+                               f'{self._service_timeout} s')
+        return serialize_message(future.result())
+
+    def destroy_node(self):
+        server = getattr(self, '_server', None)
+        if server is not None:
+            server.stop()
+            self._server = None
+        return super().destroy_node()
+
+
+def main(args=None):
+    run(FoxgloveBridgeNode, args, name=NODE_NAME)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,41 @@
+"""What the Foxglove bridge advertises, built without rclpy: channel and service schemas.
+
+- A topic is a channel with message encoding `cdr` and a `ros2msg` schema named `pkg/msg/Type`
+  whose data is the type's full definition as rosbag2 concatenates it (its own text, then every
+  type it uses after a line of `=` and `MSG: pkg/Type`): ftc_recorder's TypeCatalog, the schema of
+  the recorded bags, so that a Foxglove layout made on a bag reads the live graph alike.
+- A bridged ROS service is a Foxglove service of the same name and type, request and response
+  encoded `cdr` with `ros2msg` schemas `pkg/srv/Name_Request` and `pkg/srv/Name_Response`
+  (TypeCatalog.service_definitions), as foxglove_bridge advertises ROS 2 services; Foxglove's
+  service-call panel encodes the request from that schema.
+"""
+import foxglove
+from foxglove.websocket import MessageSchema, ServiceSchema
+
+ENCODING = 'cdr'
+SCHEMA_ENCODING = 'ros2msg'
+# The ROS services offered as Foxglove services, name -> type (docs/interfaces.md): the fault
+# injector's and the controller's switch of the control law.
+BRIDGED_SERVICES = {
+    '/ftc_fault_injector/inject_fault': 'ftc_interfaces/srv/InjectFault',
+    '/ftc_fault_injector/clear_faults': 'ftc_interfaces/srv/ClearFaults',
+    '/ftc_fault_injector/list_faults': 'ftc_interfaces/srv/ListFaults',
+    '/ftc_controller/set_controller': 'ftc_interfaces/srv/SetController',
+}
+
+
+def channel_schema(catalog, type_name):
+    """The foxglove.Schema of a topic of type `pkg/msg/Type` (KeyError if no definition)."""
+    text, _digest = catalog.definition(type_name)
+    return foxglove.Schema(name=type_name, encoding=SCHEMA_ENCODING, data=text.encode())
+
+
+def service_schema(catalog, service_type):
+    """The foxglove ServiceSchema of a service of type `pkg/srv/Name` (KeyError if no .srv)."""
+    request, response = catalog.service_definitions(service_type)
+    return ServiceSchema(service_type, request=MessageSchema(
+        encoding=ENCODING, schema=foxglove.Schema(name=f'{service_type}_Request',
+                                                  encoding=SCHEMA_ENCODING,
+                                                  data=request.encode())),
+        response=MessageSchema(encoding=ENCODING, schema=foxglove.Schema(
+            name=f'{service_type}_Response', encoding=SCHEMA_ENCODING, data=response.encode())))

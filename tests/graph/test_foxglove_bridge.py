@@ -1,0 +1,135 @@
+"""The Foxglove bridge on a running graph, seen by a client of the Foxglove WebSocket protocol.
+
+The graph runs with the bridge (node key `foxglove`, port 0: a free one), a client connects with
+the protocol's subprotocol (foxglove-sdk 0.30 names it foxglove.sdk.v1), and:
+
+- every topic of the graph is advertised with encoding cdr and its ros2msg schema, the full
+  concatenated definition the recorder writes into the bags;
+- the payloads of /joint_states decode (rclpy deserialize_message) to the JointStates the driver
+  published in this run, step by step, compared with a probe subscriber of the same topic; the
+  final state of the run is among them;
+- the injector's services answer through Foxglove service calls: a fault injected through the
+  bridge is in the injector's list (asked directly over ROS and through the bridge, alike), a
+  request that does not decode is a service-call failure saying so, and clear removes the fault;
+- one flag does it: `launch_graph.py --foxglove PORT` prints the address, and a client there
+  receives the graph's joint states until Ctrl-C ends the launcher with exit code 0.
+"""
+import re
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from fara_bringup.domain import graph_environment
+from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, by_step, wait_until
+from fara_bringup.processes import ManagedProcess
+from ftc_foxglove_bridge.ws_client import FoxgloveClient, ServiceCallError
+from ftc_interfaces.msg import FaultSpec
+from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults
+from ftc_recorder.bag_writer import TypeCatalog
+from ftc_ros_common.exit_codes import EXIT_OK
+
+RUN = 1.0                 # s of graph time
+STEPS = round(RUN / 0.002)
+MIN_MATCHED = 100         # forwarded states compared with the probe's (the run has STEPS + 1)
+INJECTOR = '/ftc_fault_injector'
+LAUNCHER = Path(__file__).resolve().parents[2] / 'scripts' / 'launch_graph.py'
+
+
+@pytest.fixture
+def bridged_graph(start_graph):
+    graph = start_graph(clock_mode='lockstep', nodes=GRAPH_NODES + ('foxglove',),
+                        autostart=False, params={'foxglove': {'port': 0},
+                                                 'driver': {'duration': RUN}})
+    graph.wait_ready(timeout=60)
+    with FoxgloveClient(f'ws://127.0.0.1:{graph.foxglove_port()}') as client:
+        yield graph, client
+
+
+def test_topics_are_advertised_with_the_schemas_of_the_bags(bridged_graph):
+    graph, client = bridged_graph
+    channels = client.wait_for_channels(GRAPH_TOPICS, timeout=20)
+    types = dict(graph.probe.get_topic_names_and_types())
+    catalog = TypeCatalog()
+    for topic, channel in channels.items():
+        (type_name,) = types[topic]
+        assert (channel['encoding'], channel['schemaEncoding'], channel['schemaName']) == \
+            ('cdr', 'ros2msg', type_name), topic
+        assert channel['schema'] == catalog.definition(type_name)[0], topic
+
+
+def test_joint_states_arrive_as_the_cdr_the_driver_published(bridged_graph):
+    graph, client = bridged_graph
+    published = graph.collect(JointState, '/joint_states')
+    forwarded = client.subscribe('/joint_states')
+    wait_until(lambda: any(info.node_name == 'ftc_foxglove_bridge' for info in
+                           graph.probe.get_subscriptions_info_by_topic('/joint_states')),
+               20, 'the bridge subscribing to /joint_states')
+    graph.begin()
+    graph.wait_for_status(lambda s: s.finished, timeout=60, what=f'the end of the {RUN} s run')
+    wait_until(lambda: by_step([deserialize_message(p, JointState) for _t, p in forwarded])
+               .get(STEPS), 20, f'the final state (step {STEPS}) through the bridge')
+    decoded = by_step([deserialize_message(payload, JointState) for _t, payload in forwarded])
+    probe = by_step(published)
+    matched = sorted(set(decoded) & set(probe))
+    assert len(matched) >= MIN_MATCHED, f'{len(matched)} states forwarded and probed'
+    for k in matched:
+        mine, theirs = decoded[k], probe[k]
+        assert mine.header.stamp == theirs.header.stamp
+        assert list(mine.name) == list(theirs.name) == ['joint_1', 'joint_2', 'joint_3']
+        assert list(mine.position) == list(theirs.position), k
+        assert list(mine.velocity) == list(theirs.velocity), k
+        assert list(mine.effort) == list(theirs.effort), k
+    assert any(p != 0.0 for k in matched[1:] for p in decoded[k].velocity), 'the arm moved'
+
+
+def test_injector_services_answer_through_foxglove_service_calls(bridged_graph):
+    graph, client = bridged_graph
+    fault = FaultSpec(joint='joint_2', kind='bias', profile='constant', amplitude=12.5,
+                      start=100.0, duration=2.0)
+    reply = deserialize_message(client.call(f'{INJECTOR}/inject_fault', serialize_message(
+        InjectFault.Request(fault=fault))), InjectFault.Response)
+    assert reply.success, reply.message
+    assert reply.message.startswith(f'fault {reply.id}: bias on joint_2')
+
+    bridged = deserialize_message(client.call(f'{INJECTOR}/list_faults', serialize_message(
+        ListFaults.Request())), ListFaults.Response)
+    direct = graph.call_service(ListFaults, f'{INJECTOR}/list_faults', ListFaults.Request())
+    assert [f.id for f in bridged.faults] == [f.id for f in direct.faults] == [reply.id]
+    assert list(bridged.states) == list(direct.states) == ['scheduled']
+    listed = bridged.faults[0]
+    assert (listed.joint, listed.kind, listed.amplitude, listed.start, listed.duration) == \
+        ('joint_2', 'bias', 12.5, 100.0, 2.0)
+
+    with pytest.raises(ServiceCallError, match='does not decode as InjectFault request'):
+        client.call(f'{INJECTOR}/inject_fault', b'\x00\x01\x00\x00\x07')
+
+    cleared = deserialize_message(client.call(f'{INJECTOR}/clear_faults', serialize_message(
+        ClearFaults.Request(id=reply.id))), ClearFaults.Response)
+    assert cleared.success and list(cleared.cleared) == [reply.id], cleared.message
+    left = graph.call_service(ListFaults, f'{INJECTOR}/list_faults', ListFaults.Request())
+    assert list(left.faults) == []
+
+
+@pytest.mark.timeout(120)
+def test_launch_graph_with_one_flag_is_live_in_foxglove(free_domain):
+    domain = free_domain()
+    argv = [sys.executable, str(LAUNCHER), '--clock', 'lockstep', '--duration', '0',
+            '--domain', str(domain), '--foxglove', '0']
+    launcher = ManagedProcess('launcher', argv, graph_environment(domain))
+    try:
+        line = launcher.wait_for_line(r'launch_graph: Foxglove: open ws://127\.0\.0\.1:\d+', 60)
+        port = int(re.search(r':(\d+) ', line).group(1))
+        with FoxgloveClient(f'ws://127.0.0.1:{port}') as client:
+            forwarded = client.subscribe('/joint_states', timeout=20)
+            wait_until(lambda: len(forwarded) >= 10, 30, '10 joint states through the bridge')
+            steps = [deserialize_message(p, JointState).header.stamp for _t, p in forwarded[:10]]
+        assert steps == sorted(steps, key=lambda s: (s.sec, s.nanosec)) and steps[0] != steps[-1]
+        launcher.send(signal.SIGINT)
+        assert launcher.popen.wait(30) == EXIT_OK, launcher.output()
+        assert 'Traceback' not in launcher.output()
+    finally:
+        launcher.stop()
