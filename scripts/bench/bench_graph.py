@@ -3,7 +3,7 @@
 
     .venv/bin/python scripts/bench/bench_graph.py --clock lockstep [--composed] [--duration 20]
     .venv/bin/python scripts/bench/bench_graph.py --clock realtime [--fifo] [--duration 60]
-        [--repeat N] [--no-recorder] [--json]
+        [--repeat N] [--no-recorder] [--foxglove] [--json]
 
 One run of exp_single_fault (AFTC-SSMC, the Eq. 55 faults from 10 s, encoders, model error) per
 repeat, from the driver's first step to its last (`duration` of graph time):
@@ -14,7 +14,11 @@ repeat, from the driver's first step to its last (`duration` of graph time):
   bag checked for loss: every step of the run must be a row of `read_bag` (no topic missing).
 `--fifo` makes the driver and the controller (or the container) ask for SCHED_FIFO 50 (as the
 launchers do by default; without it the benchmark measures the default scheduler;
-root or CAP_SYS_NICE). Not part of the tests; `make bench` runs it through bench_all.py.
+root or CAP_SYS_NICE). `--foxglove` adds the Foxglove bridge and a client of it (in this
+process, ftc_foxglove_bridge.ws_client) subscribed to every topic of the graph, so that the bridge
+forwards every message (its worst case; without a client it subscribes to nothing), and reports
+the messages the client received. Not part of the tests; `make bench` runs it through
+bench_all.py.
 """
 import argparse
 import dataclasses
@@ -27,10 +31,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
+from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig, wait_until
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.bag_reader import read_bag
 from ftc_core.scenario import load_scenario
+from ftc_foxglove_bridge.bridge_node import FORWARDER_NODE
+from ftc_foxglove_bridge.ws_client import FoxgloveClient
 
 SUMMARY = re.compile(
     r'run summary \((?P<mode>\w+)\): (?P<steps>\d+) steps, late (?P<late>\d+), missed '
@@ -47,10 +53,25 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='aftc_ssmc'):
+def watch_everything(graph):
+    """A Foxglove client subscribed to every topic of the graph, returned once the bridge
+    subscribes to each; (client, {topic: list of the messages received})."""
+    client = FoxgloveClient(f'ws://127.0.0.1:{graph.foxglove_port()}')
+    client.wait_for_channels(GRAPH_TOPICS, timeout=30)
+    received = {topic: client.subscribe(topic) for topic in GRAPH_TOPICS}
+    for topic in GRAPH_TOPICS:
+        wait_until(lambda: any(i.node_name == FORWARDER_NODE for i in
+                               graph.probe.get_subscriptions_info_by_topic(topic)), 30,
+                   f'the bridge forwarding {topic}')
+    return client, received
+
+
+def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='aftc_ssmc',
+             foxglove=False):
     """One recorded run; returns a dict of figures."""
     scenario = dataclasses.replace(load_scenario('exp_single_fault'), duration=duration)
-    nodes = GRAPH_NODES + (('recorder',) if recorder else ())
+    nodes = GRAPH_NODES + (('recorder',) if recorder else ()) + (('foxglove',) if foxglove
+                                                                 else ())
     with tempfile.TemporaryDirectory(prefix='bench_graph_') as workdir:
         params = graph_parameters(scenario, law, workdir=workdir)
         params['driver']['duration'] = duration
@@ -58,13 +79,18 @@ def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='af
         if recorder:
             params['recorder'] = {'output': str(bag), 'metadata': json.dumps(
                 {'controller': law, 'dt': scenario.dt, 'trajectory': scenario.trajectory})}
+        if foxglove:
+            params['foxglove'] = {'port': 0}
         graph = Graph(GraphConfig(clock_mode=clock, params=params, nodes=nodes, echo=False,
                                   autostart=False, composed=composed, fifo=fifo))
         graph.start()
+        client = None
         try:
             graph.wait_ready(timeout=60)
             if recorder:
                 graph.wait_recording(GRAPH_TOPICS)
+            if foxglove:
+                client, received = watch_everything(graph)
             pids = {key: process.pid for key, process in graph.processes.items()}
             cpu0 = {key: cpu_seconds(pid) for key, pid in pids.items()}
             start = time.monotonic()
@@ -76,11 +102,14 @@ def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='af
             if recorder:
                 graph.flush_recording()    # the last messages in the bag before the stop
         finally:
+            if client is not None:
+                client.close()
             codes = graph.stop()
         if any(codes.values()):
             raise RuntimeError(f'a process exited with an error: {codes}')
         steps = round(duration / scenario.dt)
         out = {'clock': clock, 'composed': composed, 'recorder': recorder, 'fifo': fifo,
+               'foxglove': foxglove,
                'duration': duration, 'steps': steps, 'wall': wall,
                'steps_per_s': steps / wall, 'x_real_time': duration / wall,
                'cpu_us_per_step': {key: 1e6 * (cpu1[key] - cpu0[key]) / steps for key in pids}}
@@ -96,6 +125,9 @@ def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='af
                 out.update({'period_p99_ms': float(m['per99']),
                             'period_max_ms': float(m['permax']),
                             'jitter_p99_us': float(m['jitter99'])})
+        if foxglove:
+            out['foxglove_messages'] = sum(map(len, received.values()))
+            out['foxglove_joint_states'] = len(received['/joint_states'])
         if recorder:
             rows = read_bag(bag).record.t.size
             out['bag_rows'] = rows
@@ -105,7 +137,8 @@ def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='af
 
 def describe(r):
     what = (f"{r['clock']:8s} {'composed ' if r['composed'] else 'processes'}"
-            f"{' +recorder' if r['recorder'] else ''}{' fifo' if r['fifo'] else ''}")
+            f"{' +recorder' if r['recorder'] else ''}{' +foxglove' if r['foxglove'] else ''}"
+            f"{' fifo' if r['fifo'] else ''}")
     text = f"{what}: {r['steps_per_s']:6.0f} steps/s ({r['x_real_time']:.2f}x real time)"
     if r['clock'] == 'realtime':
         text += (f"; in time {100 * r['in_time_share']:.2f} %, latency p50/p99 "
@@ -113,6 +146,9 @@ def describe(r):
                  f"{r.get('jitter_p99_us', float('nan')):.0f} us, late {r['late']}")
     if r['recorder']:
         text += f"; bag rows missing {r['bag_rows_missing']}"
+    if r['foxglove']:
+        text += (f"; Foxglove client got {r['foxglove_messages']} messages "
+                 f"({r['foxglove_joint_states']} joint states of {r['steps'] + 1})")
     cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_us_per_step'].items())
     return text + f'\n    CPU per step [us]: {cpu}'
 
@@ -123,6 +159,8 @@ def main(argv=None):
     parser.add_argument('--composed', action='store_true', help='every node in one process')
     parser.add_argument('--fifo', action='store_true', help='driver and controller SCHED_FIFO')
     parser.add_argument('--no-recorder', action='store_true')
+    parser.add_argument('--foxglove', action='store_true',
+                        help='with the Foxglove bridge and a client watching every topic')
     parser.add_argument('--duration', type=float,
                         help='graph seconds per run (default 20 lockstep, 60 realtime)')
     parser.add_argument('--repeat', type=int, default=1)
@@ -131,7 +169,8 @@ def main(argv=None):
     duration = args.duration or (20.0 if args.clock == 'lockstep' else 60.0)
     results = []
     for _ in range(args.repeat):
-        r = run_once(args.clock, duration, args.composed, not args.no_recorder, args.fifo)
+        r = run_once(args.clock, duration, args.composed, not args.no_recorder, args.fifo,
+                     foxglove=args.foxglove)
         results.append(r)
         print(json.dumps(r) if args.json else describe(r), flush=True)
     if args.repeat > 1 and not args.json:

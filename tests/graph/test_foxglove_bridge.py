@@ -26,6 +26,7 @@ from sensor_msgs.msg import JointState
 from fara_bringup.domain import graph_environment
 from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, by_step, wait_until
 from fara_bringup.processes import ManagedProcess
+from ftc_foxglove_bridge.bridge_node import FORWARDER_NODE
 from ftc_foxglove_bridge.ws_client import FoxgloveClient, ServiceCallError
 from ftc_interfaces.msg import FaultSpec
 from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults
@@ -65,7 +66,7 @@ def test_joint_states_arrive_as_the_cdr_the_driver_published(bridged_graph):
     graph, client = bridged_graph
     published = graph.collect(JointState, '/joint_states')
     forwarded = client.subscribe('/joint_states')
-    wait_until(lambda: any(info.node_name == 'ftc_foxglove_bridge' for info in
+    wait_until(lambda: any(info.node_name == FORWARDER_NODE for info in
                            graph.probe.get_subscriptions_info_by_topic('/joint_states')),
                20, 'the bridge subscribing to /joint_states')
     graph.begin()

@@ -10,7 +10,11 @@ ftc_foxglove_bridge:
     # s of wall time between two polls of the graph for new topics and for the channels that
     # clients subscribed to (a topic is subscribed to only while a client watches it).
     discovery_period: 0.2
-    # messages: keep-last depth of each forwarding subscription.
-    queue_depth: 10
+    # s of wall time between two batches of forwarded messages (every message waiting on each
+    # watched topic is sent in each batch; none waits longer than this).
+    forward_period: 0.02
+    # messages: keep-last depth of each forwarding subscription, what waits for the next batch
+    # (a 500 Hz topic queues 10 per 20 ms batch).
+    queue_depth: 100
     # s a bridged service call waits for the ROS service's reply.
     service_timeout: 5.0

@@ -11,8 +11,16 @@ Foxglove").
   the recorded bags). It subscribes to a topic only while a client is subscribed to its channel
   (at the next poll), raw (`raw=True`: the serialized CDR, forwarded as it came, never
   re-encoded), with the QoS that matches every publisher (the recorder's matching_profile), so a
-  graph that nobody watches pays nothing for the bridge. A message's log time is the node's clock
-  when it is taken: graph time (/clock) with `use_sim_time`, as in the bags.
+  graph that nobody watches pays nothing for the bridge.
+- Forwarding in batches: the forwarding subscriptions belong to a second node of this process,
+  `ftc_foxglove_bridge_forwarder`, that no executor spins, so the middleware keeps their messages
+  (keep-last `queue_depth`) without waking Python for each one; every `forward_period` s of wall
+  time a timer takes every message waiting on each watched topic and hands it to the server in
+  order. Six 500 Hz topics cost one wake-up per period instead of 3,000 a second
+  (docs/performance.md); a message waits at most `forward_period` s, and more than `queue_depth`
+  messages of a topic within one period lose the oldest. A message's log time is the node's
+  clock when it is taken: graph time (/clock) with `use_sim_time`, as in the bags, to within
+  `forward_period`; Foxglove's plots of the layout use the header stamps.
 - Services: the injector's inject_fault, clear_faults and list_faults and the controller's
   set_controller (schemas.BRIDGED_SERVICES) are Foxglove services of the same names, request and
   response in `cdr` with `ros2msg` schemas. A call's request is deserialized into the ROS request,
@@ -42,6 +50,7 @@ from ftc_ros_common import qos
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_foxglove_bridge'
+FORWARDER_NODE = f'{NODE_NAME}_forwarder'   # owns the forwarding subscriptions
 
 
 class _Subscribers:
@@ -81,7 +90,10 @@ class FoxgloveBridgeNode(Node):
             'port': (8765, 'TCP port of the WebSocket server (0 = a free port)', I),
             'discovery_period': (0.2, 's of wall time between two polls of the graph for new '
                                       'topics and for the channels clients subscribed to', D),
-            'queue_depth': (10, 'messages: keep-last depth of each forwarding subscription', I),
+            'forward_period': (0.02, 's of wall time between two batches of forwarded '
+                                     'messages', D),
+            'queue_depth': (100, 'messages: keep-last depth of each forwarding subscription '
+                                 '(what waits for the next batch)', I),
             'service_timeout': (5.0, 's a bridged service call waits for the ROS reply', D),
         }
         for name, (default, description, kind) in params.items():
@@ -90,7 +102,7 @@ class FoxgloveBridgeNode(Node):
         p = {name: self.get_parameter(name).value for name in params}
         if not 0 <= p['port'] <= 65535:
             raise ConfigurationError(f"port: must be in 0..65535, got {p['port']}")
-        for name in ('discovery_period', 'service_timeout'):
+        for name in ('discovery_period', 'forward_period', 'service_timeout'):
             if not p[name] > 0:
                 raise ConfigurationError(f'{name}: must be > 0 s, got {p[name]}')
         if p['queue_depth'] < 1:
@@ -104,7 +116,9 @@ class FoxgloveBridgeNode(Node):
         self._subscribers = _Subscribers()
         self._channels = {}        # topic -> foxglove Channel
         self._types = {}           # topic -> type name
-        self._forwarding = {}      # topic -> raw Subscription, while a client is subscribed
+        self._forwarding = {}      # topic -> (raw Subscription, Channel), while a client watches
+        self._forwarder = Node(FORWARDER_NODE, context=self.context,
+                               start_parameter_services=False, enable_rosout=False)
         self._skipped = set()      # topics that cannot be advertised (warned once)
         self._bridged = {}         # service name -> (rclpy Client, service class)
         services = []
@@ -125,8 +139,10 @@ class FoxgloveBridgeNode(Node):
         self.get_logger().info(f"foxglove: listening on ws://{p['address']}:{self._server.port}"
                                f' ({len(services)} services bridged)')
         self._now = self.get_clock().handle.get_now
-        self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
-                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._poll_timer = self.create_timer(p['discovery_period'], self._poll, clock=steady)
+        self._forward_timer = self.create_timer(p['forward_period'], self._forward_batch,
+                                                clock=steady)
         self._poll()
 
     # -- topics ------------------------------------------------------------------------------
@@ -152,7 +168,7 @@ class FoxgloveBridgeNode(Node):
             if wanted and topic not in self._forwarding:
                 self._forward(topic, channel)
             elif not wanted and topic in self._forwarding:
-                self.destroy_subscription(self._forwarding.pop(topic))
+                self._forwarder.destroy_subscription(self._forwarding.pop(topic)[0])
                 self.get_logger().info(f'foxglove: no client on {topic}; not forwarded')
 
     def _skip(self, topic, reason):
@@ -165,13 +181,21 @@ class FoxgloveBridgeNode(Node):
             return       # no publisher left: retried at the next poll
         profile = matching_profile([endpoint_qos(i.qos_profile) for i in publishers],
                                    self._queue_depth)
-        log, now = channel.log, self._now
-
-        def on_message(data):
-            log(data, log_time=now().nanoseconds)
-        self._forwarding[topic] = self.create_subscription(
-            message_class(self._types[topic]), topic, on_message, profile, raw=True)
+        # The callback never runs: no executor spins the forwarder; _forward_batch takes.
+        subscription = self._forwarder.create_subscription(
+            message_class(self._types[topic]), topic, lambda _data: None, profile, raw=True)
+        self._forwarding[topic] = (subscription, channel)
         self.get_logger().info(f'foxglove: forwarding {topic} [{self._types[topic]}]')
+
+    def _forward_batch(self):
+        """Every message waiting on each watched topic, to the server (serialized, as taken)."""
+        log_time = self._now().nanoseconds
+        for subscription, channel in self._forwarding.values():
+            take, msg_type, log = subscription.handle.take_message, subscription.msg_type, \
+                channel.log
+            with subscription.handle:
+                while (taken := take(msg_type, True)) is not None:
+                    log(taken[0], log_time=log_time)
 
     # -- services ----------------------------------------------------------------------------
     def _on_call(self, request):
@@ -204,6 +228,10 @@ class FoxgloveBridgeNode(Node):
         if server is not None:
             server.stop()
             self._server = None
+        forwarder = getattr(self, '_forwarder', None)
+        if forwarder is not None:
+            forwarder.destroy_node()
+            self._forwarder = None
         return super().destroy_node()
 
 
