@@ -11,7 +11,7 @@ Foxglove").
   the recorded bags). It subscribes to a topic only while a client is subscribed to its channel
   (at the next poll), raw (`raw=True`: the serialized CDR, forwarded as it came, never
   re-encoded), with the QoS that matches every publisher (the recorder's matching_profile), so a
-  graph that nobody watches pays nothing for the bridge.
+  graph that nobody watches pays the bridge nothing but its poll of the graph.
 - Forwarding in batches: the forwarding subscriptions belong to a second node of this process,
   `ftc_foxglove_bridge_forwarder`, that no executor spins, so the middleware keeps their messages
   (keep-last `queue_depth`) without waking Python for each one; every `forward_period` s of wall
@@ -139,10 +139,11 @@ class FoxgloveBridgeNode(Node):
         self.get_logger().info(f"foxglove: listening on ws://{p['address']}:{self._server.port}"
                                f' ({len(services)} services bridged)')
         self._now = self.get_clock().handle.get_now
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._poll_timer = self.create_timer(p['discovery_period'], self._poll, clock=steady)
-        self._forward_timer = self.create_timer(p['forward_period'], self._forward_batch,
-                                                clock=steady)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._forward_period = p['forward_period']
+        self._forward_timer = None     # runs while a topic is forwarded
+        self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
+                                             clock=self._steady)
         self._poll()
 
     # -- topics ------------------------------------------------------------------------------
@@ -170,6 +171,12 @@ class FoxgloveBridgeNode(Node):
             elif not wanted and topic in self._forwarding:
                 self._forwarder.destroy_subscription(self._forwarding.pop(topic)[0])
                 self.get_logger().info(f'foxglove: no client on {topic}; not forwarded')
+        if self._forwarding and self._forward_timer is None:
+            self._forward_timer = self.create_timer(self._forward_period, self._forward_batch,
+                                                    clock=self._steady)
+        elif not self._forwarding and self._forward_timer is not None:
+            self.destroy_timer(self._forward_timer)
+            self._forward_timer = None
 
     def _skip(self, topic, reason):
         self._skipped.add(topic)
