@@ -11,6 +11,7 @@ the protocol's subprotocol (foxglove-sdk 0.30 names it foxglove.sdk.v1), and:
 - the injector's services answer through Foxglove service calls: a fault injected through the
   bridge is in the injector's list (asked directly over ROS and through the bridge, alike), a
   request that does not decode is a service-call failure saying so, and clear removes the fault;
+  the controller's switch refuses an unknown law with its reason and switches to a known one;
 - one flag does it: `launch_graph.py --foxglove PORT` prints the address, and a client there
   receives the graph's joint states until Ctrl-C ends the launcher with exit code 0.
 """
@@ -28,8 +29,8 @@ from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, by_step, wait_until
 from fara_bringup.processes import ManagedProcess
 from ftc_foxglove_bridge.bridge_node import FORWARDER_NODE
 from ftc_foxglove_bridge.ws_client import FoxgloveClient, ServiceCallError
-from ftc_interfaces.msg import FaultSpec
-from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults
+from ftc_interfaces.msg import ControllerState, FaultSpec
+from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults, SetController
 from ftc_recorder.bag_writer import TypeCatalog
 from ftc_ros_common.exit_codes import EXIT_OK
 
@@ -113,6 +114,22 @@ def test_injector_services_answer_through_foxglove_service_calls(bridged_graph):
     assert cleared.success and list(cleared.cleared) == [reply.id], cleared.message
     left = graph.call_service(ListFaults, f'{INJECTOR}/list_faults', ListFaults.Request())
     assert list(left.faults) == []
+
+
+def test_the_controller_switch_answers_through_a_foxglove_service_call(bridged_graph):
+    graph, client = bridged_graph
+    service = '/ftc_controller/set_controller'
+    refused = deserialize_message(client.call(service, serialize_message(
+        SetController.Request(law='no_such_law'))), SetController.Response)
+    assert not refused.success and 'no_such_law' in refused.message, refused.message
+    switched = deserialize_message(client.call(service, serialize_message(
+        SetController.Request(law='aftc_smc'))), SetController.Response)
+    assert switched.success, switched.message
+    states = graph.collect(ControllerState, '/ftc/controller_state')
+    graph.begin()
+    wait_until(lambda: any(m.step >= 10 for m in states), 30, 'step 10 of the run')
+    # step 0, held before the run began, was answered before the switch
+    assert {m.law for m in states if m.step >= 1} == {'aftc_smc'}
 
 
 @pytest.mark.timeout(120)
