@@ -117,7 +117,8 @@ class FoxgloveBridgeNode(Node):
         self._channels = {}        # topic -> foxglove Channel
         self._types = {}           # topic -> type name
         self._forwarding = {}      # topic -> (raw Subscription, Channel), while a client watches
-        self._forwarder = Node(FORWARDER_NODE, context=self.context,
+        # (not the process's --ros-args: the bridge's parameters and remappings are its own)
+        self._forwarder = Node(FORWARDER_NODE, context=self.context, use_global_arguments=False,
                                start_parameter_services=False, enable_rosout=False)
         self._skipped = set()      # topics that cannot be advertised (warned once)
         self._bridged = {}         # service name -> (rclpy Client, service class)
