@@ -41,6 +41,10 @@ INJECTOR = '/ftc_fault_injector'
 LAUNCHER = Path(__file__).resolve().parents[2] / 'scripts' / 'launch_graph.py'
 
 
+def stamps_ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 @pytest.fixture
 def bridged_graph(start_graph):
     graph = start_graph(clock_mode='lockstep', nodes=GRAPH_NODES + ('foxglove',),
@@ -143,9 +147,14 @@ def test_launch_graph_with_one_flag_is_live_in_foxglove(free_domain):
         port = int(re.search(r':(\d+) ', line).group(1))
         with FoxgloveClient(f'ws://127.0.0.1:{port}') as client:
             forwarded = client.subscribe('/joint_states', timeout=20)
-            wait_until(lambda: len(forwarded) >= 10, 30, '10 joint states through the bridge')
-            steps = [deserialize_message(p, JointState).header.stamp for _t, p in forwarded[:10]]
-        assert steps == sorted(steps, key=lambda s: (s.sec, s.nanosec)) and steps[0] != steps[-1]
+
+            def stamps():
+                return [stamps_ns(deserialize_message(p, JointState).header.stamp)
+                        for _t, p in list(forwarded)]
+            wait_until(lambda: max(stamps(), default=0) >= 10 * 2_000_000, 30,
+                       'the joint state of step 10 through the bridge')
+        received = stamps()     # the run goes on: step 0 (held before it began) then onwards
+        assert received == sorted(received), received
         launcher.send(signal.SIGINT)
         assert launcher.popen.wait(30) == EXIT_OK, launcher.output()
         assert 'Traceback' not in launcher.output()

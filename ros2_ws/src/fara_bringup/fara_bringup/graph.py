@@ -393,7 +393,8 @@ class Graph:
                 raise RuntimeError(f'{dead} exited with code {process.returncode} before the '
                                    f'graph was ready:\n' + '\n'.join(process.lines[-15:]))
             nodes = {name for name, _ in self.probe.get_node_names_and_namespaces()}
-            services = {name for name, _ in self.probe.get_service_names_and_types()}
+            # servers, not names: a client (the Foxglove bridge's) makes a name appear too
+            services = {name for name in wanted_services if self.probe.count_services(name)}
             missing = sorted(wanted_nodes - nodes) + sorted(wanted_services - services)
             if not missing:
                 break
