@@ -2,8 +2,8 @@
 
 README, "Building with colcon": `colcon build` of ros2_ws (colcon-core and colcon-ros from PyPI,
 requirements-test.txt; the ament and rosidl packages of the venv are the underlay, as
-/opt/ros/jazzy is on a normal install) into a temporary directory, once for this module (about
-two minutes here, most of it the rosidl build of ftc_interfaces). Then, in the environment of the
+/opt/ros/jazzy is on a normal install) into a temporary directory, once for this module (two to
+three minutes here, most of it the rosidl build of ftc_interfaces). Then, in the environment of the
 install space's `setup.sh` (what `source install/setup.bash` gives):
 
 - every package of ros2_ws is installed, and its Python modules (ftc_interfaces' generated ones
@@ -43,7 +43,7 @@ SOURCE = REPO / 'ros2_ws' / 'src'
 PACKAGES = sorted(path.parent.name for path in SOURCE.glob('*/package.xml'))
 PYTHON_PACKAGES = [name for name in PACKAGES if (SOURCE / name / 'setup.py').is_file()]
 COLCON = Path(sys.prefix) / 'bin' / 'colcon'
-BUILD_TIMEOUT = 900   # s; about 120 s on this 2-core machine
+BUILD_TIMEOUT = 900   # s; 113-162 s measured on this 2-core machine
 NODE_PACKAGE = 'ftc_fault_injector'
 
 # The probe of this process discovers on this machine only, as the node does.
