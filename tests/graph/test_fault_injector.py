@@ -24,6 +24,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from conftest import TEST_DOMAINS
+from fara_bringup.domain import reserve_domain
 from ftc_core.faults import KINDS, PROFILES, paper_faults
 from ftc_interfaces.msg import ActiveFaults, FaultSpec
 from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults
@@ -166,11 +168,25 @@ class GraphSide:
         self.node.destroy_node()
 
 
+def reserved_test_domain():
+    """A ROS domain of the graph tests' range that no other graph holds, reserved as the
+    harness reserves its own (fara_bringup.domain), so no parallel run shares it."""
+    candidates = list(TEST_DOMAINS)
+    random.shuffle(candidates)
+    for domain in candidates:
+        try:
+            return reserve_domain(domain)
+        except RuntimeError:
+            continue
+    pytest.skip(f'no free ROS domain in {TEST_DOMAINS.start}..{TEST_DOMAINS.stop - 1}')
+
+
 @pytest.fixture(scope='module')
 def injector(tmp_path_factory):
     saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # read by this process's context
-    domain = random.randint(150, 230)
+    reservation = reserved_test_domain()     # held (flock) until the module ends
+    domain = reservation.id
     log_dir = tmp_path_factory.mktemp('injector')
     proc = start_injector(domain, log_dir, 'schedule:=eq52')
     g = GraphSide(domain)
@@ -186,6 +202,7 @@ def injector(tmp_path_factory):
     finally:
         code = stop(proc)
         g.close()
+        reservation.release()
         if saved is None:
             os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
         else:
