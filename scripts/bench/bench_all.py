@@ -91,25 +91,32 @@ def run_all(quick):
             ['--composed'] if composed else [])
         runs = bench('bench_graph.py', *args)
         what = 'one process (composed)' if composed else 'a process per node'
-        target = '>= 10x real time' if composed else '>= 4x real time (2,000 steps/s)'
+        target = ('>= 10x real time, >= 0.3 of the ring' if composed else
+                  '>= 2.5x real time, >= 0.6 of the ring')
+        ring = 'one-process' if composed else 'three-process'
         rows.append((f'lockstep graph + recorder, {what}', target,
                      spread([r['x_real_time'] for r in runs], '{:.2f}x') + ' real time; '
-                     + spread([r['steps_per_s'] for r in runs], '{:.0f}') + ' steps/s',
-                     command('bench_graph.py', *args)))
+                     + spread([r['steps_per_s'] for r in runs], '{:.0f}') + ' steps/s; '
+                     + spread([r['ring_ratio'] for r in runs], '{:.2f}') + f' of the {ring} '
+                     'ring (' + spread([r['ring']['steps_per_s'] for r in runs], '{:.0f}')
+                     + ' steps/s, measured before each run)', command('bench_graph.py', *args)))
         missing = sum(r['bag_rows_missing'] for r in runs)
         rows.append((f'recorder, lockstep, {what}', 'no message lost',
                      f'{missing} of {sum(r["steps"] for r in runs)} steps missing from the bags',
                      command('bench_graph.py', *args)))
         cpu = {k: statistics.median(r['cpu_us_per_step'][k] for r in runs)
                for k in runs[0]['cpu_us_per_step']}
-        rows.append((f'CPU per step, lockstep, {what}', '-',
-                     ', '.join(f'{k} {v:.0f} us' for k, v in cpu.items()),
+        ring_cpu = statistics.median(sum(r['ring']['cpu_us_per_step'].values()) for r in runs)
+        rows.append((f'CPU per step, lockstep, {what}', '<= 1.2 ms in all' if not composed
+                     else '-', f'{sum(cpu.values()):.0f} us in all: '
+                     + ', '.join(f'{k} {v:.0f} us' for k, v in cpu.items())
+                     + f' (the {ring} ring: {ring_cpu:.0f} us in all)',
                      command('bench_graph.py', *args)))
     for fifo in (False, True):
         args = ['--clock', 'realtime', '--duration', rt_s] + (['--fifo'] if fifo else [])
         (r,) = bench('bench_graph.py', *args)
         what = f"realtime 500 Hz + recorder, {rt_s} s{', SCHED_FIFO' if fifo else ''}"
-        rows.append((f'{what}: periods closed in time', '>= 99.9 %',
+        rows.append((f'{what}: periods closed in time', '>= 99.9 %' if fifo else '>= 99 %',
                      f"{100 * r['in_time_share']:.2f} % ({r['late']} late of {r['steps']})",
                      command('bench_graph.py', *args)))
         rows.append((f'{what}: state-to-command latency', 'p99 < 1 ms',

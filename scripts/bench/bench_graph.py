@@ -12,6 +12,10 @@ repeat, from the driver's first step to its last (`duration` of graph time):
   tick period jitter p99, late and missed cycles);
 - both: CPU per control step of each process (user + system, all threads, from /proc), and the
   bag checked for loss: every step of the run must be a row of `read_bag` (no topic missing).
+In lockstep each repeat first runs the reference ring (`fara_bringup.ring`: three nodes
+forwarding one JointState per hop, no computation; three processes, or one with `--composed`)
+for as many steps, on a private domain of its own, so that the graph's rate is also given as a
+ratio to what rclpy allows on the same machine at the same moment (`--no-ring`: without it).
 `--fifo` makes the driver and the controller (or the container) ask for SCHED_FIFO 50 (as the
 launchers do by default; without it the benchmark measures the default scheduler;
 root or CAP_SYS_NICE). Not part of the tests; `make bench` runs it through bench_all.py.
@@ -27,7 +31,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
+from fara_bringup.domain import graph_environment, reserve_domain
+from fara_bringup.graph import COMPOSED_KEY, GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
+from fara_bringup.processes import ManagedProcess, stop_all
+from fara_bringup.ring import DONE_PATTERN, ROLES
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.bag_reader import read_bag
 from ftc_core.scenario import load_scenario
@@ -45,6 +52,37 @@ def cpu_seconds(pid):
     with open(f'/proc/{pid}/stat') as fh:
         fields = fh.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def run_ring(steps, composed=False):
+    """The reference ring for `steps` lockstep steps; a dict of figures (steps/s, CPU per step
+    of each process from the ring's first closed step to its last)."""
+    ring_args = ['--ros-args', '-p', f'steps:={steps}']
+    if composed:
+        argv = [sys.executable, '-m', 'fara_bringup.container']
+        for role, node_class in ROLES.items():
+            argv += ['--node', f'fara_bringup.ring:{node_class.__name__}'] + (
+                ring_args if role == 'driver' else [])
+        commands = {COMPOSED_KEY: argv}
+    else:
+        commands = {role: [sys.executable, '-m', 'fara_bringup.ring', '--role', role]
+                    + (ring_args if role == 'driver' else []) for role in ROLES}
+    with reserve_domain() as domain:
+        env = graph_environment(domain.id)
+        processes = {key: ManagedProcess(key, argv, env) for key, argv in commands.items()}
+        driver = processes[COMPOSED_KEY if composed else 'driver']
+        try:
+            driver.wait_for_line(r'ring: timing from step 0', timeout=60)
+            cpu0 = {key: cpu_seconds(p.pid) for key, p in processes.items()}
+            line = driver.wait_for_line(DONE_PATTERN, timeout=60 + steps / 50)
+            cpu1 = {key: cpu_seconds(p.pid) for key, p in processes.items()}
+        finally:
+            codes = stop_all(list(processes.values()))
+    if any(codes.values()):
+        raise RuntimeError(f'a ring process exited with an error: {codes}')
+    wall = float(re.search(DONE_PATTERN, line).group(2))
+    return {'steps': steps, 'wall': wall, 'steps_per_s': steps / wall,
+            'cpu_us_per_step': {key: 1e6 * (cpu1[key] - cpu0[key]) / steps for key in cpu0}}
 
 
 def run_once(clock, duration, composed=False, recorder=True, fifo=False, law='aftc_ssmc'):
@@ -114,7 +152,14 @@ def describe(r):
     if r['recorder']:
         text += f"; bag rows missing {r['bag_rows_missing']}"
     cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_us_per_step'].items())
-    return text + f'\n    CPU per step [us]: {cpu}'
+    text += f'\n    CPU per step [us]: {cpu} (total {sum(r["cpu_us_per_step"].values()):.0f})'
+    ring = r.get('ring')
+    if ring:
+        cpu = ', '.join(f'{k} {v:.0f}' for k, v in ring['cpu_us_per_step'].items())
+        text += (f"\n    ring ({'one process' if r['composed'] else 'three processes'}): "
+                 f"{ring['steps_per_s']:.0f} steps/s, graph/ring {r['ring_ratio']:.2f}; "
+                 f"CPU per step [us]: {cpu} (total {sum(ring['cpu_us_per_step'].values()):.0f})")
+    return text
 
 
 def main(argv=None):
@@ -126,16 +171,25 @@ def main(argv=None):
     parser.add_argument('--duration', type=float,
                         help='graph seconds per run (default 20 lockstep, 60 realtime)')
     parser.add_argument('--repeat', type=int, default=1)
+    parser.add_argument('--no-ring', action='store_true',
+                        help='lockstep: without the reference ring before each run')
     parser.add_argument('--json', action='store_true', help='print one JSON object per run')
     args = parser.parse_args(argv)
     duration = args.duration or (20.0 if args.clock == 'lockstep' else 60.0)
     results = []
     for _ in range(args.repeat):
+        ring = None
+        if args.clock == 'lockstep' and not args.no_ring:
+            ring = run_ring(round(duration / load_scenario('exp_single_fault').dt), args.composed)
         r = run_once(args.clock, duration, args.composed, not args.no_recorder, args.fifo)
+        if ring is not None:
+            r.update(ring=ring, ring_ratio=r['steps_per_s'] / ring['steps_per_s'])
         results.append(r)
         print(json.dumps(r) if args.json else describe(r), flush=True)
     if args.repeat > 1 and not args.json:
-        print(f"median {statistics.median(r['steps_per_s'] for r in results):.0f} steps/s")
+        print(f"median {statistics.median(r['steps_per_s'] for r in results):.0f} steps/s"
+              + (f", graph/ring {statistics.median(r['ring_ratio'] for r in results):.2f}"
+                 if 'ring' in results[0] else ''))
     return 0
 
 
