@@ -7,8 +7,9 @@
                           /sim/driver_status      counters (late cycles at `late_steps`)
                           /ftc/fault_estimate     phi_hat, filtered, torque estimate, detected
                           /joint_torque_command   tau_cmd[k]
-                          /desired_joint_states   qd[k], dqd[k]
-                          /ftc/controller_state   law
+                          /ftc/controller_state   law, desired state qd[k], dqd[k]
+                          /desired_joint_states   qd[k], dqd[k], only if asked for (the
+                                                  desired state of an older graph's bags)
     once at t = 0:        /ftc/active_faults      the faults (start = onset)
 
 Step 0 is published `resend` times (the driver resends the state it waits on; the nodes answer
@@ -25,8 +26,8 @@ from ftc_core.classification import CLASSES
 from ftc_recorder.bag_writer import BagWriter, qos_dict, run_metadata
 
 ALL_TOPICS = ('/sim/true_joint_states', '/joint_states', '/sim/driver_status',
-              '/ftc/fault_estimate', '/joint_torque_command', '/desired_joint_states',
-              '/ftc/controller_state', '/ftc/active_faults')
+              '/ftc/fault_estimate', '/joint_torque_command', '/ftc/controller_state',
+              '/ftc/active_faults')
 TYPES = {'/sim/true_joint_states': 'sensor_msgs/msg/JointState',
          '/joint_states': 'sensor_msgs/msg/JointState',
          '/desired_joint_states': 'sensor_msgs/msg/JointState',
@@ -129,6 +130,7 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
         put('/desired_joint_states', k, js(k, record.qd[k], record.dqd[k]))
         put('/ftc/controller_state', k, T['ftc_interfaces/msg/ControllerState'](
             header=stamp(k), step=k, joint_names=names, law=law, estimate_used=True,
+            desired_position=record.qd[k], desired_velocity=record.dqd[k],
             error=record.qd[k] - record.q[k], error_rate=zeros, sync_error=zeros,
             cross_coupling_error=zeros, xi_integral=zeros, sliding_surface=zeros,
             torque=record.tau_cmd[k], torque_compensation=zeros, reconfiguration=False,

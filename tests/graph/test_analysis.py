@@ -138,11 +138,11 @@ def test_metrics_equal_the_core_on_the_simulation_and_the_raw_messages(sims, bag
                 assert got == pytest.approx(value, rel=1e-12, abs=1e-15), (joint, key)
     # by hand from the messages: RMS of qd - q after the onset, peak |tau_cmd|
     true = raw_messages(bags['aftc_ssmc'], '/sim/true_joint_states')
-    desired = raw_messages(bags['aftc_ssmc'], '/desired_joint_states')
+    desired = raw_messages(bags['aftc_ssmc'], '/ftc/controller_state')
     command = raw_messages(bags['aftc_ssmc'], '/joint_torque_command')
     rows = [k for k in sorted(desired) if k + 1 in true]          # the integrated steps
     after = [k for k in rows if k * 0.002 >= ONSET]
-    e = np.array([desired[k].position - true[k].position for k in after])
+    e = np.array([desired[k].desired_position - true[k].position for k in after])
     rms = np.sqrt(np.mean(e ** 2, axis=0))
     kept = [k for k in rows if k * 0.002 >= SETTLE]
     peak = np.max(np.abs([command[k].effort for k in kept]), axis=0)
@@ -194,9 +194,22 @@ def test_a_missing_topic_makes_its_metrics_absent_with_a_note(sims, tmp_path, ca
 def test_a_bag_without_desired_states_is_an_error(sims, tmp_path):
     bag = tmp_path / 'no_desired'
     write_bag(sims[1]['aftc_ssmc'], bag,
-              topics=[t for t in ALL_TOPICS if t != '/desired_joint_states'])
-    with pytest.raises(BagError, match='/desired_joint_states'):
+              topics=[t for t in ALL_TOPICS if t != '/ftc/controller_state'])
+    with pytest.raises(BagError, match='/ftc/controller_state'):
         read_bag(bag)
+
+
+def test_the_desired_states_of_an_older_bag_come_from_their_own_topic(sims, tmp_path):
+    """A bag of the graph before ControllerState carried q_d, dq_d: /desired_joint_states."""
+    rec = sims[1]['aftc_ssmc']
+    bag = tmp_path / 'older'
+    write_bag(rec, bag, topics=[t for t in ALL_TOPICS if t != '/ftc/controller_state']
+              + ['/desired_joint_states'])
+    run = read_bag(bag)
+    rows = run.record.t.size
+    assert rows == rec.t.size - 1
+    np.testing.assert_array_equal(run.record.qd, rec.qd[:rows])
+    np.testing.assert_array_equal(run.record.dqd, rec.dqd[:rows])
 
 
 def _cut(src, dst, fraction=0.5):
@@ -400,9 +413,9 @@ def test_figure_formats_and_resolution(bags, tmp_path):
 # A real recorded graph run (lockstep): the bag gives the offline simulator's record
 
 GRAPH_DURATION = 1.0
-GRAPH_TOPICS = ('/sim/true_joint_states', '/joint_states', '/desired_joint_states',
-                '/joint_torque_command', '/ftc/fault_estimate', '/ftc/active_faults',
-                '/ftc/controller_state', '/sim/driver_status')
+GRAPH_TOPICS = ('/sim/true_joint_states', '/joint_states', '/joint_torque_command',
+                '/ftc/fault_estimate', '/ftc/active_faults', '/ftc/controller_state',
+                '/sim/driver_status')
 
 
 def test_a_recorded_lockstep_graph_run_reads_as_the_offline_simulation(start_graph, tmp_path):

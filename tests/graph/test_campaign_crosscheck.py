@@ -20,9 +20,9 @@ from ftc_core.scenario import load_scenario
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / 'scripts' / 'campaign.py'
 SETTLE = 0.5
-RECORDED = ('/sim/true_joint_states', '/joint_states', '/desired_joint_states',
-            '/joint_torque_command', '/ftc/fault_estimate', '/ftc/active_faults',
-            '/ftc/controller_state', '/sim/driver_status')
+RECORDED = ('/sim/true_joint_states', '/joint_states', '/joint_torque_command',
+            '/ftc/fault_estimate', '/ftc/active_faults', '/ftc/controller_state',
+            '/sim/driver_status')
 # 4 cases of 2 s (500 Hz, encoders, model error); the graph reruns two of them
 CAMPAIGN = {
     'name': 'crosscheck', 'description': 'two short cases for the graph cross-check',

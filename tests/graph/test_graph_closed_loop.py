@@ -102,7 +102,6 @@ def run_graph(starter, workdir, law, switch_to=None):
     graph = starter(clock_mode='lockstep', params=params, autostart=False)
     graph.wait_ready(timeout=60)
     true_states = graph.collect(JointState, '/sim/true_joint_states')
-    desired = graph.collect(JointState, '/desired_joint_states')
     commands = graph.collect(JointState, '/joint_torque_command')
     states = graph.collect(ControllerState, '/ftc/controller_state')
     estimates = graph.collect(FaultEstimate, '/ftc/fault_estimate')
@@ -125,7 +124,7 @@ def run_graph(starter, workdir, law, switch_to=None):
     graph.wait_for_status(lambda s: s.finished, 120, f'the end of the {RUN} s run')
     # The probe takes the messages in one thread, after the driver's status: wait until it has
     # taken every step of every topic (the estimate of the last state comes last).
-    collections = {'/sim/true_joint_states': true_states, '/desired_joint_states': desired,
+    collections = {'/sim/true_joint_states': true_states,
                    '/joint_torque_command': commands, '/ftc/controller_state': states,
                    '/ftc/fault_estimate': estimates}
     try:
@@ -137,13 +136,12 @@ def run_graph(starter, workdir, law, switch_to=None):
         pass                                  # complete() below says which steps are missing
     starter.stop(graph)
     q = complete(true_states, '/sim/true_joint_states')
-    qd = complete(desired, '/desired_joint_states')
     tau = complete(commands, '/joint_torque_command')
     st = complete(states, '/ftc/controller_state')
     ks = range(FIRST, STEPS)
     return Run(law=law,
                q=np.array([q[k].position for k in ks]),
-               qd=np.array([qd[k].position for k in ks]),
+               qd=np.array([st[k].desired_position for k in ks]),
                tau=np.array([tau[k].effort for k in ks]),
                laws=[st[k].law for k in ks],
                estimate_used=np.array([st[k].estimate_used for k in ks]),

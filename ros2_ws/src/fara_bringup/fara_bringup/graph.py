@@ -74,14 +74,13 @@ NODE_BY_KEY = {spec.key: spec for spec in NODES}
 GRAPH_NODES = ('driver', 'observer', 'controller', 'injector')   # the graph without a recorder
 # Every topic the graph's nodes publish (docs/interfaces.md), what a recording must hold.
 GRAPH_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status',
-                '/joint_torque_command', '/ftc/fault_estimate', '/desired_joint_states',
-                '/ftc/controller_state', '/ftc/active_faults', '/diagnostics')
+                '/joint_torque_command', '/ftc/fault_estimate', '/ftc/controller_state',
+                '/ftc/active_faults', '/diagnostics')
 # The topics on which the final step of a run appears once the nodes have answered the final
 # state (the driver's state, truth, clock and status, the observer's estimate, the controller's
-# command, desired state and controller state): nothing of the run is published after these.
+# command and controller state): nothing of the run is published after these.
 FINAL_STEP_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status',
-                     '/ftc/fault_estimate', '/joint_torque_command', '/desired_joint_states',
-                     '/ftc/controller_state')
+                     '/ftc/fault_estimate', '/joint_torque_command', '/ftc/controller_state')
 RECORDER_FLUSH = '/ftc_recorder/flush'   # ftc_interfaces/FlushRecording of the recorder node
 SERVICES = {'driver': ('/fara_sim_driver/start',),
             'injector': ('/ftc_fault_injector/inject_fault', '/ftc_fault_injector/clear_faults',

@@ -6,11 +6,12 @@ schemas, else `Stores.ROS2_JAZZY` plus the `.msg` files of the installed `ftc_in
 
     /sim/true_joint_states   q, dq (step k); effort of step k+1 = tau_applied[k]
     /joint_states            q_meas (step k); effort of step k+1 = sat(tau_cmd[k]) as applied
-    /desired_joint_states    qd, dqd
+    /ftc/controller_state    qd, dqd (desired_position, desired_velocity); the law(s) that ran
+                             (else the `controller` of the run metadata)
+    /desired_joint_states    qd, dqd of a bag recorded before ControllerState carried them
     /joint_torque_command    tau_cmd (effort)
     /ftc/fault_estimate      phi_hat, phi_hat_filtered, torque_estimate, detected, thresholds
     /ftc/active_faults       fault onset = the earliest `start` of any fault it held
-    /ftc/controller_state    the law(s) that ran (else the `controller` of the run metadata)
     /sim/driver_status       late and missed cycles, the last step and whether the run
                              finished (the counters of the last status: the run's verdict)
 
@@ -489,13 +490,29 @@ def read_bag(path, dt=None):
             raws.pop(topic, None)
     js_paths = ('header.stamp.sec', 'header.stamp.nanosec', 'position', 'velocity', 'effort')
     decoded = {t: decode(store, JOINT_STATE, raws[t], js_paths, ('name',))
-               for t in (TRUE_STATES, MEASURED_STATES, DESIRED_STATES, COMMAND)
-               if raws.get(t)}
+               for t in (TRUE_STATES, MEASURED_STATES, COMMAND) if raws.get(t)}
+    # The desired state: in ControllerState, else (a bag of an older graph) its own topic.
+    controller_groups = []
+    desired_topic = DESIRED_STATES
+    if raws.get(CONTROLLER_STATE):
+        carries = 'desired_position' in dict(store.fielddefs[TOPIC_TYPES[CONTROLLER_STATE]][1])
+        controller_groups = decode(
+            store, TOPIC_TYPES[CONTROLLER_STATE], raws[CONTROLLER_STATE],
+            ('header.stamp.sec', 'header.stamp.nanosec')
+            + (('desired_position', 'desired_velocity') if carries else ()),
+            ('joint_names', 'law'))
+        if carries:
+            desired_topic = CONTROLLER_STATE
+            decoded[CONTROLLER_STATE] = controller_groups
+    if desired_topic == DESIRED_STATES and raws.get(DESIRED_STATES):
+        decoded[DESIRED_STATES] = decode(store, JOINT_STATE, raws[DESIRED_STATES], js_paths,
+                                         ('name',))
     state_topic = TRUE_STATES if TRUE_STATES in decoded else (
         MEASURED_STATES if MEASURED_STATES in decoded else None)
-    if state_topic is None or DESIRED_STATES not in decoded:
+    if state_topic is None or desired_topic not in decoded:
         lacking = [t for t, ok in ((f'{TRUE_STATES} or {MEASURED_STATES}', state_topic),
-                                   (DESIRED_STATES, DESIRED_STATES in decoded)) if not ok]
+                                   (f'{CONTROLLER_STATE} (or {DESIRED_STATES})',
+                                    desired_topic in decoded)) if not ok]
         raise BagError(f'{path}: cannot analyse: no messages on {" and ".join(lacking)} '
                        '(joint states and desired states are the minimum)')
     dt = _dt_from(meta, decoded[state_topic], dt)
@@ -525,12 +542,16 @@ def read_bag(path, dt=None):
 
     columns = {TRUE_STATES: ('position', 'velocity', 'effort'),
                MEASURED_STATES: ('position', 'velocity', 'effort'),
-               DESIRED_STATES: ('position', 'velocity'), COMMAND: ('effort',)}
+               DESIRED_STATES: ('position', 'velocity'), COMMAND: ('effort',),
+               CONTROLLER_STATE: ('desired_position', 'desired_velocity')}
     # a command may leave its names out (the drive then takes its own order)
-    tables = {t: index(t, g, columns[t], None if t == COMMAND and not g[0].strings['name']
-                       else 'name')
+    tables = {t: index(t, g, columns[t], 'joint_names' if t == CONTROLLER_STATE else
+                       None if t == COMMAND and not g[0].strings['name'] else 'name')
               for t, g in decoded.items()}
-    states, desired = tables[state_topic], tables[DESIRED_STATES]
+    states, desired = tables[state_topic], tables[desired_topic]
+    if desired_topic == CONTROLLER_STATE:
+        desired.columns = {'position': desired.columns['desired_position'],
+                           'velocity': desired.columns['desired_velocity']}
     true = tables.get(TRUE_STATES)
     measured = tables.get(MEASURED_STATES)
     # The desired state is a pure function of the trajectory and time: a step whose state the
@@ -543,10 +564,10 @@ def read_bag(path, dt=None):
         steps = steps[np.isin(steps + 1, true.steps)]
     if steps.size == 0:
         raise BagError(f'{path}: cannot analyse: no step has both {state_topic} and '
-                       f'{DESIRED_STATES}' + (' (and the next true state)' if true else ''))
+                       f'{desired_topic}' + (' (and the next true state)' if true else ''))
     first = min(states.steps[0], desired.steps[0])
     if steps[0] > first:
-        lacking = [t for t, table in ((state_topic, states), (DESIRED_STATES, desired))
+        lacking = [t for t, table in ((state_topic, states), (desired_topic, desired))
                    if not np.isin(first, table.steps)]
         notes.append(f'the record starts at step {steps[0]}: step(s) from {first} lack '
                      f'{" and ".join(lacking) or "the next true state"}')
@@ -585,15 +606,15 @@ def read_bag(path, dt=None):
         notes.append(f'no {MEASURED_STATES}: no encoder positions, no saturated command, '
                      'no true fault torque')
     if traj is None:
-        fill('qd', desired, 'position', steps, DESIRED_STATES)
-        fill('dqd', desired, 'velocity', steps, DESIRED_STATES)
+        fill('qd', desired, 'position', steps, desired_topic)
+        fill('dqd', desired, 'velocity', steps, desired_topic)
     else:
         rec.qd[:], skipped = desired.take(steps, 'position', np.nan)
         rec.dqd[:], _ = desired.take(steps, 'velocity', np.nan)
         for i in np.flatnonzero(np.isnan(rec.qd).any(axis=1)):
             rec.qd[i], rec.dqd[i], _ = traj.evaluate(float(rec.t[i]))
         if skipped:
-            notes.append(f'{skipped} step(s) without {DESIRED_STATES} or a command (states the '
+            notes.append(f'{skipped} step(s) without {desired_topic} or a command (states the '
                          f'controller did not take): q_d, dq_d from the trajectory '
                          f'{meta["trajectory"]}; torque metrics over the steps it answered')
     command = tables.get(COMMAND)
@@ -624,7 +645,7 @@ def read_bag(path, dt=None):
                  topics=counts, first_step=int(steps[0]))
     _read_estimate(run, store, raws.get(ESTIMATE), dt_ns, steps, joint_names, index)
     _read_faults(run, store, raws.get(ACTIVE_FAULTS))
-    _read_controller(run, store, raws.get(CONTROLLER_STATE), meta)
+    _read_controller(run, controller_groups, meta)
     _read_status(run, store, raws.get(DRIVER_STATUS))
     run.dropped_duplicates = dropped
     run.read_time = time.perf_counter() - start
@@ -672,11 +693,10 @@ def _read_faults(run, store, raws):
         run.notes.append(f'{ACTIVE_FAULTS} held no fault: no before/after split')
 
 
-def _read_controller(run, store, raws, meta):
+def _read_controller(run, groups, meta):
+    """The law(s) that ran, from the decoded ControllerState rows `groups`."""
     laws = []
-    if raws:
-        paths = ('header.stamp.sec', 'header.stamp.nanosec')
-        groups = decode(store, TOPIC_TYPES[CONTROLLER_STATE], raws, paths, ('law',))
+    if groups:
         by_row = []
         for g in groups:
             step = g.values['header.stamp.sec'].astype(np.int64) * NS \

@@ -6,7 +6,7 @@ step order, 2):
 
     /joint_states (k: q_meas_k, dq_meas_k) + /ftc/fault_estimate of step k-1
         -> Controller.command -> /joint_torque_command (first: it is on the critical path),
-           /desired_joint_states, /ftc/controller_state
+           /ftc/controller_state (with the desired state q_d, dq_d of step k)
 
 - The estimate: zeros at step 0 (the observer's state at reset). At k >= 1, with
   `wait_for_estimate` (lockstep) the estimate of step k-1 is waited for, up to `estimate_timeout`
@@ -162,8 +162,6 @@ class ControllerNode(rclpy.node.Node):
         self._zero = np.zeros(self.n)
 
         self.pub_torque = self.create_publisher(JointState, '/joint_torque_command', qos.CONTROL)
-        self.pub_desired = self.create_publisher(JointState, '/desired_joint_states',
-                                                 qos.CONTROL)
         self.pub_state = self.create_publisher(ControllerState, '/ftc/controller_state',
                                                qos.CONTROL)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
@@ -363,17 +361,16 @@ class ControllerNode(rclpy.node.Node):
         self._publish_diagnostics_on_change()
 
     def _publish_extras(self, k, stamp, cmd):
-        """/desired_joint_states and /ftc/controller_state of step k: off the critical path, and
-        skipped when nobody listens (about 0.1 ms a step)."""
-        if self.pub_desired.get_subscription_count():
-            desired = JointState(name=self.joint_names, position=cmd.qd.tolist(),
-                                 velocity=cmd.dqd.tolist())
-            desired.header.stamp = stamp
-            self.pub_desired.publish(desired)
+        """/ftc/controller_state of step k, which carries the desired state as well (as
+        ros2_control's controller states carry reference, feedback and error: one message
+        less per step than a topic of its own): off the critical path, and skipped when nobody
+        listens."""
         if self.pub_state.get_subscription_count():
             st = cmd.state
             state = ControllerState(step=k, joint_names=self.joint_names, law=cmd.law,
-                                    estimate_used=cmd.estimate_used, error=st.e.tolist(),
+                                    estimate_used=cmd.estimate_used,
+                                    desired_position=cmd.qd.tolist(),
+                                    desired_velocity=cmd.dqd.tolist(), error=st.e.tolist(),
                                     error_rate=st.de.tolist(), sync_error=st.eps.tolist(),
                                     cross_coupling_error=st.xi.tolist(),
                                     xi_integral=st.xi_integral.tolist(),

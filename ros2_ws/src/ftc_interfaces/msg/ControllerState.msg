@@ -4,6 +4,8 @@ uint64 step                     # control step index k
 string[] joint_names
 string law                      # pftc_smc | aftc_smc | aftc_ssmc
 bool estimate_used              # false while the controller runs without compensation
+float64[] desired_position      # q_d(t_k) of the trajectory, rad (the desired state of step k)
+float64[] desired_velocity      # dq_d(t_k), rad/s
 float64[] error                 # e = q_d - q, rad
 float64[] error_rate            # de/dt, rad/s
 float64[] sync_error            # synchronisation error epsilon (Eq. 18), rad
