@@ -22,5 +22,5 @@ fara_sim_driver:
     resend_period: 0.1              # s of wall time between resends of a state being waited on
     autostart: true                 # false: hold step 0 until the ~/start service is called
     duration: 0.0                   # s of graph time after which the driver stops; 0 = no end
-    clock_period: 0.01              # s of graph time between /clock messages (100 Hz); 0 = every period
-    status_period: 0.02             # s between /sim/driver_status (50 Hz) and at every change; 0 = every period
+    clock_period: 0.05              # s of graph time between /clock messages (20 Hz); 0 = every period
+    status_period: 0.1              # s between /sim/driver_status (10 Hz) and at every change; 0 = every period

@@ -114,9 +114,9 @@ _PARAMETERS = (
      'recorder subscribed first)'),
     ('duration', 0.0, 'graph time after which the driver stops stepping and reports the run '
      'finished [s], >= 0; 0 = until the node is stopped'),
-    ('clock_period', 0.01, 'graph time between /clock messages [s], >= 0, rounded to whole '
+    ('clock_period', 0.05, 'graph time between /clock messages [s], >= 0, rounded to whole '
      'periods; 0 = every period (each /clock costs every use_sim_time node a wake-up)'),
-    ('status_period', 0.02, 'graph time between /sim/driver_status messages [s], >= 0, rounded '
+    ('status_period', 0.1, 'graph time between /sim/driver_status messages [s], >= 0, rounded '
      'to whole periods; 0 = every period; a change of a counter or flag is published at once'),
 )
 
