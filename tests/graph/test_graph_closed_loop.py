@@ -65,7 +65,7 @@ def bias_request(joint='joint_2', amplitude=BIAS, start=ONSET):
 
 # Steps analysed: 1..STEPS-1. Step 0 is answered while the driver holds it (autostart off),
 # before the probe's subscriptions are matched on the controller's side, which publishes its
-# desired state and controller state only to matched subscribers.
+# controller state (with the desired state) only to matched subscribers.
 FIRST = 1
 
 

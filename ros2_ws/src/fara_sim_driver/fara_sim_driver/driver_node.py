@@ -66,6 +66,7 @@ from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet, FaultSpecError
 from ftc_core.robot_model import ModelError, load_robot
 from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common.cdr import Layout, codec
 from ftc_ros_common.fault_msgs import spec_from_msg
 from ftc_ros_common.node_main import ConfigurationError, run
 
@@ -289,11 +290,17 @@ class DriverNode(Node):
         self._status_published = None   # the counters and flags of the last DriverStatus sent
 
     def _init_messages(self):
-        names = list(self._joint_names)
+        """The per-step JointStates go out serialized (ftc_ros_common.cdr: a fixed layout,
+        about 20 us less per message than rclpy's message objects); the commands come in raw
+        and are read through the same layout."""
+        names, zeros = list(self._joint_names), [0.0] * self._n
+        self._state_layout = Layout(codec(JointState), {
+            'name': names, 'position': zeros, 'velocity': zeros, 'effort': zeros})
+        self._command_layout = Layout(codec(JointState), {'name': names, 'effort': zeros})
         self._msg_clock = ClockMsg()
-        self._msg_state = JointState(name=names)
-        self._msg_true = JointState(name=names)
+        self._msg_state = self._msg_true = None     # the bytes of the current step's states
         self._msg_status = DriverStatus(clock_mode=self._mode)
+        self._period_done = (None, math.nan, 0.0)   # (Period, latency, wall period) of it
 
     def _init_ros(self):
         self._pub_clock = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
@@ -301,7 +308,8 @@ class DriverNode(Node):
         self._pub_true = self.create_publisher(JointState, '/sim/true_joint_states', qos.CONTROL)
         self._pub_status = self.create_publisher(DriverStatus, '/sim/driver_status', qos.CONTROL)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, qos.CONTROL)
+        self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, qos.CONTROL,
+                                 raw=True)
         self.create_subscription(ActiveFaults, FAULTS_TOPIC, self._on_faults, qos.LATCHED)
         self.create_service(Trigger, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -322,11 +330,17 @@ class DriverNode(Node):
 
     # -- subscriptions -----------------------------------------------------------------------------
 
-    def _on_command(self, msg):
+    def _on_command(self, data):
         arrival = time.monotonic_ns()
-        step = stamps.stamp_step(msg.header.stamp, self._dt_ns)
-        effort = np.array(msg.effort, dtype=float)
-        order, reason = command_order(msg.name, self._joint_names)
+        try:
+            msg = self._command_layout.read(data)
+        except ValueError as err:           # not a JointState's CDR: refused like any invalid one
+            msg, step, order, reason = None, None, None, str(err)
+        if msg is not None:
+            step = stamps.step_of(msg['header.stamp.sec'], msg['header.stamp.nanosec'],
+                                  self._dt_ns)
+            effort = np.array(msg['effort'], dtype=float)
+            order, reason = command_order(msg['name'], self._joint_names)
         loop = self._loop
         with self._lock:
             if loop.finished or not self._armed:
@@ -453,10 +467,10 @@ class DriverNode(Node):
 
     def _republish(self):
         """Publish the current step's clock, states and status again (the driver waits on it)."""
-        self._pub_clock.publish(self._msg_clock)
+        self._pub_clock.publish(self._fill_clock())
         self._pub_state.publish(self._msg_state)
         self._pub_true.publish(self._msg_true)
-        self._pub_status.publish(self._msg_status)
+        self._pub_status.publish(self._fill_status())
 
     def _on_resend(self):
         """Republish the state the driver waits on (wall-clock timer, every resend_period)."""
@@ -581,33 +595,44 @@ class DriverNode(Node):
         sample = self._drive.sample()
         k = sample.step
         loop = self._loop
-        stamp = stamps.step_stamp(k, self._dt_ns)
-        state, true, status = self._msg_state, self._msg_true, self._msg_status
-        state.header.stamp = stamp
-        state.position = sample.q_meas.tolist()
-        state.velocity = sample.dq_meas.tolist()
-        state.effort = sample.effort.tolist()
+        sec, nanosec = divmod(k * self._dt_ns, stamps.NS_PER_S)
+        pack = self._state_layout.pack
+        self._msg_state = pack(sec, nanosec, sample.q_meas.tolist(), sample.dq_meas.tolist(),
+                               sample.effort.tolist())
         now = time.monotonic_ns()
-        self._pub_state.publish(state)
+        self._pub_state.publish(self._msg_state)
         self._last_pub_ns = now
         self._pub_ns[k % _PUB_RING] = now
-        true.header.stamp = stamp
-        true.position = sample.q.tolist()
-        true.velocity = sample.dq.tolist()
-        true.effort = sample.tau_applied.tolist()
-        self._pub_true.publish(true)
-        self._msg_clock.clock = stamp
+        self._msg_true = pack(sec, nanosec, sample.q.tolist(), sample.dq.tolist(),
+                              sample.tau_applied.tolist())
+        self._pub_true.publish(self._msg_true)
+        self._period_done = (done, latency, period)
         if k % self._clock_every == 0 or loop.finished:
-            self._pub_clock.publish(self._msg_clock)
+            self._pub_clock.publish(self._fill_clock())
         drive = self._drive
-        late = done is not None and done.late
         flags = (loop.late, loop.missed, loop.rejected, drive.brakes, loop.started,
                  loop.finished, drive.position_limit_hit.tobytes())
-        status.header.stamp = stamp
-        status.step = k
+        if k % self._status_every == 0 or flags != self._status_published:
+            self._pub_status.publish(self._fill_status())
+            self._status_published = flags
+        self._diagnose(periodic=k % self._steps_per_second == 0)
+
+    def _fill_clock(self):
+        """/clock of the current step (filled only when sent: most steps send none)."""
+        self._msg_clock.clock = stamps.step_stamp(self._loop.step, self._dt_ns)
+        return self._msg_clock
+
+    def _fill_status(self):
+        """DriverStatus of the current step, after the period `_period_done` (filled only
+        when sent)."""
+        done, latency, period = self._period_done
+        loop, drive, status = self._loop, self._drive, self._msg_status
+        self._fill_clock()
+        status.header.stamp = self._msg_clock.clock
+        status.step = loop.step
         status.period = float(period)
         status.command_latency = float(latency)
-        status.command_late = late
+        status.command_late = done is not None and done.late
         status.command_age = -1 if done is None else done.command_age
         status.command_held = done is not None and done.held
         status.late_cycles = loop.late
@@ -618,10 +643,7 @@ class DriverNode(Node):
         status.brakes_engaged = bool(drive.brakes)
         status.started = loop.started
         status.finished = loop.finished
-        if k % self._status_every == 0 or flags != self._status_published:
-            self._pub_status.publish(status)
-            self._status_published = flags
-        self._diagnose(periodic=k % self._steps_per_second == 0)
+        return status
 
     # -- diagnostics -------------------------------------------------------------------------------
 

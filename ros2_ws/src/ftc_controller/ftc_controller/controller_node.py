@@ -34,6 +34,9 @@ step order, 2):
   ControllerState and /diagnostics report which joint, when and why.
 - /diagnostics at 1 Hz of graph time and at once on a change of law, preset, estimate use or
   reconfiguration.
+- The per-step messages are taken raw and published serialized through fixed layouts
+  (ftc_ros_common.cdr), not as rclpy message objects; a message of another layout (other joint
+  names, a classification) is read by the generic codec.
 """
 import time
 
@@ -55,6 +58,7 @@ from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 from ftc_interfaces.msg import ControllerState, FaultEstimate
 from ftc_interfaces.srv import SetController
 from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common.cdr import Layout, codec
 from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
 
@@ -148,7 +152,7 @@ class ControllerNode(rclpy.node.Node):
         # per-step state
         self._gate = StepGate()          # which states to act on (ftc_core.step_gate)
         self._last_step = None           # the step last answered
-        self._cached = None              # its torque command message
+        self._cached = None              # (its torque command, serialized; its stamp)
         self._pending = None             # (k, stamp, q, dq) waiting for the estimate of k-1
         self._wait_since_ns = None       # steady time the wait began (a newer state keeps it)
         # the estimate each step uses (ftc_core.step_gate.EstimateBuffer): (phi, classes)
@@ -160,14 +164,27 @@ class ControllerNode(rclpy.node.Node):
         self._status_key = None          # what a change of triggers diagnostics
         self._joints = JointOrder(self.joint_names)
         self._zero = np.zeros(self.n)
+        zeros = [0.0] * self.n
+        self._state_layout = Layout(codec(JointState), {
+            'name': self.joint_names, 'position': zeros, 'velocity': zeros, 'effort': zeros})
+        self._command_layout = Layout(codec(JointState), {'name': self.joint_names,
+                                                          'effort': zeros})
+        self._estimate_layout = Layout(codec(FaultEstimate), {
+            'joint_names': self.joint_names, 'fault_class': ['none'] * self.n,
+            **{path: zeros for path in ('phi_hat', 'phi_hat_filtered', 'torque_estimate',
+                                        'threshold_lower', 'threshold_upper', 'detected',
+                                        'detection_time', 'classification_time',
+                                        'classification_margin')}})
+        self._controller_layouts = {}    # (law, reasons) -> Layout of ControllerState
 
         self.pub_torque = self.create_publisher(JointState, '/joint_torque_command', qos.CONTROL)
         self.pub_state = self.create_publisher(ControllerState, '/ftc/controller_state',
                                                qos.CONTROL)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.create_subscription(FaultEstimate, '/ftc/fault_estimate', self._on_estimate,
-                                 qos.CONTROL)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.NEWEST)
+                                 qos.CONTROL, raw=True)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.NEWEST,
+                                 raw=True)
         self.create_service(SetController, '~/set_controller', self._on_set_controller,
                             qos_profile=qos.SERVICES)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -240,10 +257,18 @@ class ControllerNode(rclpy.node.Node):
 
     # -- conversion ----------------------------------------------------------------------------
 
+    def _read(self, layout, data, what):
+        """{field path: value} of a raw message, or None (throttled warning) if unreadable."""
+        try:
+            return layout.read(data)
+        except ValueError as err:
+            self._warn(f'unreadable {what} ({err}); ignored')
+            return None
+
     def _joint_arrays(self, msg):
         """(q_meas, dq_meas) in URDF order, or None (throttled warning) if unusable."""
-        arrays, reason = self._joints.pick(msg.name, positions=msg.position,
-                                           velocities=msg.velocity)
+        arrays, reason = self._joints.pick(msg['name'], positions=msg['position'],
+                                           velocities=msg['velocity'])
         if arrays is None:
             self._warn(f'unusable joint state ({reason}); ignored')
         return arrays
@@ -253,19 +278,23 @@ class ControllerNode(rclpy.node.Node):
 
     # -- fault estimates -----------------------------------------------------------------------
 
-    def _on_estimate(self, msg):
-        arrays, reason = self._joints.pick(msg.joint_names, phi_hat_filtered=msg.phi_hat_filtered)
+    def _on_estimate(self, data):
+        msg = self._read(self._estimate_layout, data, 'fault estimate')
+        if msg is None:
+            return
+        names = msg['joint_names']
+        arrays, reason = self._joints.pick(names, phi_hat_filtered=msg['phi_hat_filtered'])
         if arrays is None:
             self._warn(f'unusable fault estimate ({reason}); ignored')
             return
         (phi,) = arrays
-        index = self._joints.index(msg.joint_names)
-        classes = list(msg.fault_class)
-        if len(classes) != len(msg.joint_names or self.joint_names):
+        index = self._joints.index(names)
+        classes = list(msg['fault_class'])
+        if len(classes) != len(names or self.joint_names):
             classes = None                  # no classification in this estimate
         elif index is not None:
             classes = [classes[i] for i in index]
-        k = msg.step
+        k = msg['step']
         if not self._estimates.add(k, (phi, classes)):
             return                          # republished for a resent state
         if self._pending is not None and k >= self._pending[0] - 1:
@@ -288,11 +317,15 @@ class ControllerNode(rclpy.node.Node):
 
     # -- one step ------------------------------------------------------------------------------
 
-    def _on_joint_state(self, msg):
-        k = stamps.stamp_step(msg.header.stamp, self.dt_ns)
+    def _on_joint_state(self, data):
+        msg = self._read(self._state_layout, data, 'joint state')
+        if msg is None:
+            return
+        stamp = (msg['header.stamp.sec'], msg['header.stamp.nanosec'])
+        k = stamps.step_of(*stamp, self.dt_ns)
         if k is None:
-            self._warn(f'joint state stamp {msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}'
-                       f' is not on the {self.dt} s grid; ignored')
+            self._warn(f'joint state stamp {stamp[0]}.{stamp[1]:09d} is not on the {self.dt} s '
+                       'grid; ignored')
             return
         if self._pending is not None:
             if k == self._pending[0]:
@@ -300,9 +333,10 @@ class ControllerNode(rclpy.node.Node):
         verdict = self._gate.admit(k, time.monotonic_ns())
         if verdict == REPEAT:
             if self._cached is not None:
-                self.pub_torque.publish(self._cached)
+                command, stamp = self._cached
+                self.pub_torque.publish(command)
                 # and the rest again, for a recorder or a test that joined while the driver waits
-                self._publish_extras(k, self._cached.header.stamp, self._last_command)
+                self._publish_extras(k, stamp, self._last_command)
             return
         if verdict in (STALE, JUMP):
             self._warn(self._gate.describe(verdict, k))
@@ -321,23 +355,22 @@ class ControllerNode(rclpy.node.Node):
             return
         q, dq = arrays
         if k == 0:
-            self._answer(k, msg.header.stamp, q, dq, (self._zero, None))
+            self._answer(k, stamp, q, dq, (self._zero, None))
             return
         estimate = self._estimates.choose(k)
         if estimate is not WAIT:
-            self._answer(k, msg.header.stamp, q, dq, estimate)
+            self._answer(k, stamp, q, dq, estimate)
         else:
-            self._pending = (k, msg.header.stamp, q, dq)
+            self._pending = (k, stamp, q, dq)
             if self._wait_since_ns is None:
                 self._wait_since_ns = time.monotonic_ns()
 
     def _answer(self, k, stamp, q, dq, estimate, why=None):
         phi, classes = (None, None) if estimate is None else estimate
         cmd = self.controller.command(k, k * self.dt, q, dq, phi, classes)
-        out = JointState(name=self.joint_names, effort=cmd.tau.tolist())
-        out.header.stamp = stamp
+        out = self._command_layout.pack(*stamp, cmd.tau.tolist())
         self.pub_torque.publish(out)        # first: the driver waits for it
-        self._cached, self._last_step, self._last_command = out, k, cmd
+        self._cached, self._last_step, self._last_command = (out, stamp), k, cmd
         self._wait_since_ns = None
         self._publish_extras(k, stamp, cmd)
         available = estimate is not None
@@ -367,23 +400,25 @@ class ControllerNode(rclpy.node.Node):
         listens."""
         if self.pub_state.get_subscription_count():
             st = cmd.state
-            state = ControllerState(step=k, joint_names=self.joint_names, law=cmd.law,
-                                    estimate_used=cmd.estimate_used,
-                                    desired_position=cmd.qd.tolist(),
-                                    desired_velocity=cmd.dqd.tolist(), error=st.e.tolist(),
-                                    error_rate=st.de.tolist(), sync_error=st.eps.tolist(),
-                                    cross_coupling_error=st.xi.tolist(),
-                                    xi_integral=st.xi_integral.tolist(),
-                                    sliding_surface=st.s.tolist(), torque=cmd.tau.tolist(),
-                                    torque_compensation=st.tau_ob.tolist(),
-                                    reconfiguration=self.controller.reconfiguration,
-                                    excluded=cmd.excluded.tolist(),
-                                    reconfiguration_time=cmd.reconfiguration_time.tolist(),
-                                    reconfiguration_reason=list(cmd.reconfiguration_reason),
-                                    joint_policy=[POLICIES.get(r, 'law')
-                                                  for r in cmd.reconfiguration_reason])
-            state.header.stamp = stamp
-            self.pub_state.publish(state)
+            reasons = tuple(cmd.reconfiguration_reason)
+            values = {'header.stamp.sec': stamp[0], 'header.stamp.nanosec': stamp[1], 'step': k,
+                      'joint_names': self.joint_names, 'law': cmd.law,
+                      'estimate_used': cmd.estimate_used, 'desired_position': cmd.qd.tolist(),
+                      'desired_velocity': cmd.dqd.tolist(), 'error': st.e.tolist(),
+                      'error_rate': st.de.tolist(), 'sync_error': st.eps.tolist(),
+                      'cross_coupling_error': st.xi.tolist(),
+                      'xi_integral': st.xi_integral.tolist(), 'sliding_surface': st.s.tolist(),
+                      'torque': cmd.tau.tolist(), 'torque_compensation': st.tau_ob.tolist(),
+                      'reconfiguration': self.controller.reconfiguration,
+                      'excluded': cmd.excluded.tolist(),
+                      'reconfiguration_time': cmd.reconfiguration_time.tolist(),
+                      'reconfiguration_reason': list(reasons),
+                      'joint_policy': [POLICIES.get(r, 'law') for r in reasons]}
+            layout = self._controller_layouts.get((cmd.law, reasons))
+            if layout is None:
+                layout = self._controller_layouts[cmd.law, reasons] = Layout(
+                    codec(ControllerState), values)
+            self.pub_state.publish(layout.pack(*(values[path] for path in layout.paths)))
 
     # -- diagnostics ---------------------------------------------------------------------------
 

@@ -17,6 +17,9 @@ ftc_core/presets/gains.yaml, optionally overridden by parameters). Per joint sta
 - /diagnostics at 1 Hz of graph time and at once when a detection flag changes: one status per
   joint, OK, or WARN with the size of the fault (torque estimate), its detection time and its
   classification (ftc_core.classification; also in every FaultEstimate).
+- The joint states are taken raw and the estimates published serialized through fixed layouts
+  (ftc_ros_common.cdr), not as rclpy message objects; a joint state of another layout is read
+  by the generic codec.
 """
 import math
 import time
@@ -33,6 +36,7 @@ from ftc_core.robot_model import load_robot
 from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, StepGate
 from ftc_interfaces.msg import DriverStatus, FaultEstimate
 from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common.cdr import Layout, codec
 from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
 
@@ -126,20 +130,25 @@ class ObserverNode(rclpy.node.Node):
         self.observer = FaultObserver(self.model, self.eso_gains, self.detection, self.dt)
 
         self._gate = StepGate()           # which states to act on (ftc_core.step_gate)
-        self._cached = None               # the FaultEstimate message of the last step
+        self._cached = None               # the FaultEstimate of the last step, serialized
         self._detected = [False] * n
         self._last_estimate = None
         self._skipped = 0                 # steps lost (gaps) so far
         self._suspended = False           # detection suspended (an unobserved period)
         self._joints = JointOrder(self.joint_names)
-        self._msg_template = dict(joint_names=self.joint_names,
-                                  threshold_lower=list(self.detection.lower),
-                                  threshold_upper=list(self.detection.upper))
+        self._msg_template = {'joint_names': self.joint_names,
+                              'threshold_lower': list(self.detection.lower),
+                              'threshold_upper': list(self.detection.upper)}
+        zeros = [0.0] * n
+        self._state_layout = Layout(codec(JointState), {
+            'name': self.joint_names, 'position': zeros, 'velocity': zeros, 'effort': zeros})
+        self._estimate_layouts = {}       # fault classes -> Layout of FaultEstimate
 
         self.pub_estimate = self.create_publisher(FaultEstimate, '/ftc/fault_estimate',
                                                   qos.CONTROL)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL,
+                                 raw=True)
         # The drive's own account of each degraded period (every late or braked period is
         # published): a loop fault suspends detection (ftc_core.fault_observer).
         self.create_subscription(DriverStatus, '/sim/driver_status', self._on_driver_status,
@@ -156,10 +165,10 @@ class ObserverNode(rclpy.node.Node):
     def _arrays(self, msg):
         """(q_meas, effort, dq_meas or None) in URDF joint order, or None (with the reason
         logged) if unusable; a NaN effort (a braked period) is usable."""
-        fields = dict(positions=msg.position, efforts=msg.effort)
-        if len(msg.velocity):
-            fields['velocities'] = msg.velocity
-        arrays, reason = self._joints.pick(msg.name, nan_ok=('efforts',), **fields)
+        fields = dict(positions=msg['position'], efforts=msg['effort'])
+        if len(msg['velocity']):
+            fields['velocities'] = msg['velocity']
+        arrays, reason = self._joints.pick(msg['name'], nan_ok=('efforts',), **fields)
         if arrays is None:
             self._warn(f'unusable joint state ({reason}); ignored, the observer is not advanced '
                        'with it')
@@ -171,11 +180,17 @@ class ObserverNode(rclpy.node.Node):
 
     # -- one step ------------------------------------------------------------------------------
 
-    def _on_joint_state(self, msg):
-        k = stamps.stamp_step(msg.header.stamp, self.dt_ns)
+    def _on_joint_state(self, data):
+        try:
+            msg = self._state_layout.read(data)
+        except ValueError as err:
+            self._warn(f'unreadable joint state ({err}); ignored')
+            return
+        stamp = (msg['header.stamp.sec'], msg['header.stamp.nanosec'])
+        k = stamps.step_of(*stamp, self.dt_ns)
         if k is None:
-            self._warn(f'joint state stamp {msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}'
-                       f' is not on the {self.dt} s grid; ignored')
+            self._warn(f'joint state stamp {stamp[0]}.{stamp[1]:09d} is not on the {self.dt} s '
+                       'grid; ignored')
             return
         verdict = self._gate.admit(k, time.monotonic_ns())
         if verdict == REPEAT:                   # resent while the driver waits: same answer
@@ -210,21 +225,22 @@ class ObserverNode(rclpy.node.Node):
             else:
                 self.get_logger().info(f'step {k}: detection resumed')
             self._publish_diagnostics()
-        out = FaultEstimate(step=k, isolated_joint=est.isolated_joint,
-                            detection_suspended=est.suspended,
-                            phi_hat=est.phi_hat.tolist(),
-                            phi_hat_filtered=est.phi_hat_filtered.tolist(),
-                            torque_estimate=est.torque_estimate.tolist(),
-                            detected=est.detected.tolist(),
-                            detection_time=est.detection_time.tolist(),
-                            fault_class=list(est.fault_class),
-                            classification_time=list(est.class_time),
-                            classification_margin=list(est.class_margin),
-                            **self._msg_template)
-        out.header.stamp = msg.header.stamp
+        classes = tuple(est.fault_class)
+        values = {'header.stamp.sec': stamp[0], 'header.stamp.nanosec': stamp[1], 'step': k,
+                  'isolated_joint': est.isolated_joint, 'detection_suspended': est.suspended,
+                  'phi_hat': est.phi_hat.tolist(),
+                  'phi_hat_filtered': est.phi_hat_filtered.tolist(),
+                  'torque_estimate': est.torque_estimate.tolist(),
+                  'detected': est.detected.tolist(), 'detection_time': est.detection_time.tolist(),
+                  'fault_class': list(classes), 'classification_time': list(est.class_time),
+                  'classification_margin': list(est.class_margin), **self._msg_template}
+        layout = self._estimate_layouts.get(classes)
+        if layout is None:
+            layout = self._estimate_layouts[classes] = Layout(codec(FaultEstimate), values)
+        out = layout.pack(*(values[path] for path in layout.paths))
         self.pub_estimate.publish(out)
         self._cached, self._last_estimate = out, est
-        detected = out.detected
+        detected = values['detected']
         if detected != self._detected:
             for j in np.flatnonzero(np.array(detected) & ~np.array(self._detected)):
                 self.get_logger().warning(

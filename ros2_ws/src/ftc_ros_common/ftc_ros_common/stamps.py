@@ -25,6 +25,11 @@ def step_stamp(step, dt_ns):
 
 def stamp_step(stamp, dt_ns):
     """Step index of a stamp, or None if the stamp is not on the grid of period dt_ns."""
-    ns = stamp.sec * NS_PER_S + stamp.nanosec
-    step, rest = divmod(ns, dt_ns)
+    return step_of(stamp.sec, stamp.nanosec, dt_ns)
+
+
+def step_of(sec, nanosec, dt_ns):
+    """Step index of the stamp (sec, nanosec) of a serialized message (ftc_ros_common.cdr), or
+    None if it is not on the grid of period dt_ns."""
+    step, rest = divmod(sec * NS_PER_S + nanosec, dt_ns)
     return step if rest == 0 and step >= 0 else None
