@@ -41,11 +41,17 @@ class JointOrder:
         wrong = [f'{len(v)} {key}' for key, v in fields.items() if len(v) != size]
         if wrong:
             return None, f'{", ".join(wrong)} for {size} joints'
-        arrays = [np.array(v, dtype=float) for v in fields.values()]
+        # one array of every field (a row each) and one finiteness check: a few us per message
+        table = np.array(list(fields.values()), dtype=float).reshape(len(fields), size)
         if index is not None:
-            arrays = [a[index] for a in arrays]
-        bad = [f'{key} {a.tolist()}' for key, a in zip(fields, arrays)
-               if not (np.isfinite(a) | (np.isnan(a) if key in nan_ok else False)).all()]
-        if bad:
-            return None, f'non-finite {", ".join(bad)}'
-        return arrays, None
+            table = table[:, index]
+        finite = np.isfinite(table)
+        if not finite.all():
+            for row, key in enumerate(fields):
+                if key in nan_ok:
+                    finite[row] |= np.isnan(table[row])
+            if not finite.all():
+                bad = [f'{key} {table[row].tolist()}' for row, key in enumerate(fields)
+                       if not finite[row].all()]
+                return None, f'non-finite {", ".join(bad)}'
+        return list(table), None
