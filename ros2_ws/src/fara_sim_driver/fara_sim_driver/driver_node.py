@@ -292,7 +292,7 @@ class DriverNode(Node):
     def _init_messages(self):
         """The per-step JointStates go out serialized (ftc_ros_common.cdr: a fixed layout,
         about 20 us less per message than rclpy's message objects); the commands come in raw
-        and are read through the same layout."""
+        and are read through a layout of their own (another layout: the generic codec)."""
         names, zeros = list(self._joint_names), [0.0] * self._n
         self._state_layout = Layout(codec(JointState), {
             'name': names, 'position': zeros, 'velocity': zeros, 'effort': zeros})
