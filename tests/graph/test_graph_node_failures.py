@@ -223,8 +223,8 @@ def test_recorder_stopped_by_sigint_finalises_the_bag(start_graph, tmp_path):
         {topic: n for topic, n in counts.items() if n}
     assert info['message_count'] == sum(counts.values())
     # SIGINT at step 1000, mid-run: every step from the recorder's start (about 0..1000) on the
-    # loop topics; /clock every 5th step and /sim/driver_status every 10th (the defaults)
-    least = {'/clock': 100, '/sim/driver_status': 50}
+    # loop topics; /clock every 25th step and /sim/driver_status every 50th (the defaults)
+    least = {'/clock': 20, '/sim/driver_status': 10}
     for topic in RECORDED:
         assert counts.get(topic, 0) >= least.get(topic, 500), (topic, counts)
     steps = sorted(by_step(messages['/joint_states']))
