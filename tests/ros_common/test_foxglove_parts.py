@@ -32,7 +32,6 @@ TOPIC_TYPES = {
     '/joint_states': 'sensor_msgs/msg/JointState',
     '/joint_torque_command': 'sensor_msgs/msg/JointState',
     '/sim/true_joint_states': 'sensor_msgs/msg/JointState',
-    '/desired_joint_states': 'sensor_msgs/msg/JointState',
     '/sim/driver_status': 'ftc_interfaces/msg/DriverStatus',
     '/ftc/fault_estimate': 'ftc_interfaces/msg/FaultEstimate',
     '/ftc/controller_state': 'ftc_interfaces/msg/ControllerState',
