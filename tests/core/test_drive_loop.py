@@ -286,3 +286,13 @@ def test_recent_answers_keep_the_first_answer_of_the_last_answers_kept_steps():
     np.testing.assert_array_equal(recent.get(oldest), oldest)
     assert recent.get(oldest - 3) is None                   # forgotten
     assert len(recent._by_step) == len(recent._order) <= ANSWERS_KEPT
+
+
+def test_active_faults_are_taken_from_the_injector_alone_and_wait_for_unnamed_publishers():
+    from ftc_core.drive_loop import REFUSE, TAKE, WAIT, active_faults_verdict
+    unnamed = '_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_'
+    assert active_faults_verdict(['/ftc_fault_injector']) == (TAKE, [])
+    assert active_faults_verdict([]) == (TAKE, [])
+    assert active_faults_verdict([unnamed]) == (WAIT, [unnamed])
+    assert active_faults_verdict(['/ftc_fault_injector', unnamed, '/rogue']) == \
+        (REFUSE, ['/rogue'])

@@ -61,8 +61,8 @@ from sensor_msgs.msg import JointState
 
 from ftc_core.drive import LoopTiming, SimulatedDrive, command_order
 from ftc_core.drive_loop import (PENDING, REJECTED, REPEAT, DriveLoop, LoopHealth,
-                                 foreign_fault_publishers, start_refusal,
-                                 unexpected_publishers)
+                                 TAKE, WAIT, active_faults_verdict, foreign_fault_publishers,
+                                 start_refusal, unexpected_publishers)
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet, FaultSpecError
 from ftc_core.robot_model import ModelError, load_robot
@@ -78,6 +78,8 @@ LOOP_HEALTH_WINDOW = 1.0      # s of graph time over which the loop's health is 
 PUBLISHER_CHECK_PERIOD = 1.0  # s of wall time between checks of who publishes the inputs
 RECHECK_NS = 100_000_000     # ns: at most this often again when a second answer comes
 _WATCHDOG_IDLE_NS = 50_000_000   # ns between looks of the lockstep watchdog before the start
+FAULTS_RETRY = 0.02             # s between looks at the unnamed publishers of the active faults
+FAULTS_WAIT_NS = 2_000_000_000  # ns an unnamed publisher is waited for before a refusal
 COMMAND_TOPIC, FAULTS_TOPIC = '/joint_torque_command', '/ftc/active_faults'
 
 # (name, default or type, description with unit)
@@ -316,8 +318,12 @@ class DriverNode(Node):
         self._faults_sub = self._subscribe_faults()
         self._faults_refused = 0       # active-faults messages not taken (a foreign publisher)
         self._faults_stale = False     # one was refused: take the injector's again once alone
+        self._faults_msg = None        # the newest active faults, while not decided
+        self._faults_since_ns = 0
         self.create_service(StartRun, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._faults_timer = self.create_timer(FAULTS_RETRY, self._decide_faults,
+                                               clock=steady, autostart=False)
         self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
         self._rogue = ''               # unexpected publishers of the inputs (checked at 1 Hz)
         self._publishers_checked_ns = 0
@@ -400,18 +406,41 @@ class DriverNode(Node):
                 for i in self.get_publishers_info_by_topic(FAULTS_TOPIC)]
 
     def _on_faults(self, msg):
-        foreign = foreign_fault_publishers(self._fault_publishers())
-        if foreign:
-            # rclpy gives no publisher identity per message: refuse them all while another
-            # node publishes there, and keep the faults installed
+        self._faults_msg = msg          # decided now, or once every publisher is named
+        self._decide_faults()
+
+    def _decide_faults(self):
+        """Take the newest active-faults message while the injector alone publishes them
+        (ftc_core.drive_loop.active_faults_verdict); rclpy gives no publisher identity per
+        message, so while another node publishes there every message is refused and the faults
+        installed stay. A publisher the graph has not named yet is waited for (every
+        FAULTS_RETRY s, up to FAULTS_WAIT s, then refused)."""
+        msg = self._faults_msg
+        if msg is None:
+            return
+        verdict, others = active_faults_verdict(self._fault_publishers())
+        if verdict == WAIT:
+            now = time.monotonic_ns()
+            if self._faults_timer.is_canceled():       # the first look: wait from now
+                self._faults_since_ns = now
+                self._faults_timer.reset()
+                return
+            if now - self._faults_since_ns < FAULTS_WAIT_NS:
+                return
+        self._faults_timer.cancel()
+        self._faults_msg = None
+        if verdict != TAKE:
             self._faults_refused += 1
             self._faults_stale = True
             self.get_logger().error(
-                f'active faults refused ({self._faults_refused} so far): {", ".join(foreign)} '
+                f'active faults refused ({self._faults_refused} so far): {", ".join(others)} '
                 f'publish on {FAULTS_TOPIC} beside the injector; the '
                 f'{len(self._drive.faults.specs)} faults installed stay until only the injector '
                 'publishes there')
             return
+        self._install_faults(msg)
+
+    def _install_faults(self, msg):
         faults = FaultSet(self._joint_names)
         skipped = 0
         for spec_msg in msg.faults:
@@ -439,6 +468,8 @@ class DriverNode(Node):
                     'already started' if self._loop.started else 'already armed (autostart)')
                 return response
             refusal = start_refusal(list(request.topics), list(request.subscriptions), matched)
+            if not refusal and self._faults_msg is not None:
+                refusal = 'waiting for the active faults: a publisher is not named yet'
             if refusal:
                 response.started, response.message = False, refusal
                 return response

@@ -398,6 +398,22 @@ def foreign_fault_publishers(fault_publishers, injector=INJECTOR):
     return [x for x in fault_publishers if x.rsplit('/', 1)[-1] != injector]
 
 
+UNNAMED = '_NODE_NAME_UNKNOWN_'   # the ROS graph's node name of an endpoint not yet matched to
+                                 # its node (the node's own announcement comes after it)
+TAKE, WAIT, REFUSE = 'take', 'wait', 'refuse'
+
+
+def active_faults_verdict(fault_publishers, injector=INJECTOR):
+    """(TAKE | WAIT | REFUSE, the other publishers) for an active-faults message: taken while
+    the injector alone publishes them, refused while a named other node does, and decided later
+    while a publisher is not yet named (the injector itself, just discovered, is one)."""
+    foreign = foreign_fault_publishers(fault_publishers, injector)
+    named = [x for x in foreign if x.rsplit('/', 1)[-1] != UNNAMED]
+    if named:
+        return REFUSE, named
+    return (WAIT, foreign) if foreign else (TAKE, [])
+
+
 def unexpected_publishers(commanders, fault_publishers, injector=INJECTOR):
     """A description of who should not publish the driver's inputs, or '': more than one node
     on the torque command topic, or a node other than the injector on the active faults."""
