@@ -342,14 +342,16 @@ def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph, 
     graph.wait_ready(timeout=60)
     rogue = graph.publisher(JointState, '/joint_torque_command')
     answered = []
+    gone = threading.Event()
 
     def answer_first(state):
+        if gone.is_set():
+            return
         msg = JointState(name=NAMES, effort=[500.0, 500.0, 500.0])
         msg.header.stamp = state.header.stamp
         rogue.publish(msg)
         answered.append(state.header.stamp)
-    listener = graph.probe.create_subscription(JointState, '/joint_states', answer_first,
-                                               qos.CONTROL)
+    graph.probe.create_subscription(JointState, '/joint_states', answer_first, qos.CONTROL)
     graph.begin()
     status = graph.wait_for_diagnostic(LOOP_DIAG, lambda st: 'contested' in st.message,
                                        timeout=15)
@@ -360,7 +362,7 @@ def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph, 
                                    '100 braked steps while contested')
     assert not any(braked.position_limit_hit), braked.position_limit_hit
     assert len(answered) > 100
-    graph.probe.destroy_subscription(listener)
+    gone.set()     # (a subscription is not destroyed under the probe's spinning executor)
     graph.probe.destroy_publisher(rogue)
     released = graph.wait_for_status(lambda s: not s.brakes_engaged, 20,
                                      'the brakes released once the rogue is gone')

@@ -8,8 +8,8 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>ftc_interfaces</exec_depend>
   <exec_depend>ftc_ros_common</exec_depend>
   <exec_depend>fara_sim_driver</exec_depend>
