@@ -342,10 +342,15 @@ def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph, 
     graph.wait_ready(timeout=60)
     rogue = graph.publisher(JointState, '/joint_torque_command')
     answered = []
-    gone = threading.Event()
+    gone, destroyed = threading.Event(), threading.Event()
 
     def answer_first(state):
         if gone.is_set():
+            # the probe's executor runs this: destroying the publisher from the test's thread
+            # could race a publish here, and the exception would end the probe's executor
+            if not destroyed.is_set():
+                graph.probe.destroy_publisher(rogue)
+                destroyed.set()
             return
         msg = JointState(name=NAMES, effort=[500.0, 500.0, 500.0])
         msg.header.stamp = state.header.stamp
@@ -362,8 +367,8 @@ def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph, 
                                    '100 braked steps while contested')
     assert not any(braked.position_limit_hit), braked.position_limit_hit
     assert len(answered) > 100
-    gone.set()     # (a subscription is not destroyed under the probe's spinning executor)
-    graph.probe.destroy_publisher(rogue)
+    gone.set()
+    assert destroyed.wait(10), 'the rogue publisher was not destroyed'
     released = graph.wait_for_status(lambda s: not s.brakes_engaged, 20,
                                      'the brakes released once the rogue is gone')
     keeps_stepping(graph, 'the rogue left')
