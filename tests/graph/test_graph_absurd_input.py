@@ -26,6 +26,7 @@ import yaml
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter, parameter_value_to_python
 
+from refusals import assert_fault_refused, keeps_stepping
 from fara_bringup.graph import wait_until
 from ftc_core.faults import MAX_FAULTS
 from ftc_core.scenario import load_scenario
@@ -35,14 +36,8 @@ from ftc_ros_common import qos
 from ftc_ros_common.exit_codes import EXIT_RUN_FAILED
 
 REPO = Path(__file__).resolve().parents[2]
-STEPS_AFTER = 100   # steps the loop must advance after a refused input (0.2 s of graph time)
 DIVERGING = {'model_error.friction_scale': 1e6}   # the plant is non-finite within 3 steps
 
-
-def keeps_stepping(graph, what, steps=STEPS_AFTER):
-    k = graph.status.step
-    graph.wait_for_status(lambda s: s.step >= k + steps, 20,
-                          f'{steps} more steps after {what} (from step {k})')
 
 
 @pytest.fixture(scope='module')
@@ -70,15 +65,7 @@ def fault(**fields):
     (fault(start=1e300), 'start: 1e+300 s after the request exceeds the maximum of 86400 s'),
 ], ids=['bias 1e9 N m', 'offset 1e300 N m', 'sine at 1e12 Hz', 'start 1e300 s'])
 def test_absurd_fault_request_is_refused_with_the_bound(graph, request_fault, needle):
-    response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
-                                  InjectFault.Request(fault=request_fault))
-    print(f'\nrefused: {response.message}')
-    assert not response.success and response.id == 0
-    assert needle in response.message, response.message
-    held = graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
-                              ListFaults.Request()).faults
-    assert list(held) == [], f'a refused request changed the set: {held}'
-    keeps_stepping(graph, 'the refused request')
+    assert_fault_refused(graph, request_fault, needle)
 
 
 # -- a non-finite plant ---------------------------------------------------------------------------

@@ -27,6 +27,7 @@ import pytest
 import yaml
 from sensor_msgs.msg import JointState
 
+from refusals import assert_fault_refused, keeps_stepping
 from fara_bringup.graph import by_step
 from ftc_core.gains import PRESETS_FILE
 from ftc_interfaces.msg import ActiveFaults, ControllerState, DriverStatus, FaultSpec
@@ -36,16 +37,9 @@ from ftc_ros_common.stamps import period_ns, step_stamp
 
 NAMES = ['joint_1', 'joint_2', 'joint_3']
 DT_NS = period_ns(0.002)
-STEPS_AFTER = 100   # steps the loop must advance after a bad input (0.2 s of graph time)
 DRIVER_DIAG = 'fara_sim_driver: drive'
 LOOP_DIAG = 'fara_sim_driver: loop'
 
-
-def keeps_stepping(graph, what, steps=STEPS_AFTER):
-    """The driver steps `steps` further from now (DriverStatus.step)."""
-    k = graph.status.step
-    graph.wait_for_status(lambda s: s.step >= k + steps, 20,
-                          f'{steps} more steps after {what} (from step {k})')
 
 
 # -- torque commands, with the recorder ---------------------------------------------------------
@@ -141,15 +135,7 @@ def fault(**fields):
 ], ids=['unknown joint', 'rho out of range', 'nan amplitude', 'negative duration',
         'unknown kind'])
 def test_invalid_fault_request_is_refused_with_a_message(graph, request_fault, needle):
-    response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
-                                  InjectFault.Request(fault=request_fault))
-    print(f'\nrefused: {response.message}')
-    assert not response.success and response.id == 0
-    assert needle in response.message, response.message
-    held = graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
-                              ListFaults.Request()).faults
-    assert list(held) == [], f'a refused request changed the set: {held}'
-    keeps_stepping(graph, 'the refused request')
+    assert_fault_refused(graph, request_fault, needle)
 
 
 @pytest.mark.timeout(60)
@@ -330,7 +316,7 @@ def test_a_start_waits_for_the_subscriptions_it_names(start_graph):
 
 
 @pytest.mark.timeout(90)
-@pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
+@pytest.mark.parametrize('clock_mode', ['lockstep'])   # realtime: tests/core/test_drive_loop.py
 def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph, clock_mode):
     """A second publisher on /joint_torque_command answers every state before the controller
     does, with 500 N m on each joint. The driver cannot tell whose answers are whose (rclpy gives
