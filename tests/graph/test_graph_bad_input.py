@@ -421,8 +421,9 @@ def test_active_faults_come_from_the_injector_only(start_graph):
     rogue = graph.publisher(ActiveFaults, '/ftc/active_faults', qos.LATCHED)
     rogue.publish(ActiveFaults(faults=[FaultSpec(id=7, joint='joint_2', kind='total_failure')]))
     graph.processes['driver'].wait_for_line(r'active faults refused \(1 so far\)', 10)
+    # (the rogue's message, and any the injector sends while the rogue is there, are refused)
     status = graph.wait_for_diagnostic(
-        DRIVER_DIAG, lambda st: diagnostics.values(st)['active_faults_refused'] == '1', 10)
+        DRIVER_DIAG, lambda st: int(diagnostics.values(st)['active_faults_refused']) >= 1, 10)
     assert diagnostics.values(status)['active_faults'] == '0'
     loop = graph.wait_for_diagnostic(LOOP_DIAG, lambda st: 'active faults from' in st.message,
                                      10)
