@@ -402,7 +402,7 @@ def open_plan(bag, topics=(), topic_regex='', remap=(), **options):
 # ---------------------------------------------------------------------------------------------
 # The node
 
-_EXIT = {'code': EXIT_OK}    # set by the node, read by main() once node_main.run returns
+_EXIT = {'code': EXIT_OK}    # set by the node, the process's exit code after node_main's teardown
 
 _PARAMETERS = (
     # name, default, type key, description (with the unit)
@@ -757,9 +757,8 @@ def main(args=None, prog=None):
             os.environ['ROS_DOMAIN_ID'] = str(options.domain)
         ros = ros_arguments(options) + ros
     _EXIT['code'] = EXIT_OK
-    run(ReplayNode, [program] + ros, name=NODE_NAME)
-    return _EXIT['code']
+    run(ReplayNode, [program] + ros, name=NODE_NAME, exit_code=lambda: _EXIT['code'])
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    main()

@@ -25,16 +25,24 @@ composed graph). Everything below holds for both.
   is fixed here at the value the launcher gave (a change at run time is refused with a reason).
 - After set-up, `gc.collect(); gc.freeze()` moves every object made so far out of the garbage
   collector's reach, which removes the 10-20 ms full-collection pauses seen in 500 Hz nodes.
-- SIGINT and SIGTERM end the process with exit code 0 after the node is destroyed, within the
-  spin timeout (0.1 s) plus the callback that runs. From the first of them on, both are ignored:
-  the teardown is not cut short, only SIGKILL ends it sooner. A callback that raises ends the
-  process with its traceback (exit code 1).
+- SIGINT and SIGTERM end the process with exit code 0 (or the node's own, `exit_code`) after
+  the node is destroyed, within the spin timeout (0.1 s) plus the callback that runs. From the
+  first of them on, both are ignored: the teardown is not cut short, only SIGKILL ends it sooner.
+  A callback that raises ends the process with its traceback (exit code 1).
+- The process leaves from `run_nodes` itself, by `os._exit` once the nodes are destroyed, rclpy
+  is shut down (which also ends its logging) and stdout and stderr are flushed: the
+  interpreter's finalisation and the DDS library's exit handlers, where a stall of more than 10 s
+  was seen on a loaded machine, have nothing left to release that the kernel does not. The
+  destruction and rclpy's shutdown themselves get TEARDOWN_TIMEOUT s; past it, every thread's
+  stack goes to stderr (faulthandler, which needs no GIL) and the process leaves with exit code 1.
 """
+import faulthandler
 import gc
 import os
 import signal
 import sys
 import threading
+import traceback
 
 import rclpy
 import rclpy.logging
@@ -54,6 +62,7 @@ EXIT_CONFIGURATION = EXIT_USAGE        # ftc_ros_common.exit_codes: bad input, n
 EXIT_STUCK = EXIT_RUN_FAILED            # the executor did not come back after a stop request
 SPIN_TIMEOUT = 0.1  # s: the spin loop's checks of the stop flag and the context
 STOP_TIMEOUT = 2.0  # s the executor may take to finish its callback after SIGINT/SIGTERM
+TEARDOWN_TIMEOUT = 5.0  # s for destroying the nodes and shutting rclpy down (a few ms normally)
 
 
 class ConfigurationError(Exception):
@@ -117,16 +126,26 @@ def _fix_use_sim_time(node):
     node.add_on_set_parameters_callback(refuse)
 
 
-def run(node_class, args=None, name=None):
-    """Run `node_class()` in this process until SIGINT/SIGTERM; exit 2 on a configuration error."""
-    run_nodes([(name or node_class.__name__, node_class, {})], args, prog=name)
+def _leave(code):
+    """End the process now with `code` (see the module docstring: no finalisation)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
-def run_nodes(nodes, args=None, prog=None):
+def run(node_class, args=None, name=None, exit_code=None):
+    """Run `node_class()` in this process until SIGINT/SIGTERM, then end the process; exit 2 on
+    a configuration error."""
+    run_nodes([(name or node_class.__name__, node_class, {})], args, prog=name,
+              exit_code=exit_code)
+
+
+def run_nodes(nodes, args=None, prog=None, exit_code=None):
     """Run several nodes in this process under one executor, as a ROS 2 component container
-    does (the composed graph, fara_bringup.container): `nodes` is a list of (name, node_class,
-    node_kwargs), created in that order; a configuration error of any ends the process (exit 2)
-    naming that node."""
+    does (the composed graph, fara_bringup.container), then end the process: `nodes` is a list
+    of (name, node_class, node_kwargs), created in that order; a configuration error of any ends
+    the process (exit 2) naming that node. `exit_code()`, called after the teardown, gives the
+    exit code of a stop (default 0)."""
     prog = prog or '+'.join(name for name, _, _ in nodes)
     # rcl would log its own '[ERROR] [rcl]: Failed to parse global arguments' before ours.
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
@@ -196,10 +215,25 @@ def run_nodes(nodes, args=None, prog=None):
         # The executor did not come back from a callback or a wait: leave rather than hang.
         print(f'{prog}: executor still busy {STOP_TIMEOUT} s after the stop request; exiting '
               'without a clean shutdown', file=sys.stderr, flush=True)
-        os._exit(EXIT_STUCK)
+        _leave(EXIT_STUCK)
+    faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT, exit=True)
     for node in created:
         executor.remove_node(node)
         node.destroy_node()
     rclpy.try_shutdown()
+    faulthandler.cancel_dump_traceback_later()
     if failure:
-        raise failure[0]
+        _leave(_failure_code(failure[0]))
+    _leave(0 if exit_code is None else exit_code())
+
+
+def _failure_code(err):
+    """Report what a callback raised, as the interpreter would have, and give its exit code:
+    SystemExit's own (a message: printed, exit code 1), else the traceback and exit code 1."""
+    if not isinstance(err, SystemExit):
+        traceback.print_exception(err)
+        return EXIT_RUN_FAILED
+    if err.code is None or isinstance(err.code, int):
+        return err.code or 0
+    print(err.code, file=sys.stderr)
+    return EXIT_RUN_FAILED
