@@ -31,10 +31,12 @@ composed graph). Everything below holds for both.
   A callback that raises ends the process with its traceback (exit code 1).
 - The process leaves from `run_nodes` itself, by `os._exit` once the nodes are destroyed, rclpy
   is shut down (which also ends its logging) and stdout and stderr are flushed: the
-  interpreter's finalisation and the DDS library's exit handlers, where a stall of more than 10 s
-  was seen on a loaded machine, have nothing left to release that the kernel does not. The
-  destruction and rclpy's shutdown themselves get TEARDOWN_TIMEOUT s; past it, every thread's
-  stack goes to stderr (faulthandler, which needs no GIL) and the process leaves with exit code 1.
+  interpreter's finalisation and the DDS library's exit handlers have nothing left to release
+  that the kernel does not, and are skipped. (A CI run on a loaded machine saw an observer not
+  end within 10 s of SIGINT, where it stalled was not recorded; exit handlers had stalled for
+  seconds before.) The destruction and rclpy's shutdown get TEARDOWN_TIMEOUT s; past it, every
+  thread's stack goes to stderr (faulthandler, which needs no GIL) and the process leaves with
+  exit code 1.
 """
 import faulthandler
 import gc
