@@ -24,34 +24,13 @@ import yaml
 from ftc_core.control_laws import LAWS, SlidingModeLaw
 from ftc_core.detection import DEFAULT_PERSISTENCE
 from ftc_core.eso import ExtendedStateObserver, LowPassFilter
+from ftc_core.validation import InputError, per_joint, require_per_joint
 
 PRESETS_FILE = Path(__file__).parent / 'presets' / 'gains.yaml'
 
 
-class GainError(ValueError):
+class GainError(InputError):
     """A gain set violates a condition; the message names where, the joint and the condition."""
-
-
-def _vector(value, n, where):
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise GainError(f'{where} = {value!r}: not a number or list of numbers') from None
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise GainError(f'{where} = {value!r}: need a scalar or {n} values (one per joint)')
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
-        raise GainError(f'{where}[joint {bad[0] + 1}] = {arr[bad[0]]}: not finite')
-    return tuple(float(x) for x in arr)
-
-
-def _require(values, ok, where, condition):
-    bad = np.flatnonzero(~ok(np.asarray(values)))
-    if bad.size:
-        j = bad[0]
-        raise GainError(f'{where}[joint {j + 1}] = {values[j]}: violates {condition}')
 
 
 @dataclass(frozen=True)
@@ -66,13 +45,14 @@ class EsoGains:
     def create(cls, n, alpha, eps, v, where='eso'):
         if np.ndim(alpha) != 1 or len(alpha) != 3:
             raise GainError(f'{where}.alpha = {alpha!r}: need three coefficients (a1, a2, a3)')
-        a = _vector(alpha, 3, f'{where}.alpha')
+        a = per_joint(alpha, 3, f'{where}.alpha', GainError)
         if not (min(a) > 0 and a[0] * a[1] > a[2]):
             raise GainError(f'{where}.alpha = {a}: s^3 + a1 s^2 + a2 s + a3 is not Hurwitz '
                             '(Routh: need a1, a2, a3 > 0 and a1 a2 > a3)')
-        e = _vector(eps, n, f'{where}.eps')
-        _require(e, lambda x: (x > 0) & (x < 1), f'{where}.eps', '0 < eps < 1')
-        vv = _vector(v, 1, f'{where}.v')[0]
+        e = per_joint(eps, n, f'{where}.eps', GainError)
+        require_per_joint(e, lambda x: (x > 0) & (x < 1), f'{where}.eps', '0 < eps < 1',
+                          GainError)
+        vv = per_joint(v, 1, f'{where}.v', GainError)[0]
         if not 0 < vv <= 1:
             raise GainError(f'{where}.v = {vv}: violates 0 < v <= 1')
         return cls(a, e, vv)
@@ -100,17 +80,18 @@ class ControllerGains:
         if law not in LAWS:
             raise GainError(f'{where}: unknown law {law!r}, expected one of {LAWS}')
         raw = dict(c=c, alpha=alpha, kappa=kappa, k1=k1, k2=k2, k3=k3, lam=lam, psi=psi, gamma=gamma)
-        v = {k: _vector(x, n, f'{where}.{k}') for k, x in raw.items()}
+        v = {k: per_joint(x, n, f'{where}.{k}', GainError) for k, x in raw.items()}
         for k in ('c', 'lam', 'psi', 'gamma'):
-            _require(v[k], lambda x: x > 0, f'{where}.{k}', f'{k} > 0')
+            require_per_joint(v[k], lambda x: x > 0, f'{where}.{k}', f'{k} > 0', GainError)
         for k in ('k1', 'k2', 'alpha', 'kappa', 'k3'):
-            _require(v[k], lambda x: x >= 0, f'{where}.{k}', f'{k} >= 0')
+            require_per_joint(v[k], lambda x: x >= 0, f'{where}.{k}', f'{k} >= 0', GainError)
         if law == 'aftc_ssmc':
-            _require(v['k3'], lambda x: x > np.asarray(v['kappa']), f'{where}.k3',
-                     f'Theorem 2: k3 > kappa (kappa = {v["kappa"]})')
+            require_per_joint(v['k3'], lambda x: x > np.asarray(v['kappa']), f'{where}.k3',
+                              f'Theorem 2: k3 > kappa (kappa = {v["kappa"]})', GainError)
         else:
             for k in ('alpha', 'kappa', 'k3'):
-                _require(v[k], lambda x: x == 0, f'{where}.{k}', f'{k} = 0 ({k} is not used by {law})')
+                require_per_joint(v[k], lambda x: x == 0, f'{where}.{k}',
+                                  f'{k} = 0 ({k} is not used by {law})', GainError)
         return cls(law, **v)
 
 
@@ -125,9 +106,10 @@ class DetectionSettings:
 
     @classmethod
     def create(cls, n, lower, upper, persistence=DEFAULT_PERSISTENCE, where='detection'):
-        lo = _vector(lower, n, f'{where}.lower')
-        hi = _vector(upper, n, f'{where}.upper')
-        _require(hi, lambda x: x > np.asarray(lo), f'{where}.upper', f'upper > lower ({lo})')
+        lo = per_joint(lower, n, f'{where}.lower', GainError)
+        hi = per_joint(upper, n, f'{where}.upper', GainError)
+        require_per_joint(hi, lambda x: x > np.asarray(lo), f'{where}.upper',
+                          f'upper > lower ({lo})', GainError)
         if isinstance(persistence, bool) or int(persistence) != persistence or persistence < 1:
             raise GainError(f'{where}.persistence = {persistence!r}: need an integer >= 1')
         return cls(lo, hi, int(persistence))

@@ -38,8 +38,8 @@ A variant is a mapping with a unique ``label`` and any of the keys ``duration, d
 encoder, model_error, actuator_limits, faults, initial_state, eso_initial_error, substeps,
 divergence_bound, reconfiguration``; mapping values (``eso``, ``model_error``, ``encoder``, ``initial_state``,
 ``eso_initial_error``) are merged key by key into the base
-scenario's, the others replace it. Every error is a :class:`ScenarioError` that names the file
-and the key. Numbers are held to physical bounds (docs/scenarios.md): every fault to
+scenario's, the others replace it. Every error is a :class:`ScenarioError` (an
+``ftc_core.validation.InputError``) that names the file and the key. Numbers are held to physical bounds (docs/scenarios.md): every fault to
 ``ftc_core.faults.check_fault_bounds`` at the scenario's dt, the duration to one day, the
 encoder cut-off below the Nyquist rate, the initial state inside the URDF's limits.
 
@@ -49,9 +49,7 @@ the file alone fixes every number of a run.
 from __future__ import annotations
 
 import functools
-import math
 import pathlib
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
@@ -64,6 +62,7 @@ from ftc_core.faults import (MAX_FAULT_TIME, PAPER_FAULT_PRESETS, FaultSpec, Fau
 from ftc_core.gains import EsoGains, GainError, load_preset
 from ftc_core.robot_model import ModelError, load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS
+from ftc_core.validation import Checks, InputError
 
 __all__ = ['Scenario', 'ScenarioError', 'EncoderSettings', 'Variant', 'load_scenario',
            'scenario_names', 'SCENARIO_DIR', 'DEFAULT_DT', 'DEFAULT_DIVERGENCE_BOUND']
@@ -83,10 +82,9 @@ _MERGED = ('eso', 'encoder', 'model_error', 'initial_state', 'eso_initial_error'
 _ESO_KEYS = ('alpha', 'eps', 'v')
 _ENCODER_KEYS = ('velocity_cutoff_hz',)
 _MODEL_ERROR_KEYS = ('payload_mass', 'payload_com', 'mass_scale', 'friction_scale')
-_NAME = re.compile(r'^[A-Za-z0-9_-]+$')
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario that cannot be run; the message names the file and the key."""
 
 
@@ -215,48 +213,11 @@ def load_scenario(source):
 
 
 # -- parsing ---------------------------------------------------------------------------------
-def _fail(source, key, message):
-    raise ScenarioError(f'{source}: {key}: {message}')
-
-
-def _number(value, source, key, low=None, low_open=False, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        _fail(source, key, f'must be a number, got {value!r}')
-    if integer and not isinstance(value, int):
-        _fail(source, key, f'must be an integer, got {value!r}')
-    if not math.isfinite(value):
-        _fail(source, key, f'must be finite, got {value!r}')
-    if low is not None and (value <= low if low_open else value < low):
-        _fail(source, key, f'must be {">" if low_open else ">="} {low}, got {value!r}')
-    return value if integer else float(value)
-
-
-def _text(value, source, key):
-    if not isinstance(value, str) or not value.strip():
-        _fail(source, key, f'must be a non-empty string, got {value!r}')
-    return value.strip()
-
-
-def _mapping(value, source, key, allowed):
-    if not isinstance(value, Mapping):
-        _fail(source, key, f'must be a mapping with keys from {", ".join(allowed)}, got {value!r}')
-    unknown = sorted(map(str, set(value) - set(allowed)))
-    if unknown:
-        _fail(source, key, f'unknown key(s) {", ".join(unknown)}; valid: {", ".join(allowed)}')
-    return dict(value)
-
-
-def _vector(value, source, key, n=3):
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        _fail(source, key, f'must be a list of {n} numbers (one per joint), got {value!r}')
-    return np.array([_number(v, source, f'{key}[{i}]') for i, v in enumerate(value)])
-
-
 def _gain_preset(name, eso_overrides, source):
     try:
         preset = load_preset(name)
     except GainError as err:
-        _fail(source, 'gains', str(err))
+        Checks(ScenarioError, source).fail('gains', str(err))
     if not eso_overrides:
         return preset
     values = dict(alpha=preset.eso.alpha, eps=preset.eso.eps, v=preset.eso.v)
@@ -269,6 +230,7 @@ def _gain_preset(name, eso_overrides, source):
 
 
 def _parse(data, source, where=''):
+    ck = Checks(ScenarioError, source)
     if not isinstance(data, Mapping):
         raise ScenarioError(f'{source}: a scenario must be a YAML mapping, got '
                             f'{type(data).__name__}')
@@ -281,106 +243,100 @@ def _parse(data, source, where=''):
         raise ScenarioError(f'{source}: missing required key(s) {", ".join(missing)}')
     k = lambda key: where + key  # noqa: E731 - key as named in messages
 
-    name = _text(data['name'], source, 'name')
-    if not _NAME.match(name):
-        _fail(source, 'name', f'must be a word of letters, digits, _ and -, got {name!r}')
-    description = _text(data['description'], source, 'description')
-    paper = _text(data['paper'], source, 'paper')
-    duration = _number(data['duration'], source, k('duration'), 0.0, low_open=True)
+    name = ck.word(ck.text(data['name'], 'name'), 'name')
+    description = ck.text(data['description'], 'description')
+    paper = ck.text(data['paper'], 'paper')
+    duration = ck.number(data['duration'], k('duration'), 0.0, low_open=True)
     if duration > MAX_DURATION:
-        _fail(source, k('duration'), f'{duration:g} s exceeds the maximum of {MAX_DURATION:g} s')
-    dt = _number(data.get('dt', DEFAULT_DT), source, k('dt'), 0.0, low_open=True)
+        ck.fail(k('duration'), f'{duration:g} s exceeds the maximum of {MAX_DURATION:g} s')
+    dt = ck.number(data.get('dt', DEFAULT_DT), k('dt'), 0.0, low_open=True)
     if round(duration / dt) < 1:
-        _fail(source, k('duration'), f'{duration} s is shorter than one period dt = {dt} s')
+        ck.fail(k('duration'), f'{duration} s is shorter than one period dt = {dt} s')
 
     trajectory = data['trajectory']
     if trajectory not in TRAJECTORY_PRESETS:
-        _fail(source, 'trajectory', f'unknown trajectory preset {trajectory!r}; valid: '
-                                    f'{", ".join(TRAJECTORY_PRESETS)}')
-    gains = _text(data['gains'], source, 'gains')
-    eso_overrides = _mapping(data.get('eso') or {}, source, k('eso'), _ESO_KEYS)
+        ck.fail('trajectory', f'unknown trajectory preset {trajectory!r}; valid: '
+                              f'{", ".join(TRAJECTORY_PRESETS)}')
+    gains = ck.text(data['gains'], 'gains')
+    eso_overrides = ck.mapping(data.get('eso') or {}, k('eso'), _ESO_KEYS)
     preset = _gain_preset(gains, eso_overrides, source)
 
     controllers = data['controllers']
     if isinstance(controllers, str):
         controllers = [controllers]
     if not isinstance(controllers, list) or not controllers:
-        _fail(source, 'controllers', f'must be a non-empty list of laws from {", ".join(LAWS)}, '
-                                     f'got {controllers!r}')
+        ck.fail('controllers', f'must be a non-empty list of laws from {", ".join(LAWS)}, '
+                               f'got {controllers!r}')
     for law in controllers:
         if law not in LAWS:
-            _fail(source, 'controllers', f'unknown controller {law!r}; valid: {", ".join(LAWS)}')
+            ck.fail('controllers', f'unknown controller {law!r}; valid: {", ".join(LAWS)}')
         if law not in preset.controllers:
-            _fail(source, 'controllers', f'gain preset {gains!r} has no gains for {law}')
+            ck.fail('controllers', f'gain preset {gains!r} has no gains for {law}')
     if len(set(controllers)) != len(controllers):
-        _fail(source, 'controllers', f'listed twice: {controllers}')
+        ck.fail('controllers', f'listed twice: {controllers}')
 
     encoder = data.get('encoder', 'ideal')
     if encoder == 'ideal':
         encoder = EncoderSettings(ideal=True)
     else:
-        enc = _mapping(encoder, source, k('encoder'), _ENCODER_KEYS)
-        encoder = EncoderSettings(ideal=False, velocity_cutoff_hz=_number(
-            enc.get('velocity_cutoff_hz', 0.0), source, k('encoder.velocity_cutoff_hz'), 0.0))
+        enc = ck.mapping(encoder, k('encoder'), _ENCODER_KEYS)
+        encoder = EncoderSettings(ideal=False, velocity_cutoff_hz=ck.number(
+            enc.get('velocity_cutoff_hz', 0.0), k('encoder.velocity_cutoff_hz'), 0.0))
         if encoder.velocity_cutoff_hz >= 0.5 / dt:
-            _fail(source, k('encoder.velocity_cutoff_hz'), f'{encoder.velocity_cutoff_hz:g} Hz '
-                  f'is not below the Nyquist rate {0.5 / dt:g} Hz of the {dt:g} s loop')
+            ck.fail(k('encoder.velocity_cutoff_hz'), f'{encoder.velocity_cutoff_hz:g} Hz '
+                    f'is not below the Nyquist rate {0.5 / dt:g} Hz of the {dt:g} s loop')
 
-    me = _mapping(data.get('model_error') or {}, source, k('model_error'), _MODEL_ERROR_KEYS)
+    me = ck.mapping(data.get('model_error') or {}, k('model_error'), _MODEL_ERROR_KEYS)
     try:
         model_error = ModelError(**me)
     except ValueError as err:
-        _fail(source, k('model_error'), str(err))
+        ck.fail(k('model_error'), str(err))
 
-    actuator_limits = data.get('actuator_limits', True)
-    if not isinstance(actuator_limits, bool):
-        _fail(source, k('actuator_limits'), f'must be true or false, got {actuator_limits!r}')
+    actuator_limits = ck.flag(data.get('actuator_limits', True), k('actuator_limits'))
 
-    faults, faults_label = _faults(data.get('faults'), source, k('faults'), dt)
+    faults, faults_label = _faults(data.get('faults'), ck, k('faults'), dt)
 
     initial_q = initial_dq = None
     if data.get('initial_state') is not None:
-        init = _mapping(data['initial_state'], source, k('initial_state'), ('q', 'dq'))
+        init = ck.mapping(data['initial_state'], k('initial_state'), ('q', 'dq'))
         robot = _robot()
         if init.get('q') is not None:
-            initial_q = _vector(init['q'], source, k('initial_state.q'), robot.n)
-            _within(initial_q, robot.position_lower, robot.position_upper, source,
+            initial_q = ck.vector(init['q'], k('initial_state.q'), robot.n)
+            _within(initial_q, robot.position_lower, robot.position_upper, ck,
                     k('initial_state.q'), 'rad', 'position limits')
         if init.get('dq') is not None:
-            initial_dq = _vector(init['dq'], source, k('initial_state.dq'), robot.n)
-            _within(initial_dq, -robot.velocity_limit, robot.velocity_limit, source,
+            initial_dq = ck.vector(init['dq'], k('initial_state.dq'), robot.n)
+            _within(initial_dq, -robot.velocity_limit, robot.velocity_limit, ck,
                     k('initial_state.dq'), 'rad/s', 'velocity limits')
 
     eso_initial_error = None
     if data.get('eso_initial_error') is not None:
-        init = _mapping(data['eso_initial_error'], source, k('eso_initial_error'), ('x1', 'x2'))
+        init = ck.mapping(data['eso_initial_error'], k('eso_initial_error'), ('x1', 'x2'))
         n = _robot().n
         eso_initial_error = np.array([
             np.zeros(n) if init.get(key) is None
-            else _vector(init[key], source, k(f'eso_initial_error.{key}'), n)
+            else ck.vector(init[key], k(f'eso_initial_error.{key}'), n)
             for key in ('x1', 'x2')])
 
-    substeps = _number(data.get('substeps', 1), source, k('substeps'), 1, integer=True)
-    bound = _number(data.get('divergence_bound', DEFAULT_DIVERGENCE_BOUND), source,
-                    k('divergence_bound'), 0.0, low_open=True)
+    substeps = ck.number(data.get('substeps', 1), k('substeps'), 1, integer=True)
+    bound = ck.number(data.get('divergence_bound', DEFAULT_DIVERGENCE_BOUND),
+                      k('divergence_bound'), 0.0, low_open=True)
 
-    reconfiguration = data.get('reconfiguration', True)
-    if not isinstance(reconfiguration, bool):
-        _fail(source, k('reconfiguration'), f'must be true or false, got {reconfiguration!r}')
+    reconfiguration = ck.flag(data.get('reconfiguration', True), k('reconfiguration'))
 
     variants = []
     raw_variants = data.get('variants') or []
     if not isinstance(raw_variants, list):
-        _fail(source, 'variants', f'must be a list of mappings, got {raw_variants!r}')
+        ck.fail('variants', f'must be a list of mappings, got {raw_variants!r}')
     for i, v in enumerate(raw_variants):
-        v = _mapping(v, source, f'variants[{i}]', ('label',) + _VARIANT_KEYS)
+        v = ck.mapping(v, f'variants[{i}]', ('label',) + _VARIANT_KEYS)
         if 'label' not in v:
-            _fail(source, f'variants[{i}]', 'needs a label')
-        label = _text(v.pop('label'), source, f'variants[{i}].label')
+            ck.fail(f'variants[{i}]', 'needs a label')
+        label = ck.text(v.pop('label'), f'variants[{i}].label')
         if label in (x.label for x in variants):
-            _fail(source, f'variants[{i}].label', f'{label!r} is used twice')
+            ck.fail(f'variants[{i}].label', f'{label!r} is used twice')
         if not v:
-            _fail(source, f'variants[{i}]', 'overrides nothing')
+            ck.fail(f'variants[{i}]', 'overrides nothing')
         variants.append(Variant(label, v))
 
     scenario = Scenario(source=source, name=name, description=description, paper=paper,
@@ -401,14 +357,14 @@ def _robot():
     return load_robot()
 
 
-def _within(values, low, high, source, key, unit, what):
+def _within(values, low, high, ck, key, unit, what):
     for i, (value, lo, hi) in enumerate(zip(values, low, high)):
         if not lo <= value <= hi:
-            _fail(source, f'{key}[{i}]', f'{value:g} {unit} is outside the {what} '
-                                         f'[{lo:g}, {hi:g}] {unit} of {_robot().joint_names[i]}')
+            ck.fail(f'{key}[{i}]', f'{value:g} {unit} is outside the {what} '
+                                   f'[{lo:g}, {hi:g}] {unit} of {_robot().joint_names[i]}')
 
 
-def _faults(value, source, key, dt):
+def _faults(value, ck, key, dt):
     """The scenario's faults, each within the physical bounds of check_fault_bounds."""
     robot = _robot()
     joint_names = robot.joint_names
@@ -416,22 +372,22 @@ def _faults(value, source, key, dt):
         return [], 'none'
     if isinstance(value, str):
         if value not in PAPER_FAULT_PRESETS:
-            _fail(source, key, f'unknown fault preset {value!r}; valid: '
-                               f'{", ".join(PAPER_FAULT_PRESETS)}, or a list of faults')
+            ck.fail(key, f'unknown fault preset {value!r}; valid: '
+                         f'{", ".join(PAPER_FAULT_PRESETS)}, or a list of faults')
         specs, label = paper_faults(value), value
     elif not isinstance(value, list):
-        _fail(source, key, f'must be a fault preset name or a list of fault mappings, got '
-                           f'{value!r}')
+        ck.fail(key, f'must be a fault preset name or a list of fault mappings, got '
+                     f'{value!r}')
     else:
         specs, label = [], 'custom'
         for i, d in enumerate(value):
             try:
                 specs.append(FaultSpec.from_dict(d, joint_names))
             except FaultSpecError as err:
-                _fail(source, f'{key}[{i}]', str(err))
+                ck.fail(f'{key}[{i}]', str(err))
     for i, spec in enumerate(specs):
         try:
             check_fault_bounds(spec, robot.torque_limit, dt, joint_names)
         except FaultSpecError as err:
-            _fail(source, f'{key}[{i}]', str(err))
+            ck.fail(f'{key}[{i}]', str(err))
     return specs, label
