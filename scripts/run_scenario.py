@@ -38,13 +38,14 @@ from pathlib import Path
 import yaml
 
 from fara_bringup.graph import FOXGLOVE_PORT, GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
-from fara_bringup.processes import forward_line, show_status
+from fara_bringup.processes import forward_line
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.analysis import analyze, compare, format_report
 from ftc_bag_tools.bag_reader import read_bag
 from ftc_bag_tools.figures import make_plots
 from ftc_core.control_laws import LAWS
 from ftc_core.plots import FORMATS
+from ftc_core.progress import Progress
 from ftc_core.robot_model import load_robot
 from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
 from ftc_interfaces.srv import InjectFault
@@ -54,6 +55,8 @@ from ftc_ros_common.exit_codes import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILE
 from ftc_ros_common.fault_msgs import spec_to_msg
 
 REPO = Path(__file__).resolve().parents[1]
+# graph time on stderr: a bar with the time left on a terminal, a line per 10 % elsewhere
+BAR_FORMAT = '{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:g} s [{elapsed}<{remaining}]'
 
 
 def parse_args(argv):
@@ -123,30 +126,6 @@ class Unreachable(Exception):
     """The graph did not come up in time."""
 
 
-class Progress:
-    """A progress bar of graph time on stderr, kept below the nodes' lines (a line every 10 %
-    when stderr is not a tty)."""
-
-    def __init__(self, label, total):
-        self.label, self.total = label, total
-        self.tty = sys.stderr.isatty()
-        self.reported = -1
-
-    def show(self, t):
-        share = min(1.0, t / self.total) if self.total else 1.0
-        if self.tty:
-            bar = '#' * int(30 * share)
-            show_status(f'{self.label} [{bar:<30}] {t:6.2f}/{self.total:g} s', sys.stderr)
-        elif int(share * 10) > self.reported:
-            self.reported = int(share * 10)
-            forward_line(f'{self.label}: {100 * share:3.0f} % ({t:.2f}/{self.total:g} s)',
-                         sys.stderr)
-
-    def done(self):
-        if self.tty:
-            show_status('', sys.stderr)
-
-
 def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=True,
             foxglove=None):
     """One recorded run of `law` (with the Foxglove bridge on port `foxglove` unless None);
@@ -190,10 +169,11 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                 forward_line(f'run_scenario: Foxglove: open ws://127.0.0.1:'
                              f'{graph.foxglove_port()} (Open connection, Foxglove WebSocket)')
             graph.begin()
-            progress = Progress(f'{scenario.name} {law}', scenario.duration)
+            progress = Progress(scenario.duration, desc=f'{scenario.name} {law}', unit='s',
+                                bar_format=BAR_FORMAT, line_count=10, line_period=None)
             while not stop.is_set():
                 status = graph.status
-                progress.show(graph.graph_time())
+                progress.moveto(graph.graph_time())
                 if status.finished:
                     break
                 dead = graph.dead()
@@ -201,7 +181,7 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                     raise RuntimeError(f'node {dead} died with exit code '
                                        f'{graph.processes[dead].returncode}')
                 stop.wait(0.2)
-            progress.done()
+            progress.close()
             if graph.status.finished:      # the last messages in the bag before the stop
                 recording = graph.flush_recording()
                 forward_line(f'run_scenario: {recording.message_count} messages recorded')

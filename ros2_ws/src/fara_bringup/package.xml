@@ -19,6 +19,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ftc_core</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>ftc_recorder</exec_depend>
   <exec_depend>ftc_foxglove_bridge</exec_depend>
 

@@ -16,7 +16,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
     ] + [(f'share/{package_name}/{folder}', sorted(glob(f'{package_name}/{folder}/*.yaml')))
          for folder in ('presets', 'scenarios', 'campaigns')],
-    install_requires=['setuptools', 'numpy', 'pyyaml'],
+    install_requires=['setuptools', 'numpy', 'pyyaml', 'tqdm'],
     zip_safe=True,
     maintainer='FTC maintainers',
     maintainer_email='eng@example.com',

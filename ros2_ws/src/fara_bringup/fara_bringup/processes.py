@@ -1,10 +1,11 @@
 """One child process of a graph: started in its own session, its output captured line by line.
 
 Each child's output is read line by line by a thread of its own; `forward_line` writes a whole
-line to the launcher's stdout in one write under one lock, so the lines of children printing at
-the same time never run together (print() writes the text and the newline separately, and two
-threads' writes interleave between them). A progress bar on a terminal (`show_status`) stays on
-the last line: a forwarded line first erases it and then draws it again below itself.
+line to the launcher's stdout in one write under tqdm's lock, so the lines of children printing
+at the same time never run together (print() writes the text and the newline separately, and
+two threads' writes interleave between them). A progress bar on a terminal (ftc_core.progress,
+tqdm) stays on the last line: a forwarded line first erases it and then draws it again below
+itself (tqdm.external_write_mode).
 
 Each child runs in a new session (`start_new_session`), so a Ctrl-C in the terminal reaches only
 the launcher, which then stops its children itself, by their PIDs: SIGINT first (the nodes shut
@@ -17,34 +18,17 @@ import sys
 import threading
 import time
 
-_OUTPUT_LOCK = threading.Lock()
-_STATUS = {'text': '', 'stream': None}   # the status line shown on a terminal, if any
-_ERASE = '\r\x1b[K'                      # carriage return, erase to the end of the line
+from tqdm import tqdm
 
 
 def forward_line(text, stream=None):
-    """Write `text` and its newline to `stream` (default sys.stdout) as one write under one lock
-    shared by every forwarding thread, and flush: the line is whole on the launcher's output."""
+    """Write `text` and its newline to `stream` (default sys.stdout) as one write under the lock
+    shared by every forwarding thread and tqdm's bars, and flush: the line is whole on the
+    launcher's output, and a bar on the terminal is redrawn below it."""
     stream = stream or sys.stdout
-    with _OUTPUT_LOCK:
-        status, status_stream = _STATUS['text'], _STATUS['stream']
-        if status:
-            status_stream.write(_ERASE)
-            status_stream.flush()
+    with tqdm.external_write_mode(file=stream):
         stream.write(text + '\n')
         stream.flush()
-        if status:
-            status_stream.write(status)
-            status_stream.flush()
-
-
-def show_status(text, stream):
-    """Draw `text` in place on the last line of the terminal `stream` (a progress bar), kept
-    below the lines forward_line writes; '' ends it (the cursor goes to the next line)."""
-    with _OUTPUT_LOCK:
-        stream.write(_ERASE + text if text else '\n')
-        stream.flush()
-        _STATUS.update(text=text, stream=stream if text else None)
 
 
 class ManagedProcess:
