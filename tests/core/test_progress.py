@@ -1,10 +1,23 @@
 """The progress bar (ftc_core.progress): tqdm's bar with the time left on a terminal, whole lines
 at a bounded rate anywhere else, nothing when disabled."""
 import io
+import os
+import select
+import time
 
 import pytest
 
 from ftc_core.progress import Progress
+
+
+def _read_until(fd, wanted, timeout):
+    """What the terminal `fd` received, read until it holds `wanted` (or `timeout` s passed):
+    a pseudo-terminal passes the bytes on when it does, not at once."""
+    text, deadline = '', time.monotonic() + timeout
+    while wanted not in text and time.monotonic() < deadline:
+        if select.select([fd], [], [], 0.1)[0]:
+            text += os.read(fd, 65536).decode(errors='replace')
+    return text
 
 
 class Terminal(io.StringIO):
@@ -77,3 +90,20 @@ def test_disabled_writes_nothing():
 def test_bad_arguments_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Progress(stream=io.StringIO(), **kwargs)
+
+
+def test_a_pseudo_terminal_of_no_size_still_gets_the_bar():
+    """os.openpty() gives a terminal of 0 x 0 (as a CI runner's may be): tqdm alone would hide
+    the bar there."""
+    master, slave = os.openpty()
+    try:
+        with os.fdopen(slave, 'w', closefd=False) as term:
+            assert term.isatty() and os.get_terminal_size(slave).columns == 0
+            bar = Progress(2, desc='tiny', unit='case', stream=term)
+            bar.update(2)
+            bar.close()
+        text = _read_until(master, '2/2', timeout=5.0)
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert 'tiny: 100%|' in text and '2/2' in text

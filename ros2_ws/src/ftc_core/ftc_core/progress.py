@@ -9,6 +9,8 @@ is redrawn below them.
 """
 from __future__ import annotations
 
+import io
+import os
 import sys
 import time
 from typing import TextIO
@@ -16,6 +18,8 @@ from typing import TextIO
 from tqdm import tqdm
 
 __all__ = ['Progress']
+
+_FALLBACK_SIZE = (100, 24)   # columns, rows
 
 
 class Progress:
@@ -40,8 +44,12 @@ class Progress:
         self._format = dict(prefix=desc, unit=unit, bar_format=bar_format)
         tty = enabled and hasattr(self.stream, 'isatty') and self.stream.isatty()
         self.lines = enabled and not tty
+        # a terminal of no size (a pseudo-terminal nobody sized) would get no bar at all
+        sized = tty and _columns(self.stream) > 0
         self._bar = tqdm(total=total, desc=desc, unit=unit, bar_format=bar_format,
-                         file=self.stream, dynamic_ncols=True) if tty else None
+                         file=self.stream, dynamic_ncols=sized,
+                         ncols=None if sized else _FALLBACK_SIZE[0],
+                         nrows=None if sized else _FALLBACK_SIZE[1]) if tty else None
         self._line_count, self._line_period = line_count, line_period
         self._start = time.monotonic()
         self._last_line = (-1, self._start)   # (share step, time) of the last line written
@@ -80,3 +88,11 @@ class Progress:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+
+
+def _columns(stream: TextIO) -> int:
+    """The width of the terminal `stream` is on (0: unknown)."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+        return 0
