@@ -1,4 +1,4 @@
-"""Fault campaigns (ftc_core.campaign, scripts/campaign.py): cases and ids, the table, local and
+"""Fault campaigns (the package ftc_core.campaign, scripts/campaign.py): cases and ids, the table, local and
 Dask execution giving the same table, resume after an interruption, diverged and failed cases."""
 import importlib.util
 import math
@@ -7,9 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from ftc_core import campaign as cm
+from ftc_core import metrics
 from ftc_core.campaign import (COLUMN_NAMES, COLUMNS, OUTCOME_TIMING, CampaignError,
-                               ResultTable, load_campaign, read_csv, run_campaign)
+                               ResultTable, load_campaign, read_csv, run_campaign,
+                               summary_markdown)
+from ftc_core.campaign import runner
 from ftc_core.scenario import load_scenario
 from ftc_core.simulator import simulate
 
@@ -137,7 +139,7 @@ def test_tiny_campaign_end_to_end_on_two_local_workers(local_run):
     # every metric of the core is in the row, per joint
     camp = load_campaign(tiny())
     rec = simulate(camp.cases[3].scenario)
-    m = cm.metrics.compute(rec, settle=0.5)
+    m = metrics.compute(rec, settle=0.5)
     row = rows[3]
     for joint, values in m['joints'].items():
         for key, value in values.items():
@@ -158,7 +160,7 @@ def test_the_table_schema(local_run):
     assert [(n, t) for n, t, _pk in info] == list(COLUMNS)
     assert [n for n, _t, pk in info if pk] == ['case_id']
     names = set(COLUMN_NAMES)
-    for key, _label, _unit in cm.metrics.ROWS:
+    for key, _label, _unit in metrics.ROWS:
         assert {f'{key}_joint_{j}' for j in (1, 2, 3)} <= names
     for name in ('case_id', 'controller', 'gains', 'fault_kind', 'fault_joint', 'fault_magnitude',
                  'fault_profile', 'fault_onset', 'payload_mass', 'mass_scale', 'friction_scale',
@@ -190,7 +192,7 @@ def test_a_dask_local_cluster_gives_the_same_table(local_run, tmp_path):
 def test_an_interrupted_campaign_resumes_where_it_stopped(local_run, tmp_path, monkeypatch):
     out, _run = local_run
     calls = []
-    real = cm._simulate
+    real = runner._simulate
 
     def interrupted_at_the_fourth(scenario):
         if len(calls) == 3:
@@ -198,7 +200,7 @@ def test_an_interrupted_campaign_resumes_where_it_stopped(local_run, tmp_path, m
         calls.append(scenario['name'])
         return real(scenario)
 
-    monkeypatch.setattr(cm, '_simulate', interrupted_at_the_fourth)
+    monkeypatch.setattr(runner, '_simulate', interrupted_at_the_fourth)
     first = run_campaign(tiny(), tmp_path, jobs=1, progress=False)
     first.table.close()
     assert first.interrupted and first.ran == 3
@@ -207,7 +209,7 @@ def test_an_interrupted_campaign_resumes_where_it_stopped(local_run, tmp_path, m
     assert len(read_csv(tmp_path / 'results.csv')) == 3
 
     calls.clear()
-    monkeypatch.setattr(cm, '_simulate', lambda sc: calls.append(sc['name']) or real(sc))
+    monkeypatch.setattr(runner, '_simulate', lambda sc: calls.append(sc['name']) or real(sc))
     second = run_campaign(tiny(), tmp_path, jobs=1, progress=False)
     second.table.close()
     assert (second.ran, second.skipped, second.interrupted) == (5, 3, False)
@@ -234,7 +236,7 @@ def test_diverged_and_failed_cases_are_rows(tmp_path):
     assert diverged['steps'] == round(diverged['divergence_time'] / 0.002) + 1
     assert failed['gains'] == 'paper_simulation' and failed['status'] == 'error'
     assert failed['error'].startswith('GainError') and failed['e_rms_after_joint_2'] is None
-    summary = cm.summary_markdown(load_campaign(camp), run.rows, run)
+    summary = summary_markdown(load_campaign(camp), run.rows, run)
     assert '| bias | AFTC-SMC | 2 | 1 | 1 |' in summary and 'GainError' in summary
 
 
@@ -269,7 +271,7 @@ def test_the_script_runs_resumes_summarises_and_exports_a_case(local_run, tmp_pa
     case_file = tmp_path / 'case.yaml'
     assert script.main([str(spec), '--export-case', row['case_id'][:8], str(case_file)]) == 0
     rec = simulate(str(case_file))
-    m = cm.metrics.compute(rec, settle=row['settle'])
+    m = metrics.compute(rec, settle=row['settle'])
     assert m['joints']['joint_2']['e_rms_after'] == row['e_rms_after_joint_2']
     assert load_scenario(str(case_file)).controllers == (row['controller'],)
     # another campaign into the same directory is refused
