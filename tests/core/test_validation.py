@@ -8,7 +8,7 @@ import pytest
 from ftc_core.campaign import CampaignError, load_campaign
 from ftc_core.gains import EsoGains, GainError
 from ftc_core.scenario import ScenarioError, load_scenario
-from ftc_core.validation import Checks, InputError, per_joint, require_per_joint
+from ftc_core.validation import Checks, InputError, per_joint, read_yaml_input, require_per_joint
 
 
 class _Error(InputError):
@@ -76,3 +76,17 @@ def test_per_joint_values_name_the_joint():
     with pytest.raises(_Error, match=r'^c\[joint 3\] = -1.0: violates c > 0$'):
         require_per_joint((1.0, 2.0, -1.0), lambda x: x > 0, 'c', 'c > 0', _Error)
     require_per_joint(np.ones(3), lambda x: x > 0, 'c', 'c > 0', _Error)
+
+
+def test_a_yaml_input_is_a_file_or_a_preset_and_its_errors_name_it(tmp_path):
+    (tmp_path / 'p1.yaml').write_text('a: 1\n')
+    (tmp_path / 'bad.yaml').write_text('a: [1\n')
+    assert read_yaml_input('p1', tmp_path, 'thing', _Error) == ({'a': 1}, tmp_path / 'p1.yaml')
+    assert read_yaml_input(tmp_path / 'p1.yaml', tmp_path / 'x', 'thing', _Error)[0] == {'a': 1}
+    with pytest.raises(_Error, match=r"^no thing 'p2': neither a file nor a preset; "
+                                     r"presets: bad, p1$"):
+        read_yaml_input('p2', tmp_path, 'thing', _Error)
+    with pytest.raises(_Error, match=r'bad\.yaml: not valid YAML'):
+        read_yaml_input('bad', tmp_path, 'thing', _Error)
+    with pytest.raises(_Error, match=r'gone\.yaml: cannot read: No such file'):
+        read_yaml_input(tmp_path / 'gone.yaml', tmp_path, 'thing', _Error)

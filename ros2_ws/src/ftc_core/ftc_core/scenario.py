@@ -54,7 +54,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import yaml
 
 from ftc_core.control_laws import LAWS
 from ftc_core.faults import (MAX_FAULT_TIME, PAPER_FAULT_PRESETS, FaultSpec, FaultSpecError,
@@ -62,7 +61,7 @@ from ftc_core.faults import (MAX_FAULT_TIME, PAPER_FAULT_PRESETS, FaultSpec, Fau
 from ftc_core.gains import EsoGains, GainError, load_preset
 from ftc_core.robot_model import ModelError, load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS
-from ftc_core.validation import Checks, InputError
+from ftc_core.validation import Checks, InputError, preset_names, read_yaml_input
 
 __all__ = ['Scenario', 'ScenarioError', 'EncoderSettings', 'Variant', 'load_scenario',
            'scenario_names', 'SCENARIO_DIR', 'DEFAULT_DT', 'DEFAULT_DIVERGENCE_BOUND']
@@ -189,26 +188,14 @@ class Scenario:
 
 def scenario_names():
     """The names of the preset scenario files in ftc_core/scenarios/."""
-    return sorted(p.stem for p in SCENARIO_DIR.glob('*.yaml'))
+    return preset_names(SCENARIO_DIR)
 
 
 def load_scenario(source):
     """Load and validate a scenario: a preset name, a path to a YAML file or a mapping."""
     if isinstance(source, Mapping):
         return _parse(dict(source), '<mapping>')
-    path = pathlib.Path(source)
-    if not path.suffix and not path.exists():
-        path = SCENARIO_DIR / f'{source}.yaml'
-        if not path.exists():
-            raise ScenarioError(f'no scenario {source!r}: neither a file nor a preset; presets: '
-                                f'{", ".join(scenario_names())}')
-    try:
-        with open(path, encoding='utf-8') as fh:
-            data = yaml.safe_load(fh)
-    except OSError as err:
-        raise ScenarioError(f'{path}: cannot read: {err.strerror}') from None
-    except yaml.YAMLError as err:
-        raise ScenarioError(f'{path}: not valid YAML: {err}') from None
+    data, path = read_yaml_input(source, SCENARIO_DIR, 'scenario', ScenarioError)
     return _parse(data, str(path))
 
 

@@ -14,13 +14,16 @@ Two styles of message, each kept from the parser that uses it:
 from __future__ import annotations
 
 import math
+import pathlib
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import NoReturn
 
 import numpy as np
+import yaml
 
-__all__ = ['InputError', 'Checks', 'per_joint', 'require_per_joint']
+__all__ = ['InputError', 'Checks', 'read_yaml_input', 'preset_names', 'per_joint',
+           'require_per_joint']
 
 _WORD = re.compile(r'^[A-Za-z0-9_-]+$')
 
@@ -97,6 +100,30 @@ class Checks:
                 self.fail(key, f'unknown value {v!r}; valid: {", ".join(map(str, valid))}')
         if len(set(map(str, values))) != len(values):
             self.fail(key, f'a value is listed twice: {values}')
+
+
+def preset_names(folder: pathlib.Path) -> list[str]:
+    """The names of the preset files ``<folder>/<name>.yaml``, sorted."""
+    return sorted(p.stem for p in folder.glob('*.yaml'))
+
+
+def read_yaml_input(source: str | pathlib.PurePath, folder: pathlib.Path, what: str,
+                    error: type[InputError]) -> tuple[object, pathlib.Path]:
+    """(document, path) of a YAML input: the file `source`, or, for a name without a suffix
+    that is no file, the preset ``<folder>/<source>.yaml``. Raises `error` for an unknown
+    preset (naming the presets), a file that cannot be read and invalid YAML."""
+    path = pathlib.Path(source)
+    if not path.suffix and not path.exists():
+        path = folder / f'{source}.yaml'
+        if not path.exists():
+            raise error(f'no {what} {str(source)!r}: neither a file nor a preset; presets: '
+                        f'{", ".join(preset_names(folder))}')
+    try:
+        return yaml.safe_load(path.read_text(encoding='utf-8')), path
+    except OSError as err:
+        raise error(f'{path}: cannot read: {err.strerror}') from None
+    except yaml.YAMLError as err:
+        raise error(f'{path}: not valid YAML: {err}') from None
 
 
 def per_joint(value, n: int, where: str, error: type[InputError]) -> tuple[float, ...]:

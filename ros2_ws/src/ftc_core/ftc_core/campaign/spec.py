@@ -80,7 +80,7 @@ from ftc_core.control_laws import LAWS
 from ftc_core.faults import KINDS, PROFILED_KINDS, PROFILES, FaultSpec, FaultSpecError
 from ftc_core.gains import GainError, load_preset
 from ftc_core.scenario import ScenarioError, load_scenario
-from ftc_core.validation import Checks, InputError
+from ftc_core.validation import Checks, InputError, preset_names, read_yaml_input
 
 __all__ = ['Campaign', 'CampaignError', 'Case', 'CAMPAIGN_DIR', 'load_campaign',
            'campaign_names', 'case_id', 'case_scenario', 'export_case']
@@ -142,7 +142,7 @@ class Campaign:
 
 def campaign_names():
     """The preset campaigns of ftc_core/campaigns/."""
-    return sorted(p.stem for p in CAMPAIGN_DIR.glob('*.yaml'))
+    return preset_names(CAMPAIGN_DIR)
 
 
 def _values(spec, ck, key, mode, kind=float):
@@ -203,18 +203,7 @@ def load_campaign(source):
     if isinstance(source, Mapping):
         data, where = dict(source), '<mapping>'
     else:
-        path = pathlib.Path(source)
-        if not path.suffix and not path.exists():
-            path = CAMPAIGN_DIR / f'{source}.yaml'
-            if not path.exists():
-                raise CampaignError(f'no campaign {source!r}: neither a file nor a preset; '
-                                    f'presets: {", ".join(campaign_names())}')
-        try:
-            data = yaml.safe_load(path.read_text(encoding='utf-8'))
-        except OSError as err:
-            raise CampaignError(f'{path}: cannot read: {err.strerror}') from None
-        except yaml.YAMLError as err:
-            raise CampaignError(f'{path}: not valid YAML: {err}') from None
+        data, path = read_yaml_input(source, CAMPAIGN_DIR, 'campaign', CampaignError)
         where, folder = str(path), path.resolve().parent
     if not isinstance(data, Mapping):
         raise CampaignError(f'{where}: a campaign must be a YAML mapping')
