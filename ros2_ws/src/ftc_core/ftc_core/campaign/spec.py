@@ -1,10 +1,8 @@
 """A campaign file: parsing, validation and its cases (no ROS here).
 
-A campaign is one YAML mapping (presets: ``ftc_core/campaigns/*.yaml``; also docs/campaigns.md).
-It spans a grid, or a seeded random sample, over the fault, the plant's model error, the
-controller and the gain preset, on top of a base scenario (docs/scenarios.md). Every case is one
-resolved scenario (one fault set, one law), run with ``ftc_core.simulator.simulate`` and scored
-with ``ftc_core.metrics.compute``; the results go into one table, one row per case.
+A campaign is one YAML mapping (presets: ``ftc_core/campaigns/*.yaml``; also docs/campaigns.md);
+every case it spans is one resolved scenario (one fault set, one law) on top of its base scenario
+(docs/scenarios.md). Every error is a :class:`CampaignError` that names the file and the key.
 
     name: default                    # required, a word ([A-Za-z0-9_-]+)
     description: free text           # required
