@@ -31,6 +31,8 @@ _BAR_FORMAT = '{l_bar}{bar}| {n_fmt}/{total_fmt} cases [{elapsed}<{remaining}{po
 
 
 def _simulate(scenario):
+    """The offline simulator on one resolved scenario: the one call `run_case` makes that a
+    test can replace (tests/core/test_campaign.py interrupts a run there)."""
     from ftc_core.simulator import simulate
     return simulate(scenario)
 
