@@ -20,6 +20,8 @@ composed graph). Everything below holds for both.
   the context down under a running callback, whose next publish then fails). Keeping the main
   thread in Python means a signal is handled at once whatever the executor does; if the executor
   has not come back STOP_TIMEOUT s later, the process leaves with exit code 1 instead of hanging.
+- rclpy internals: the class of rcl's refusals and a node's parameter overrides have no public
+  API in rclpy 7.1; `ftc_ros_common.rclpy_internals` holds the one place each is read.
 - Parameters: a node declares those it reads only at start read-only (rclpy refuses a change at
   run time, "Trying to set a read-only parameter"); `use_sim_time`, which rclpy declares itself,
   is fixed here at the value the launcher gave (a change at run time is refused with a reason).
@@ -57,8 +59,9 @@ from rclpy.task import Future
 
 from ftc_ros_common import scheduling
 from ftc_ros_common.exit_codes import EXIT_RUN_FAILED, EXIT_USAGE
+from ftc_ros_common.rclpy_internals import parameter_override_names, rcl_error
 
-RCLError = rclpy._rclpy_pybind11.RCLError
+RCLError = rcl_error()
 
 EXIT_CONFIGURATION = EXIT_USAGE        # ftc_ros_common.exit_codes: bad input, nothing was run
 EXIT_STUCK = EXIT_RUN_FAILED            # the executor did not come back after a stop request
@@ -78,7 +81,8 @@ def _first_line(err):
 def _refuse_unknown_parameters(node):
     """rclpy ignores a parameter the node never declares, so a typo in a parameter file would
     pass unnoticed; refuse it instead (the overrides are what the files and -p gave)."""
-    unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
+    unknown = sorted(name for name in parameter_override_names(node)
+                     if not node.has_parameter(name))
     if unknown:
         name = node.get_name()
         node.destroy_node()
