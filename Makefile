@@ -7,7 +7,7 @@ VENV   := .venv
 VPY    := $(VENV)/bin/python
 STAMPS := $(VENV)/.stamps
 
-PY_PACKAGES := fara_description ftc_core ftc_ros_common fara_sim_driver ftc_observer ftc_controller ftc_fault_injector ftc_recorder fara_bringup ftc_bag_tools ftc_foxglove_bridge
+PY_PACKAGES := fara_description ftc_core ftc_bag ftc_ros_common fara_sim_driver ftc_observer ftc_controller ftc_fault_injector ftc_recorder fara_bringup ftc_bag_tools ftc_foxglove_bridge
 INTERFACE_FILES := $(wildcard ros2_ws/src/ftc_interfaces/msg/*.msg ros2_ws/src/ftc_interfaces/srv/*.srv) \
                    ros2_ws/src/ftc_interfaces/CMakeLists.txt ros2_ws/src/ftc_interfaces/package.xml
 PACKAGE_FILES := $(foreach p,$(PY_PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)
@@ -33,7 +33,7 @@ $(STAMPS)/packages: $(STAMPS)/interfaces $(PACKAGE_FILES) Makefile
 	  $(foreach p,$(PY_PACKAGES),-e ros2_ws/src/$(p))
 	@# ament_python puts console scripts in lib/<package>/ (for ros2 run); the user-facing one
 	@# goes on the venv's PATH as well.
-	ln -sf ../lib/ftc_recorder/ftc_bag_recover $(VENV)/bin/ftc_bag_recover
+	ln -sf ../lib/ftc_bag_tools/ftc_bag_recover $(VENV)/bin/ftc_bag_recover
 	@$(VPY) -c 'import rclpy, pinocchio, fara_sim_driver, ftc_core, ftc_interfaces.msg' \
 	  && echo 'make setup: .venv ready (rclpy, pinocchio, ftc_interfaces and the project packages import)'
 	@touch $@

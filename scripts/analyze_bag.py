@@ -23,7 +23,8 @@ import sys
 import time
 
 from ftc_bag_tools.analysis import (CSV_HEADER, analyze, compare, csv_rows, format_report)
-from ftc_bag_tools.bag_reader import BagError, read_bag
+from ftc_bag.layout import BagError
+from ftc_bag_tools.bag_reader import read_bag
 from ftc_bag_tools.figures import make_plots
 from ftc_core.metrics import DEFAULT_SETTLE
 from ftc_core.plots import FORMATS

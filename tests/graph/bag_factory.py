@@ -1,5 +1,5 @@
 """Bags of the graph's topics made from a RunRecord, written with the project's own writer
-(ftc_recorder.bag_writer), as the graph would publish them (docs/architecture.md):
+(ftc_bag.writing), as the graph would publish them (docs/architecture.md):
 
     step k (0 <= k < N):  /sim/true_joint_states  q[k], dq[k], effort tau_applied[k-1]
                           /joint_states           q_meas[k], velocity 0, effort
@@ -23,7 +23,9 @@ import math
 import numpy as np
 
 from ftc_core.classification import CLASSES
-from ftc_recorder.bag_writer import BagWriter, qos_dict, run_metadata
+from ftc_bag.metadata import run_metadata
+from ftc_bag.qos import qos_dict
+from ftc_bag.writing import BagWriter
 
 ALL_TOPICS = ('/sim/true_joint_states', '/joint_states', '/sim/driver_status',
               '/ftc/fault_estimate', '/joint_torque_command', '/ftc/controller_state',
@@ -51,7 +53,7 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
     late_steps: steps whose driver status counts a late (and missed) cycle; law: the
     controller_state law (default record.controller); finished: the last driver status says
     the run finished (False: a run that stopped early)."""
-    from ftc_bag_tools.bag_reader import typestore
+    from ftc_bag.type_registry import typestore
     store = typestore()
     T = store.types
     names = list(record.joint_names)

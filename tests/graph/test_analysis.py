@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 
 from ftc_bag_tools.analysis import analyze, compare
-from ftc_bag_tools.bag_reader import BagError, read_bag
+from ftc_bag.layout import BagError
+from ftc_bag.recovery import recover
+from ftc_bag_tools.bag_reader import read_bag
 from ftc_core import metrics
 from ftc_core.run_record import JOINT_FIELDS, RunRecord
 from ftc_core.scenario import load_scenario
 from ftc_core.simulator import simulate
-from ftc_recorder.bag_writer import recover
 from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ftc_recorder.bag_writer import recover
+from ftc_bag.recovery import recover
 from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED
 from test_recorder import DT_NS, metadata_yaml, read_mcap, read_rosbags, validate_crcs, write_bag
 

@@ -25,13 +25,13 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from fara_bringup.domain import graph_environment
+from ftc_bag.type_registry import TypeCatalog
 from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, by_step, wait_until
 from fara_bringup.processes import ManagedProcess
 from ftc_foxglove_bridge.bridge_node import FORWARDER_NODE
 from ftc_foxglove_bridge.ws_client import FoxgloveClient, ServiceCallError
 from ftc_interfaces.msg import ControllerState, FaultSpec
 from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults, SetController
-from ftc_recorder.bag_writer import TypeCatalog
 from ftc_ros_common.exit_codes import EXIT_OK
 
 RUN = 1.0                 # s of graph time

@@ -27,7 +27,7 @@ from fara_bringup.domain import graph_environment
 from fara_bringup.graph import by_step, child_pids, pid_running, wait_until
 from fara_bringup.processes import ManagedProcess
 from ftc_interfaces.msg import ControllerState, DriverStatus
-from ftc_recorder.bag_writer import recover
+from ftc_bag.recovery import recover
 from ftc_ros_common import diagnostics
 
 REPO = Path(__file__).resolve().parents[2]

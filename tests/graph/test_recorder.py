@@ -1,6 +1,6 @@
 """The recorder (ftc_recorder): rosbag2 MCAP bags that rosbags and mcap(+mcap_ros2) read back.
 
-Unit tests of ftc_recorder.bag_writer (no DDS) and process tests: the recorder node and a
+Unit tests of the bag package ftc_bag (no DDS) and process tests: the recorder node and a
 throwaway publisher (recorder_publisher.py) in separate processes on a private ROS domain,
 stopped with SIGTERM / SIGINT (counts and values compared) and with SIGKILL (recover); and the
 recorder's ~/flush service through fara_bringup.graph.Graph (its counts against the bag read while
@@ -23,9 +23,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ftc_recorder import bag_writer
-from ftc_recorder.bag_writer import (BagError, BagWriter, TopicFilter, qos_dict, recover,
-                                     run_metadata, subscription_qos)
+from ftc_bag.layout import BagError
+from ftc_bag.metadata import decode_run_metadata, run_metadata
+from ftc_bag.qos import qos_dict, subscription_qos
+from ftc_bag.recovery import recover
+from ftc_bag.topics import TopicFilter
+from ftc_bag.type_registry import TypeCatalog
+from ftc_bag.writing import BagWriter
 from ftc_ros_common import diagnostics
 
 HERE = Path(__file__).resolve().parent
@@ -79,7 +83,7 @@ def metadata_yaml(bag):
 
 
 # ---------------------------------------------------------------------------------------------
-# bag_writer, no DDS
+# ftc_bag, no DDS
 
 def js_bytes(k):
     from rclpy.serialization import serialize_message
@@ -205,7 +209,7 @@ def test_run_metadata():
     record = run_metadata('{"scenario": "exp", "gains": {"c": 2.0}}', start=5, topics=['/a'])
     assert record == {'start': '5', 'topics': '["/a"]', 'scenario': 'exp',
                       'gains': '{"c": 2.0}'}
-    assert bag_writer.decode_run_metadata(record)['gains'] == {'c': 2.0}
+    assert decode_run_metadata(record)['gains'] == {'c': 2.0}
     with pytest.raises(ValueError, match='JSON object'):
         run_metadata('[1, 2]')
     with pytest.raises(ValueError, match='not valid JSON'):
@@ -213,7 +217,7 @@ def test_run_metadata():
 
 
 def test_catalog_knows_the_project_types():
-    catalog = bag_writer.TypeCatalog()
+    catalog = TypeCatalog()
     text, digest = catalog.definition('ftc_interfaces/msg/ActiveFaults')
     assert 'MSG: ftc_interfaces/FaultSpec' in text and digest.startswith('RIHS01_')
     with pytest.raises(KeyError):
@@ -362,7 +366,7 @@ def check_full_bag(bag, n, burst, summary):
     assert set(records) >= {'rosbag2', 'ftc_run', 'ftc_recording'}
     rosbag2 = yaml.safe_load(records['rosbag2']['serialized_metadata'])
     assert rosbag2['message_count'] == info['message_count']
-    run = bag_writer.decode_run_metadata(records['ftc_run'])
+    run = decode_run_metadata(records['ftc_run'])
     assert {k: run[k] for k in RUN_METADATA} == RUN_METADATA
     assert run['recorder_start_wall_ns'] > 0 and run['use_sim_time'] is True
     assert info['custom_data']['scenario'] == 'exp_single_fault'

@@ -1,6 +1,6 @@
 """The replay (scripts/replay_bag.py, node ftc_replay in ftc_bag_tools.replay_node): ros2 bag play.
 
-Each test writes its own small bag with ftc_recorder.bag_writer (no sample data), starts the
+Each test writes its own small bag with ftc_bag.writing (no sample data), starts the
 replay as a subprocess on a private ROS domain (the harness's Graph, with its probe node to
 receive, and for the ESO rerun the observer and the recorder), and checks what arrives: the
 same messages by value and in order, at the asked rate (generous bounds: a 2-core machine),
@@ -25,9 +25,10 @@ from sensor_msgs.msg import JointState
 
 from fara_bringup.domain import graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, stop_all
-from ftc_bag_tools.replay_node import CLOCK, ReplayPlan, open_plan
+from ftc_bag.qos import qos_dict
+from ftc_bag.replay_plan import CLOCK, ReplayPlan, open_plan
+from ftc_bag.writing import BagWriter
 from ftc_interfaces.msg import ActiveFaults, FaultEstimate, FaultSpec
-from ftc_recorder.bag_writer import BagWriter, qos_dict
 from ftc_ros_common import qos, stamps
 
 REPO = Path(__file__).resolve().parents[2]

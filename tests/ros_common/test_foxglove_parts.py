@@ -17,12 +17,11 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 
 from fara_bringup.graph import GRAPH_TOPICS
+from ftc_bag.type_registry import TypeCatalog, message_class
 from ftc_foxglove_bridge.schemas import (BRIDGED_SERVICES, ENCODING, SCHEMA_ENCODING,
                                          channel_schema, service_schema)
 from ftc_interfaces.msg import ControllerState, DriverStatus, FaultEstimate, FaultSpec
 from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults, SetController
-from ftc_recorder.bag_writer import TypeCatalog
-from ftc_recorder.recorder_node import message_class
 from builtin_interfaces.msg import Time
 
 LAYOUT = (Path(__file__).resolve().parents[2] / 'ros2_ws' / 'src' / 'fara_bringup' / 'config'

@@ -15,9 +15,10 @@ setup(
     zip_safe=True,
     maintainer='FTC maintainers',
     maintainer_email='eng@example.com',
-    description='Reading, analysing and replaying MCAP recordings of the FARA-AT2 FTC graph.',
+    description='Analysing, replaying and recovering MCAP recordings of the FARA-AT2 FTC graph.',
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'ftc_replay = ftc_bag_tools.replay_node:main',
+        'ftc_bag_recover = ftc_bag_tools.recover:main',
     ]},
 )

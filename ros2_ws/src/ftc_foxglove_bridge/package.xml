@@ -11,7 +11,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ftc_interfaces</exec_depend>
   <exec_depend>ftc_ros_common</exec_depend>
-  <exec_depend>ftc_recorder</exec_depend>
+  <exec_depend>ftc_bag</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
   <exec_depend>python3-websockets</exec_depend>
 

@@ -10,15 +10,12 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>ftc_ros_common</exec_depend>
+  <exec_depend>ftc_bag</exec_depend>
   <!-- message types resolved at run time by name (importlib): the graph's packages -->
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ftc_interfaces</exec_depend>
-  <!-- MCAP writing and message definitions (PyPI: mcap, rosbags; rosdep: python3-*) -->
-  <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-rosbags</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
 

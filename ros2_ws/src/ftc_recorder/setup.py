@@ -20,6 +20,5 @@ setup(
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'ftc_recorder = ftc_recorder.recorder_node:main',
-        'ftc_bag_recover = ftc_recorder.bag_writer:main',
     ]},
 )

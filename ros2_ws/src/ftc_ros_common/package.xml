@@ -12,6 +12,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ftc_interfaces</exec_depend>
   <exec_depend>ftc_core</exec_depend>
+  <exec_depend>ftc_bag</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosidl_parser</exec_depend>

@@ -1,8 +1,9 @@
 """A rosbag2 MCAP bag of the graph's topics -> `ftc_core.run_record.RunRecord`, aligned by step.
 
 `read_bag(path) -> BagRun` reads any rosbag2 bag (metadata.yaml + MCAP, ours or `ros2 bag record`'s)
-by topic name and message type with rosbags (`AnyReader`; message types from the bag's own
-schemas, else `Stores.ROS2_JAZZY` plus the `.msg` files of the installed `ftc_interfaces`):
+by topic name and message type (ftc_bag.reading.read_raw: rosbags' `AnyReader`, message types
+from the bag's own schemas, else `Stores.ROS2_JAZZY` plus the `.msg` files of the installed
+`ftc_interfaces`; columns decoded in bulk by ftc_bag.decoding):
 
     /sim/true_joint_states   q, dq (step k); effort of step k+1 = tau_applied[k]
     /joint_states            q_meas (step k); effort of step k+1 = sat(tau_cmd[k]) as applied
@@ -34,23 +35,18 @@ names the columns, so that the analysis reports the metrics built on them as abs
 without joint states (true or measured) or desired states is a `BagError`, as is a missing,
 corrupt, truncated or non-bag path (one line; a bag cut short by a killed recorder can be
 rebuilt with `ftc_bag_recover <bag>`).
-
-Speed: per-message deserialisation costs 20-30 us in rosbags, most of a 60 s run's read time.
-Messages of one topic that share a byte layout (same length, same strings and sequence lengths:
-every step of a run) are decoded in bulk instead: the layout of the first is walked once with
-the type's field definitions, checked against rosbags' decoding of that message, and every
-numeric field is cut out of the stacked bytes with numpy. Other messages go through rosbags.
 """
 from __future__ import annotations
 
-import os
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ftc_bag.decoding import decode
+from ftc_bag.layout import NS_PER_S, BagError
+from ftc_bag.reading import read_raw
 from ftc_core.classification import CLASSES, NONE
 from ftc_core.run_record import RunRecord
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
@@ -75,12 +71,6 @@ TOPIC_TYPES = {
     CONTROLLER_STATE: 'ftc_interfaces/msg/ControllerState',
     DRIVER_STATUS: 'ftc_interfaces/msg/DriverStatus',
 }
-RUN_RECORD = 'ftc_run'          # the recorder's MCAP metadata record (ftc_recorder.bag_writer)
-NS = 1_000_000_000
-
-
-class BagError(Exception):
-    """A bag that cannot be analysed; the message (one line) says which path and why."""
 
 
 @dataclass
@@ -107,285 +97,6 @@ class BagRun:
 
 
 # ---------------------------------------------------------------------------------------------
-# Types
-
-def typestore():
-    """rosbags typestore: ROS 2 Jazzy plus every installed ftc_interfaces message."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    store = get_typestore(Stores.ROS2_JAZZY)
-    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    for prefix in prefixes + [sys.prefix]:
-        folder = Path(prefix) / 'share' / 'ftc_interfaces' / 'msg'
-        if folder.is_dir():
-            types = {}
-            for path in sorted(folder.glob('*.msg')):
-                types.update(get_types_from_msg(path.read_text(), f'ftc_interfaces/msg/{path.stem}'))
-            store.register({k: v for k, v in types.items() if k not in store.fielddefs})
-            break
-    return store
-
-
-# ---------------------------------------------------------------------------------------------
-# Bulk CDR decoding
-
-_SIZES = {'bool': 1, 'byte': 1, 'char': 1, 'int8': 1, 'uint8': 1, 'int16': 2, 'uint16': 2,
-          'int32': 4, 'uint32': 4, 'float32': 4, 'int64': 8, 'uint64': 8, 'float64': 8}
-_DTYPES = {'bool': 'b1', 'byte': 'u1', 'char': 'u1', 'int8': 'i1', 'uint8': 'u1', 'int16': 'i2',
-           'uint16': 'u2', 'int32': 'i4', 'uint32': 'u4', 'float32': 'f4', 'int64': 'i8',
-           'uint64': 'u8', 'float64': 'f8'}
-
-
-class _Unsupported(Exception):
-    """A field the bulk decoder does not walk (sequences of messages): use rosbags."""
-
-
-class _Layout:
-    """Byte layout of one CDR message: numeric fields and the bytes that fix the layout."""
-
-    def __init__(self, store, msgtype, raw):
-        from rosbags.typesys.base import Nodetype
-        self._store, self._nodetype = store, Nodetype
-        self.raw = raw
-        self.order = '<' if raw[1] & 1 else '>'
-        self.leaves = {}        # path -> (offset, dtype, count or None for a scalar)
-        self.strings = {}       # path -> str or list of str
-        self.structure = []     # (start, stop): length prefixes and string bytes
-        self.size = len(raw)
-        self.end = self._walk(msgtype, 4, '')
-        if self.end > self.size:
-            raise _Unsupported('message shorter than its layout')
-
-    def _align(self, pos, size):
-        return 4 + (pos - 4 + size - 1) // size * size
-
-    def _uint32(self, pos):
-        if pos + 4 > self.size:
-            raise _Unsupported('truncated')
-        self.structure.append((pos, pos + 4))
-        return int(np.frombuffer(self.raw, self.order + 'u4', 1, pos)[0])
-
-    def _string(self, pos):
-        pos = self._align(pos, 4)
-        length = self._uint32(pos)
-        self.structure.append((pos + 4, pos + 4 + length))
-        text = bytes(self.raw[pos + 4:pos + 4 + max(0, length - 1)]).decode()
-        return pos + 4 + length, text
-
-    def _walk(self, msgtype, pos, prefix):
-        N = self._nodetype
-        for name, (kind, detail) in self._store.fielddefs[msgtype][1]:
-            path = prefix + name
-            if kind == N.NAME:
-                pos = self._walk(detail, pos, path + '.')
-            elif kind == N.BASE:
-                typ = detail[0]
-                if typ == 'string':
-                    pos, self.strings[path] = self._string(pos)
-                else:
-                    pos = self._align(pos, _SIZES[typ])
-                    self.leaves[path] = (pos, self.order + _DTYPES[typ], None)
-                    pos += _SIZES[typ]
-            elif kind in (N.ARRAY, N.SEQUENCE):
-                (sub_kind, sub), count = detail
-                if sub_kind != N.BASE:
-                    raise _Unsupported(f'{path}: sequence of messages')
-                if kind == N.SEQUENCE:
-                    pos = self._align(pos, 4)
-                    count = self._uint32(pos)
-                    pos += 4
-                typ = sub[0]
-                if typ == 'string':
-                    values = []
-                    for _ in range(count):
-                        pos, text = self._string(pos)
-                        values.append(text)
-                    self.strings[path] = values
-                else:
-                    if count:
-                        pos = self._align(pos, _SIZES[typ])
-                    self.leaves[path] = (pos, self.order + _DTYPES[typ], count)
-                    pos += count * _SIZES[typ]
-            else:
-                raise _Unsupported(f'{path}: field kind {kind}')
-        return pos
-
-
-def _get(msg, path):
-    for part in path.split('.'):
-        msg = getattr(msg, part)
-    return msg
-
-
-@dataclass
-class _Group:
-    """Rows of one topic decoded together: numeric fields (rows, ...) and their strings."""
-    rows: np.ndarray
-    values: dict
-    strings: dict
-
-
-def decode(store, msgtype, raws, paths, string_paths=()):
-    """Decode the messages `raws` (list of CDR bytes) of `msgtype`: a list of _Group covering
-    every row, each with the numeric `paths` as arrays and the `string_paths` values."""
-    groups = []
-    if not raws:
-        return groups
-    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
-    pending = []                        # rows for rosbags
-    for length in np.unique(lengths):
-        rows = np.flatnonzero(lengths == length)
-        try:
-            layout = _Layout(store, msgtype, raws[rows[0]])
-            reference = store.deserialize_cdr(raws[rows[0]], msgtype)
-            for path in paths:
-                offset, dtype, count = layout.leaves[path]
-                got = np.frombuffer(layout.raw, dtype, 1 if count is None else count, offset)
-                want = np.atleast_1d(np.asarray(_get(reference, path)))
-                if got.shape != want.shape or not np.array_equal(got, want, equal_nan=True):
-                    raise _Unsupported(f'{path}: layout disagrees with rosbags')
-            for path in string_paths:
-                want = _get(reference, path)
-                if layout.strings[path] != (list(want) if isinstance(want, list) else want):
-                    raise _Unsupported(f'{path}: layout disagrees with rosbags')
-        except (_Unsupported, KeyError):
-            pending.extend(rows.tolist())
-            continue
-        block = np.frombuffer(b''.join(raws[i] for i in rows), np.uint8).reshape(rows.size,
-                                                                                    int(length))
-        if layout.structure and rows.size > 1:
-            cols = np.concatenate([np.arange(a, b) for a, b in layout.structure if b > a]
-                                  or [np.zeros(0, dtype=np.int64)])
-            same = np.all(block[:, cols] == block[0, cols], axis=1)
-        else:
-            same = np.ones(rows.size, dtype=bool)
-        pending.extend(rows[~same].tolist())
-        rows, block = rows[same], block[same]
-        values = {}
-        for path in paths:
-            offset, dtype, count = layout.leaves[path]
-            width = np.dtype(dtype).itemsize * (1 if count is None else count)
-            column = np.ascontiguousarray(block[:, offset:offset + width]).view(dtype)
-            column = column.astype(column.dtype.newbyteorder('='))
-            values[path] = column[:, 0] if count is None else column.reshape(rows.size, count)
-        groups.append(_Group(rows, values, {p: layout.strings[p] for p in string_paths}))
-    for i in pending:
-        msg = store.deserialize_cdr(raws[i], msgtype)
-        values = {}
-        for path in paths:
-            value = np.asarray(_get(msg, path))
-            values[path] = value[None] if value.ndim == 0 else value[None, :]
-        strings = {p: (list(v) if isinstance(v := _get(msg, p), list) else v)
-                   for p in string_paths}
-        groups.append(_Group(np.array([i]), values, strings))
-    return groups
-
-
-# ---------------------------------------------------------------------------------------------
-# Opening a bag
-
-def _first_line(err):
-    text = str(err).strip()
-    return text.splitlines()[0] if text else type(err).__name__
-
-
-RECOVER_HINT = 'if the recorder was killed, ftc_bag_recover <bag> rebuilds it'
-
-
-def describe_read_error(err):
-    """What is wrong with an MCAP file, in words, from the exception its reader raised (rosbags'
-    and mcap's messages name a Python detail: `ord() expected a character`, a bare `'nsec'`, an
-    EndOfFile). Used by read_bag and by the replay (ftc_bag_tools.replay_node)."""
-    text = _first_line(err)
-    name = type(err).__name__
-    if name in ('EndOfFile', 'EOFError') or 'ord() expected' in text \
-            or text.startswith('Truncated record') or 'summary offset' in text:
-        return f'the file ends inside a record: it is truncated or its index is damaged; ' \
-               f'{RECOVER_HINT}'
-    if name == 'RecordLengthLimitExceeded' or 'exceeds limit' in text:
-        return 'a record claims an impossible length: the file is damaged'
-    if 'checksum' in text.lower() or 'crc' in text.lower():
-        return f'a chunk fails its CRC checksum: the file is damaged ({text})'
-    if isinstance(err, KeyError):
-        return (f'the summary names a field {text} that is missing (the channel or schema '
-                'records are damaged)')
-    if 'hash mismatch' in text or 'Could not parse' in text:
-        return ('a message definition (schema) in the file is unreadable or does not match '
-                'its type: the file is damaged')
-    if name in ('UnicodeDecodeError', 'ScannerError', 'ParserError') or 'YAML' in text:
-        return f'text in the file (a name or the QoS metadata) is garbled: the file is damaged'
-    return f'{text}; {RECOVER_HINT}'
-
-
-def _open_raw(path, topics):
-    """(connections by topic, {topic: [raw, ...]}, ftc_run metadata) of a bag; BagError."""
-    from rosbags.highlevel import AnyReader
-    path = Path(path)
-    if path.suffix == '.mcap' and path.is_file():
-        path = path.parent
-    if not path.exists():
-        raise BagError(f'{path}: no such bag')
-    if not path.is_dir():
-        raise BagError(f'{path}: not a rosbag2 bag (expected a directory with metadata.yaml)')
-    if not (path / 'metadata.yaml').is_file():
-        hint = (' (an MCAP file without it: a recorder killed before it wrote it? run '
-                'ftc_bag_recover on the bag)') if list(path.glob('*.mcap')) else ''
-        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml){hint}')
-    files = ', '.join(str(f) for f in sorted(path.glob('*.mcap'))) or str(path)
-    try:
-        reader = AnyReader([path], default_typestore=typestore())
-        reader.open()
-    except Exception as err:  # rosbags raises many kinds for broken files  # noqa: BLE001
-        raise BagError(f'{files}: cannot read the bag: {describe_read_error(err)}') from None
-    try:
-        connections = {}
-        for con in reader.connections:
-            connections.setdefault(con.topic, con)
-        wanted = [c for t, c in connections.items() if t in topics]
-        raws = {t: [] for t in topics if t in connections}
-        for con, _timestamp, raw in reader.messages(connections=wanted):
-            raws[con.topic].append(raw)
-        run_meta = _run_metadata(path)
-        store = reader.typestore
-    except BagError:
-        raise
-    except Exception as err:  # noqa: BLE001
-        raise BagError(f'{files}: cannot read the bag: {describe_read_error(err)}') from None
-    finally:
-        reader.close()
-    counts = {c.topic: c.msgcount for c in connections.values()}
-    return path, store, connections, raws, run_meta, counts
-
-
-def _run_metadata(path):
-    """The ftc_run record: MCAP metadata record of the recorder, else metadata.yaml custom_data."""
-    import json
-    record = {}
-    try:
-        from mcap.reader import make_reader
-        for mcap_file in sorted(path.glob('*.mcap')):
-            with open(mcap_file, 'rb') as f:
-                for meta in make_reader(f).iter_metadata():
-                    if meta.name == RUN_RECORD:
-                        record = dict(meta.metadata)
-    except Exception:  # noqa: BLE001 (metadata is optional; the messages were read)
-        record = {}
-    if not record:
-        try:
-            import yaml
-            info = yaml.safe_load((path / 'metadata.yaml').read_text())
-            record = dict(info['rosbag2_bagfile_information'].get('custom_data') or {})
-        except Exception:  # noqa: BLE001
-            record = {}
-    out = {}
-    for key, value in record.items():
-        try:
-            out[key] = json.loads(value)
-        except (TypeError, ValueError):
-            out[key] = value
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
 # Topics -> step-indexed arrays
 
 def _steps(groups, dt_ns):
@@ -393,7 +104,7 @@ def _steps(groups, dt_ns):
     total = sum(g.rows.size for g in groups)
     ns = np.zeros(total, dtype=np.int64)
     for g in groups:
-        ns[g.rows] = (g.values['header.stamp.sec'].astype(np.int64) * NS
+        ns[g.rows] = (g.values['header.stamp.sec'].astype(np.int64) * NS_PER_S
                       + g.values['header.stamp.nanosec'].astype(np.int64))
     step = np.round(ns / dt_ns).astype(np.int64)
     on_grid = (np.abs(ns - step * dt_ns) <= dt_ns // 4) & (step >= 0)
@@ -470,12 +181,12 @@ def _dt_from(meta, state_groups, dt_hint):
         value = meta.get(key)
         if isinstance(value, (int, float)) and value > 0:
             return float(value)
-    ns = np.concatenate([g.values['header.stamp.sec'].astype(np.int64) * NS
+    ns = np.concatenate([g.values['header.stamp.sec'].astype(np.int64) * NS_PER_S
                          + g.values['header.stamp.nanosec'] for g in state_groups])
     diffs = np.diff(np.unique(ns))
     if diffs.size == 0:
         raise BagError('cannot tell the control period: fewer than two steps of joint states')
-    return float(np.min(diffs)) / NS
+    return float(np.min(diffs)) / NS_PER_S
 
 
 def read_bag(path, dt=None):
@@ -485,7 +196,7 @@ def read_bag(path, dt=None):
     Raises BagError for a path that is not a readable bag, or a bag without the minimum.
     """
     start = time.perf_counter()
-    path, store, connections, raws, meta, counts = _open_raw(path, TOPIC_TYPES)
+    path, store, connections, raws, meta, counts = read_raw(path, TOPIC_TYPES)
     notes = []
     for topic, want in TOPIC_TYPES.items():
         con = connections.get(topic)
@@ -524,7 +235,7 @@ def read_bag(path, dt=None):
         from ftc_ros_common.stamps import period_ns
         dt_ns = period_ns(dt)
     except (ImportError, ValueError):
-        dt_ns = int(round(dt * NS))
+        dt_ns = int(round(dt * NS_PER_S))
     if dt_ns <= 0:
         raise BagError(f'{path}: control period {dt} s is not positive')
     joint_names = list(decoded[state_topic][0].strings['name'])
@@ -731,7 +442,7 @@ def _read_controller(run, groups, table, meta, steps):
     if groups:
         by_row = []
         for g in groups:
-            step = g.values['header.stamp.sec'].astype(np.int64) * NS \
+            step = g.values['header.stamp.sec'].astype(np.int64) * NS_PER_S \
                 + g.values['header.stamp.nanosec']
             by_row += [(int(s), int(r), g.strings['law']) for s, r in zip(step, g.rows)]
         for _stamp, _row, law in sorted(by_row):

@@ -12,8 +12,9 @@ The two forms are the same node: the command-line flags are turned into the node
 `ftc_ros_common.node_main.run`, so a bad value ends the process with one line on stderr and exit
 code 2, as every node of the graph.
 
-What is replayed, and how (the rclpy-free part, `Bag` and `ReplayPlan`, holds all of it; the
-node only creates the publishers and publishes what the plan yields when the plan says):
+What is replayed, and how (the rclpy-free part, ftc_bag.reading.Bag and
+ftc_bag.replay_plan.ReplayPlan, holds all of it; the node only creates the publishers and
+publishes what the plan yields when the plan says):
 
 - Bytes: every message is republished as the CDR bytes it was recorded as (rclpy's
   `Publisher.publish(bytes)`, i.e. `publish_raw`; the publisher is created with the message
@@ -25,7 +26,7 @@ node only creates the publishers and publishes what the plan yields when the pla
   recorder's graph time (ftc_recorder), so a lockstep bag plays at its graph-time pace.
 - QoS: reliability and durability from the channel's `offered_qos_profiles` (reliable when every
   recorded publisher offered reliable, transient local when every one offered it: the rule of
-  `ftc_recorder.bag_writer.subscription_qos`, rosbag2's). Transient-local topics are latched
+  `ftc_bag.qos.subscription_qos`, rosbag2's). Transient-local topics are latched
   (keep-last, the recorded depth or 1 when the bag says 0 / unknown, which is what
   ftc_recorder writes): a subscriber that joins later, while the replay runs, receives the
   latest value. Volatile topics: keep-last `queue_depth` (1000, as qos.CONTROL). Deadline,
@@ -66,337 +67,31 @@ import argparse
 import json
 import math
 import os
-import re
 import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from ftc_bag_tools.bag_reader import describe_read_error
-from ftc_recorder.bag_writer import subscription_qos
-from ftc_recorder.recorder_node import message_class
+from ftc_bag.layout import NS_PER_S, BagError, first_line
+from ftc_bag.qos import publisher_qos
+from ftc_bag.reading import Bag
+from ftc_bag.replay_plan import CLOCK, CLOCK_TOPIC, ReplayError, open_plan, parse_counts
+from ftc_bag.type_registry import message_class
 from ftc_ros_common import qos, stamps
 from ftc_ros_common.cli import ArgumentParser, domain_id
 from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_replay'
-CLOCK_TOPIC = '/clock'
-NS_PER_S = 1_000_000_000
-
-
-class ReplayError(Exception):
-    """A bag that cannot be replayed, or a selection that does not fit it; one-line message."""
-
-
-# ---------------------------------------------------------------------------------------------
-# The bag (rclpy-free): metadata.yaml + MCAP file(s) as ftc_recorder.bag_writer writes them
-
-
-@dataclass
-class BagTopic:
-    name: str
-    type: str                       # pkg/msg/Type
-    serialization_format: str
-    offered_qos_profiles: list      # dicts as in metadata.yaml (reliability, durability, ...)
-    message_count: int = 0
-
-
-def _offered_profiles(text):
-    if not text:
-        return []
-    profiles = yaml.safe_load(text)
-    return list(profiles) if isinstance(profiles, list) else []
-
-
-class Bag:
-    """A rosbag2 MCAP bag opened for reading: `topics` {name: BagTopic}, `start_ns`, `end_ns`,
-    and `messages(topics, start_ns, end_ns)` in log-time order. Raises ReplayError (one line)
-    for a missing, unreadable or incomplete bag."""
-
-    def __init__(self, path):
-        from mcap.exceptions import McapError
-        from mcap.reader import make_reader
-        self.path = Path(path)
-        if not self.path.exists():
-            raise ReplayError(f'{self.path}: no such bag (a rosbag2 directory or .mcap file)')
-        self.files = self._files()
-        self.topics = {}
-        starts, ends = [], []
-        for file in self.files:
-            try:
-                with open(file, 'rb') as stream:
-                    if stream.read(8) != b'\x89MCAP0\r\n':
-                        raise ReplayError(f'{file}: not an MCAP file (bad magic)')
-                    stream.seek(0)
-                    summary = make_reader(stream).get_summary()
-            except ReplayError:
-                raise
-            except OSError as err:
-                raise ReplayError(f'{file}: cannot read: {err.strerror}') from None
-            except (McapError, ValueError, EOFError, KeyError, IndexError) as err:
-                raise ReplayError(f'{file}: corrupt MCAP file: '
-                                  f'{describe_read_error(err)}') from None
-            if summary is None or summary.statistics is None:
-                raise ReplayError(f'{file}: incomplete MCAP file (no summary: a recorder that '
-                                  'was killed?); run ftc_bag_recover on the bag first')
-            counts = summary.statistics.channel_message_counts
-            for channel in summary.channels.values():
-                schema = summary.schemas.get(channel.schema_id)
-                topic = self.topics.get(channel.topic)
-                if topic is None:
-                    try:
-                        profiles = _offered_profiles(channel.metadata.get('offered_qos_profiles',
-                                                                          ''))
-                    except yaml.YAMLError as err:
-                        raise ReplayError(f'{file}: corrupt MCAP file: {channel.topic}: '
-                                          f'{describe_read_error(err)}') from None
-                    topic = self.topics[channel.topic] = BagTopic(
-                        channel.topic, schema.name if schema else '', channel.message_encoding,
-                        profiles)
-                topic.message_count += counts.get(channel.id, 0)
-            if summary.statistics.message_count:
-                starts.append(summary.statistics.message_start_time)
-                ends.append(summary.statistics.message_end_time)
-        if not starts:
-            raise ReplayError(f'{self.path}: the bag holds no message')
-        self.start_ns, self.end_ns = min(starts), max(ends)
-        self.message_count = sum(t.message_count for t in self.topics.values())
-
-    def _files(self):
-        if self.path.is_file():
-            return [self.path]
-        meta = self.path / 'metadata.yaml'
-        if not meta.is_file():
-            found = sorted(self.path.glob('*.mcap'))
-            if len(found) == 1:      # metadata.yaml lost: the one MCAP file is the bag
-                return found
-            raise ReplayError(f'{self.path}: not a bag (no metadata.yaml, '
-                              f'{len(found)} .mcap files)')
-        try:
-            info = yaml.safe_load(meta.read_text(encoding='utf-8'))['rosbag2_bagfile_information']
-            storage = info.get('storage_identifier', 'mcap')
-            relative = list(info['relative_file_paths'])
-        except (yaml.YAMLError, KeyError, TypeError, AttributeError, UnicodeDecodeError) as err:
-            raise ReplayError(f'{meta}: corrupt metadata.yaml ({type(err).__name__}: '
-                              f'{_one_line(err)})') from None
-        if storage != 'mcap':
-            raise ReplayError(f'{meta}: storage {storage!r} is not supported (only mcap)')
-        files = [self.path / name for name in relative]
-        missing = [str(f) for f in files if not f.is_file()]
-        if missing or not files:
-            raise ReplayError(f'{self.path}: bag file(s) missing: {", ".join(missing) or "none"}')
-        return files
-
-    @property
-    def duration_ns(self):
-        return self.end_ns - self.start_ns
-
-    def messages(self, topics, start_ns=None, end_ns=None):
-        """(log_time ns, topic, CDR bytes) of `topics` with start_ns <= log_time < end_ns, in
-        log-time order (ties in file order), file after file. McapError etc. propagate."""
-        from mcap.reader import make_reader
-        for file in self.files:
-            with open(file, 'rb') as stream:
-                reader = make_reader(stream, validate_crcs=True)
-                for _schema, channel, message in reader.iter_messages(
-                        topics=list(topics), starting_at=start_ns, ending_before=end_ns):
-                    yield message.log_time, channel.topic, message.data
-
-    def latest_before(self, topics, t_ns):
-        """{topic: (log_time, bytes)} of the last message of each topic logged before t_ns."""
-        latest = {}
-        if topics:
-            for log_time, topic, data in self.messages(topics, None, t_ns):
-                latest[topic] = (log_time, data)
-        return latest
-
-
-def _one_line(err):
-    text = str(err).strip()
-    return text.splitlines()[0] if text else type(err).__name__
-
-
-# ---------------------------------------------------------------------------------------------
-# Selection, remapping, QoS and the schedule (rclpy-free)
-
-
-def select_topics(bag_topics, topics=(), regex=''):
-    """Bag topics to replay: the union of `topics` and those `regex` matches in full; all when
-    both are empty. ReplayError for a listed topic the bag lacks or a regex that selects none."""
-    names = [t if t.startswith('/') else '/' + t for t in topics if t]
-    unknown = [t for t in names if t not in bag_topics]
-    if unknown:
-        raise ReplayError(f'topics: {", ".join(unknown)} not in the bag (it has '
-                          f'{", ".join(sorted(bag_topics))})')
-    if not names and not regex:
-        return sorted(bag_topics)
-    selected = set(names)
-    if regex:
-        try:
-            pattern = re.compile(regex)
-        except re.error as err:
-            raise ReplayError(f'topic_regex: invalid regex {regex!r}: {err}') from None
-        matched = {t for t in bag_topics if pattern.fullmatch(t)}
-        if not matched and not names:
-            raise ReplayError(f'topic_regex: {regex!r} matches no topic of the bag (it has '
-                              f'{", ".join(sorted(bag_topics))})')
-        selected |= matched
-    return sorted(selected)
-
-
-def parse_remaps(items, bag_topics):
-    """['OLD:=NEW', ...] -> {OLD: NEW}; ReplayError for a malformed rule or an OLD not in the
-    bag."""
-    remap = {}
-    for item in items:
-        old, sep, new = item.partition(':=')
-        old, new = old.strip(), new.strip()
-        if not sep or not old or not new:
-            raise ReplayError(f'remap: {item!r} is not OLD:=NEW')
-        old = old if old.startswith('/') else '/' + old
-        new = new if new.startswith('/') else '/' + new
-        if old not in bag_topics:
-            raise ReplayError(f'remap: {old} not in the bag (it has '
-                              f'{", ".join(sorted(bag_topics))})')
-        remap[old] = new
-    return remap
-
-
-def parse_counts(items, topics):
-    """['TOPIC:=N', ...] -> {TOPIC: N} for the output topics `topics`; ReplayError if not."""
-    counts = {}
-    for item in items:
-        topic, sep, number = item.partition(':=')
-        topic = topic.strip() if topic.strip().startswith('/') else '/' + topic.strip()
-        if not sep or not number.strip().isdigit():
-            raise ReplayError(f'min_subscribers: {item!r} is not TOPIC:=N (N >= 0)')
-        if topic not in topics:
-            raise ReplayError(f'min_subscribers: {topic} is not a replayed topic '
-                              f'({", ".join(topics)})')
-        counts[topic] = int(number)
-    return counts
-
-
-def publisher_qos(offered, queue_depth):
-    """(reliability, durability, depth) of the replay publisher of a topic recorded with the
-    `offered` profiles (see the module docstring)."""
-    reliability, durability = subscription_qos(offered)
-    if durability == 'transient_local':
-        depths = [int(p.get('depth', 0) or 0) for p in offered
-                  if str(p.get('history', '')).lower() == 'keep_last']
-        return reliability, durability, max(depths + [1])
-    return reliability, durability, int(queue_depth)
-
-
-CLOCK = None   # the topic of a /clock event in ReplayPlan.events()
-
-
-@dataclass
-class ReplayPlan:
-    """What to publish and when: `events()` yields (pass, bag time ns, topic or CLOCK, bytes or
-    None) in publishing order; `wall_offset(pass, t)` is the second after the start of playback
-    at which to publish it."""
-
-    bag: Bag
-    topics: list                    # bag topics replayed (after dropping a recorded /clock)
-    remap: dict = field(default_factory=dict)
-    rate: float = 1.0
-    loop: bool = False
-    start_offset: float = 0.0       # s of bag time
-    clock: bool = False
-    clock_rate: float = 100.0       # Hz of bag time, in gaps between messages
-    dropped: list = field(default_factory=list)   # selected topics not replayed, with why
-
-    def __post_init__(self):
-        if not (math.isfinite(self.rate) and self.rate > 0):
-            raise ReplayError(f'rate: must be a finite speed factor > 0, got {self.rate}')
-        if not (math.isfinite(self.start_offset) and self.start_offset >= 0):
-            raise ReplayError(f'start_offset: must be >= 0 s, got {self.start_offset}')
-        if self.start_offset * NS_PER_S > self.bag.duration_ns:
-            raise ReplayError(f'start_offset: {self.start_offset} s is past the end of the bag '
-                              f'({self.bag.duration_ns / NS_PER_S:.3f} s long)')
-        if self.clock and not (math.isfinite(self.clock_rate) and self.clock_rate > 0):
-            raise ReplayError(f'clock_rate: must be > 0 Hz, got {self.clock_rate}')
-        if self.clock:
-            for topic in list(self.topics):
-                if self.output(topic) == CLOCK_TOPIC:
-                    self.topics.remove(topic)
-                    self.dropped.append((topic, 'recorded /clock not replayed: the clock option '
-                                                'publishes /clock from the bag time'))
-        if not self.topics and not self.clock:
-            raise ReplayError('nothing to replay (every selected topic was dropped)')
-        self.origin_ns = self.bag.start_ns + round(self.start_offset * NS_PER_S)
-        # A pass lasts until the bag's end; at least 1 ms so that a loop over a bag whose
-        # messages share one time does not spin.
-        self.pass_ns = max(self.bag.end_ns - self.origin_ns, 1_000_000)
-        self._clock_period_ns = max(1, round(NS_PER_S / self.clock_rate)) if self.clock else 0
-
-    def output(self, topic):
-        """The topic name a bag topic is published on."""
-        return self.remap.get(topic, topic)
-
-    def latched(self):
-        return [t for t in self.topics
-                if publisher_qos(self.bag.topics[t].offered_qos_profiles, 1)[1]
-                == 'transient_local']
-
-    def wall_offset(self, pass_index, t_ns):
-        return (pass_index * self.pass_ns + (t_ns - self.origin_ns)) / self.rate / NS_PER_S
-
-    def events(self):
-        pass_index = 0
-        while True:
-            yield from self._pass(pass_index)
-            pass_index += 1
-            if not self.loop:
-                return
-
-    def _pass(self, i):
-        origin, period = self.origin_ns, self._clock_period_ns
-        last_clock = None
-        if self.clock:
-            yield i, origin, CLOCK, None
-            last_clock, next_tick = origin, origin + period
-        if self.start_offset > 0:
-            seeds = self.bag.latest_before(self.latched(), origin)
-            for topic, (_log_time, data) in sorted(seeds.items(), key=lambda kv: kv[1][0]):
-                yield i, origin, topic, data
-        for t, topic, data in self.bag.messages(self.topics, origin, None):
-            if self.clock and t != last_clock:
-                while next_tick < t:
-                    yield i, next_tick, CLOCK, None
-                    next_tick += period
-                yield i, t, CLOCK, None
-                last_clock, next_tick = t, t + period
-            yield i, t, topic, data
-        if self.clock:
-            while next_tick <= self.bag.end_ns:
-                yield i, next_tick, CLOCK, None
-                next_tick += period
-
-
-def open_plan(bag, topics=(), topic_regex='', remap=(), **options):
-    """Bag + selection + options -> ReplayPlan (ReplayError naming the option on a bad one)."""
-    bag = bag if isinstance(bag, Bag) else Bag(bag)
-    selected = select_topics(bag.topics, topics, topic_regex)
-    remaps = parse_remaps(remap, bag.topics)
-    for topic in selected:
-        fmt = bag.topics[topic].serialization_format
-        if fmt != 'cdr':
-            raise ReplayError(f'{topic}: serialization format {fmt!r} is not cdr')
-    return ReplayPlan(bag, selected, remaps, **options)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -440,12 +135,6 @@ _PARAMETERS = (
 _TYPES = {'string': ParameterType.PARAMETER_STRING, 'double': ParameterType.PARAMETER_DOUBLE,
           'bool': ParameterType.PARAMETER_BOOL, 'integer': ParameterType.PARAMETER_INTEGER,
           'string_array': ParameterType.PARAMETER_STRING_ARRAY}
-_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
-                'best_effort': ReliabilityPolicy.BEST_EFFORT}
-_DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
-               'volatile': DurabilityPolicy.VOLATILE}
-
-
 class ReplayNode(Node):
     """Republishes a bag; see the module docstring."""
 
@@ -469,7 +158,7 @@ class ReplayNode(Node):
             raise ConfigurationError('bag: required (the bag directory or .mcap file)')
         try:
             bag = Bag(p['bag'])
-        except ReplayError as err:
+        except BagError as err:
             raise ConfigurationError(f'bag: {err}') from None
         try:
             self.plan = open_plan(
@@ -498,11 +187,8 @@ class ReplayNode(Node):
                                                            p['queue_depth']))
         self._replay_pubs = {}
         for topic, (info, msg_class, (reliability, durability, depth)) in specs.items():
-            profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                                 reliability=_RELIABILITY[reliability],
-                                 durability=_DURABILITY[durability])
-            self._replay_pubs[topic] = self.create_publisher(msg_class, self.plan.output(topic),
-                                                             profile)
+            self._replay_pubs[topic] = self.create_publisher(
+                msg_class, self.plan.output(topic), qos.profile(reliability, durability, depth))
             self.get_logger().info(f'{topic} [{info.type}] -> {self.plan.output(topic)} '
                                    f'({reliability}, {durability}, depth {depth}; '
                                    f'{info.message_count} messages in the bag)')
@@ -649,7 +335,7 @@ class ReplayNode(Node):
             'passes': last_pass + 1, 'dropped': [t for t, _ in plan.dropped]}))
         if error is not None:
             print(f'{NODE_NAME}: {plan.bag.path}: damaged bag: {type(error).__name__}: '
-                  f'{_one_line(error)}', file=sys.stderr, flush=True)
+                  f'{first_line(error)}', file=sys.stderr, flush=True)
             _EXIT['code'] = EXIT_RUN_FAILED
 
     def destroy_node(self):

@@ -6,12 +6,13 @@ Foxglove, "Open connection", Foxglove WebSocket, `ws://127.0.0.1:8765` (README, 
 Foxglove").
 
 - Topics: every `discovery_period` s the node polls the graph and advertises each new topic
-  (every topic of the graph but hidden ones, as the recorder: ftc_recorder's TopicFilter) as a
+  (every topic of the graph but hidden ones, as the recorder: ftc_bag's TopicFilter) as a
   channel of encoding `cdr` with its `ros2msg` schema (ftc_foxglove_bridge.schemas: the schema of
   the recorded bags). It subscribes to a topic only while a client is subscribed to its channel
   (at the next poll), raw (`raw=True`: the serialized CDR, forwarded as it came, never
-  re-encoded), with the QoS that matches every publisher (the recorder's matching_profile), so a
-  graph that nobody watches pays the bridge nothing but its poll of the graph.
+  re-encoded), with the QoS that matches every publisher (ftc_ros_common.qos.matching_profile,
+  as the recorder's), so a graph that nobody watches pays the bridge nothing but its poll of the
+  graph.
 - Forwarding in batches: the forwarding subscriptions belong to a second node of this process,
   `ftc_foxglove_bridge_forwarder`, that no executor spins, so the middleware keeps their messages
   (keep-last `queue_depth`) without waking Python for each one; every `forward_period` s of wall
@@ -43,9 +44,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
+from ftc_bag.topics import TopicFilter
+from ftc_bag.type_registry import TypeCatalog, message_class
 from ftc_foxglove_bridge.schemas import BRIDGED_SERVICES, ENCODING, channel_schema, service_schema
-from ftc_recorder.bag_writer import TopicFilter, TypeCatalog
-from ftc_recorder.recorder_node import endpoint_qos, matching_profile, message_class
 from ftc_ros_common import qos
 from ftc_ros_common.node_main import ConfigurationError, run
 
@@ -187,8 +188,8 @@ class FoxgloveBridgeNode(Node):
         publishers = self.get_publishers_info_by_topic(topic)
         if not publishers:
             return       # no publisher left: retried at the next poll
-        profile = matching_profile([endpoint_qos(i.qos_profile) for i in publishers],
-                                   self._queue_depth)
+        profile = qos.matching_profile([qos.endpoint_qos(i.qos_profile) for i in publishers],
+                                       self._queue_depth)
         # The callback never runs: no executor spins the forwarder; _forward_batch takes.
         subscription = self._forwarder.create_subscription(
             message_class(self._types[topic]), topic, lambda _data: None, profile, raw=True)

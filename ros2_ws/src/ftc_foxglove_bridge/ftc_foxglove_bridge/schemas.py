@@ -2,7 +2,7 @@
 
 - A topic is a channel with message encoding `cdr` and a `ros2msg` schema named `pkg/msg/Type`
   whose data is the type's full definition as rosbag2 concatenates it (its own text, then every
-  type it uses after a line of `=` and `MSG: pkg/Type`): ftc_recorder's TypeCatalog, the schema of
+  type it uses after a line of `=` and `MSG: pkg/Type`): ftc_bag's TypeCatalog, the schema of
   the recorded bags, so that a Foxglove layout made on a bag reads the live graph alike.
 - A bridged ROS service is a Foxglove service of the same name and type, request and response
   encoded `cdr` with `ros2msg` schemas `pkg/srv/Name_Request` and `pkg/srv/Name_Response`

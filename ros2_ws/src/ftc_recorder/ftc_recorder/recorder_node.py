@@ -3,7 +3,7 @@
 The equivalent of `ros2 bag record -s mcap` for this graph (there is no rosbag2 here). The node
 is thin: it polls the graph every `discovery_period` of wall time, subscribes raw (serialized
 CDR, `raw=True`) to each new topic it wants with a QoS that matches what the publishers offer,
-and hands every message to `ftc_recorder.bag_writer.BagWriter`, which holds the format.
+and hands every message to `ftc_bag.writing.BagWriter`, which holds the format.
 
 Times of a message: log_time = the node's clock when the message is taken, which is graph time
 (the driver's /clock) with `use_sim_time: true`, so that a replay follows the graph's clock.
@@ -18,7 +18,7 @@ The service `~/flush` (ftc_interfaces/FlushRecording, i.e. /ftc_recorder/flush) 
 conditions around a recorded run observable (fara_bringup's `Graph.wait_recording` before it,
 `Graph.flush_recording` after it). Its answer comes after every message that reached the
 recorder before the request has been written, and the open chunk has been closed and handed to
-the OS, so that a reader of the file (unfinished: every closed chunk reads, see `recover`) finds
+the OS, so that a reader of the file (unfinished: every closed chunk reads, see `ftc_bag.recovery`) finds
 every message up to then. Per recorded topic it gives the publishers matched by the recording
 subscription now (`get_publisher_count()`: whether what is published next reaches the recorder),
 the messages written so far and the stamp of the newest one. Why "before the request" holds: the
@@ -34,9 +34,8 @@ matter: `Graph.flush_recording` waits for it through the newest stamps.
 
 The bag is finalised (last chunk, summary, footer, metadata.yaml with the counts) when the node
 is destroyed, which `ftc_ros_common.node_main.run` does on SIGINT and SIGTERM. After a SIGKILL,
-`ftc_bag_recover <bag>` (or `python -m ftc_recorder.bag_writer <bag>`) rebuilds it.
+`ftc_bag_recover <bag>` (or `python -m ftc_bag_tools.recover <bag>`) rebuilds it.
 """
-import importlib
 import re
 import struct
 import sys
@@ -49,44 +48,22 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ftc_bag.layout import PRESETS, RECORDING_RECORD, RUN_RECORD, BagError, package_version
+from ftc_bag.metadata import host_facts, run_metadata
+from ftc_bag.topics import TopicFilter
+from ftc_bag.type_registry import TypeCatalog, message_class
+from ftc_bag.writing import BagWriter
 from ftc_interfaces.srv import FlushRecording
-from ftc_recorder.bag_writer import (PRESETS, RECORDING_RECORD, RUN_RECORD, BagError,
-                                     BagWriter, TopicFilter, TypeCatalog, host_facts,
-                                     package_version, qos_dict, run_metadata, subscription_qos)
 from ftc_ros_common import diagnostics, qos
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_recorder'
 
-_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
-                'best_effort': ReliabilityPolicy.BEST_EFFORT}
-_DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
-               'volatile': DurabilityPolicy.VOLATILE}
-
 
 def _descriptor(description, kind, **extra):
     """Every parameter is read at start only: read-only, a change at run time is refused."""
     return ParameterDescriptor(description=description, type=kind, read_only=True, **extra)
-
-
-def endpoint_qos(profile):
-    """rclpy QoSProfile of a publisher -> the dict rosbag2 writes in offered_qos_profiles."""
-    return qos_dict(profile.history.name, profile.depth, profile.reliability.name,
-                    profile.durability.name, profile.liveliness.name,
-                    profile.deadline.nanoseconds, profile.lifespan.nanoseconds,
-                    profile.liveliness_lease_duration.nanoseconds,
-                    profile.avoid_ros_namespace_conventions)
-
-
-def matching_profile(offered, depth):
-    """The QoSProfile of a subscription that receives from every publisher whose offered QoS
-    (endpoint_qos dicts) are `offered` (bag_writer.subscription_qos), keep-last `depth`. The
-    recorder's, and the Foxglove bridge's."""
-    reliability, durability = subscription_qos(offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=_RELIABILITY[reliability], durability=_DURABILITY[durability])
 
 
 def _stamped(msg_type):
@@ -104,12 +81,6 @@ def cdr_stamp(data):
     if len(data) < 12:
         return 0, 0
     return struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
-
-
-def message_class(type_name):
-    """`pkg/msg/Type` -> the Python class pkg.msg.Type (ImportError/AttributeError if absent)."""
-    package, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
 class RecorderNode(Node):
@@ -248,7 +219,7 @@ class RecorderNode(Node):
         except (ImportError, AttributeError, ValueError) as err:
             self._skip(topic, f'type {type_name} not importable ({err})')
             return
-        offered = [endpoint_qos(info.qos_profile) for info in publishers]
+        offered = [qos.endpoint_qos(info.qos_profile) for info in publishers]
         type_hash = next((str(i.topic_type_hash) for i in publishers
                           if str(i.topic_type_hash).startswith('RIHS')), None)
         try:
@@ -256,7 +227,7 @@ class RecorderNode(Node):
         except KeyError as err:
             self._skip(topic, f'no message definition ({err})')
             return
-        profile = matching_profile(offered, self._queue_depth)
+        profile = qos.matching_profile(offered, self._queue_depth)
         self._stamped[topic] = _stamped(msg_type)
         self._recording[topic] = self.create_subscription(
             msg_type, topic, self._callback(channel), profile, raw=True)

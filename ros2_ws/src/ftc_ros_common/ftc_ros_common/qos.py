@@ -20,8 +20,15 @@
   concurrent InjectFault requests and carried out some whose reply was lost; with this profile
   on both sides, 1,000 of 1,000. A client with the default profile can still lose replies in its
   own queue (951 of 1,000 seen); the graph's clients (fara_bringup) use this profile.
+
+Recording, replaying and bridging a topic: `endpoint_qos` turns a publisher's QoS into the
+profile dict a bag stores (ftc_bag.qos), `profile` turns the policy names of ftc_bag.qos's rules
+back into a QoSProfile, and `matching_profile` is the subscription that receives from every
+publisher of a topic (the recorder's and the Foxglove bridge's).
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ftc_bag.qos import qos_dict, subscription_qos
 
 CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE,
@@ -41,3 +48,32 @@ DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 SERVICES = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+                'best_effort': ReliabilityPolicy.BEST_EFFORT}
+_DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
+               'volatile': DurabilityPolicy.VOLATILE}
+
+
+def endpoint_qos(profile):
+    """rclpy QoSProfile of a publisher -> the dict rosbag2 writes in offered_qos_profiles."""
+    return qos_dict(profile.history.name, profile.depth, profile.reliability.name,
+                    profile.durability.name, profile.liveliness.name,
+                    profile.deadline.nanoseconds, profile.lifespan.nanoseconds,
+                    profile.liveliness_lease_duration.nanoseconds,
+                    profile.avoid_ros_namespace_conventions)
+
+
+def profile(reliability, durability, depth):
+    """Keep-last `depth` QoSProfile of the policy names 'reliable' / 'best_effort' and
+    'transient_local' / 'volatile' (ftc_bag.qos)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=_RELIABILITY[reliability], durability=_DURABILITY[durability])
+
+
+def matching_profile(offered, depth):
+    """The QoSProfile of a subscription that receives from every publisher whose offered QoS
+    (endpoint_qos dicts) are `offered` (ftc_bag.qos.subscription_qos), keep-last `depth`. The
+    recorder's, and the Foxglove bridge's."""
+    return profile(*subscription_qos(offered), depth)
