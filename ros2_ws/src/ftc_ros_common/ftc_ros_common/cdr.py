@@ -25,6 +25,8 @@ without it would.
 import functools
 import struct
 
+from ftc_bag.type_registry import message_class
+
 _PRIMITIVES = {   # rosidl type -> (struct code, size)
     'boolean': ('?', 1), 'octet': ('B', 1), 'char': ('b', 1), 'uint8': ('B', 1),
     'int8': ('b', 1), 'uint16': ('H', 2), 'int16': ('h', 2), 'uint32': ('I', 4),
@@ -36,9 +38,8 @@ _UINT32 = struct.Struct('<I')
 
 
 def _message_class(namespaced):
-    import importlib
-    *package, name = namespaced.namespaces + [namespaced.name]
-    return getattr(importlib.import_module('.'.join(package)), name)
+    """The class of a nested message type (rosidl NamespacedType: pkg, msg, Name)."""
+    return message_class('/'.join(namespaced.namespaces + [namespaced.name]))
 
 
 def _fields(msg_class, prefix=''):
