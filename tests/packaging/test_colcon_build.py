@@ -18,7 +18,8 @@ install space's `setup.sh` (what `source install/setup.bash` gives):
 
 Also (no build needed): every ROS package a package's Python code imports, and every package whose
 node the bring-up starts, is declared in its package.xml, so that colcon orders the build and
-rosdep installs what a package needs.
+rosdep installs what a package needs; and the rclpy-free packages (ftc_bag) declare no rclpy and
+import, every module of them, in a process where rclpy cannot be imported.
 """
 import ast
 import json
@@ -45,6 +46,24 @@ PYTHON_PACKAGES = [name for name in PACKAGES if (SOURCE / name / 'setup.py').is_
 COLCON = Path(sys.prefix) / 'bin' / 'colcon'
 BUILD_TIMEOUT = 900   # s; 113-162 s measured on this 2-core machine
 NODE_PACKAGE = 'ftc_fault_injector'
+RCLPY_FREE = ('ftc_bag',)      # packages whose every module imports without rclpy
+
+# Imports every module of the package argv[1] with rclpy made unimportable, then says which.
+IMPORT_WITHOUT_RCLPY = """
+import importlib, pkgutil, sys
+
+class NoRclpy:
+    def find_spec(self, name, path=None, target=None):
+        if name == 'rclpy' or name.startswith('rclpy.'):
+            raise ImportError(f'{name} is blocked: this package must not need rclpy')
+
+sys.meta_path.insert(0, NoRclpy())
+package = importlib.import_module(sys.argv[1])
+names = [m.name for m in pkgutil.iter_modules(package.__path__)]
+for name in names:
+    importlib.import_module(f'{sys.argv[1]}.{name}')
+print(' '.join(names))
+"""
 
 # The probe of this process discovers on this machine only, as the node does.
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
@@ -202,3 +221,15 @@ def test_package_xml_declares_every_ros_package_used(monkeypatch):
         if name == 'fara_bringup':
             used |= started_by_bringup
         assert not used - declared, f'{name}/package.xml lacks {sorted(used - declared)}'
+
+
+@pytest.mark.parametrize('name', RCLPY_FREE)
+def test_rclpy_free_packages_import_without_rclpy(name):
+    manifest = parse_package(SOURCE / name / 'package.xml')
+    assert 'rclpy' not in {d.name for d in manifest.exec_depends + manifest.build_depends}
+    result = subprocess.run([sys.executable, '-c', IMPORT_WITHOUT_RCLPY, name],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    modules = set(result.stdout.split())
+    assert modules == {p.stem for p in (SOURCE / name / name).glob('*.py')} - {'__init__'}
+    print(f'\n{name}: {len(modules)} modules import without rclpy')
