@@ -21,6 +21,8 @@ from ftc_ros_common.node_main import run
 
 class Probe(rclpy.node.Node):
     def __init__(self):
+        print('constructing', flush=True)
+        time.sleep(float(sys.argv[3]))     # a slow start-up when long
         super().__init__('node_main_probe')
         self.create_timer(0.01, self._ready)
         self._said = False
@@ -43,14 +45,17 @@ def start():
     started = []
     reservation = reserve_domain()
 
-    def launch(destroy_seconds, exit_code):
+    def launch(destroy_seconds, exit_code, construct_seconds=0.0, until='spinning'):
         proc = subprocess.Popen(
-            [sys.executable, '-c', PROGRAM, str(destroy_seconds), str(exit_code)],
+            [sys.executable, '-c', PROGRAM, str(destroy_seconds), str(exit_code),
+             str(construct_seconds)],
             env=graph_environment(reservation.id), stdout=subprocess.PIPE,
             stderr=subprocess.PIPE, text=True)
         started.append(proc)
-        assert proc.stdout.readline().strip() == 'spinning', proc.stderr.read()
-        return proc
+        for line in proc.stdout:
+            if line.strip() == until:
+                return proc
+        raise AssertionError(f'the node never said {until!r}: {proc.stderr.read()}')
     yield launch
     for proc in started:
         if proc.poll() is None:
@@ -69,6 +74,12 @@ def _stop(proc, timeout):
 def test_a_stop_ends_the_process_with_the_nodes_exit_code(start):
     code, err, _ = _stop(start(destroy_seconds=0.0, exit_code=7), timeout=20)
     assert code == 7, err
+
+
+def test_a_stop_during_start_up_ends_the_process_cleanly(start):
+    code, err, _ = _stop(start(destroy_seconds=0.0, exit_code=0, construct_seconds=2.0,
+                               until='constructing'), timeout=20)
+    assert code == 0, err
 
 
 def test_a_stalled_teardown_ends_the_process_with_the_stacks_on_stderr(start):

@@ -30,7 +30,9 @@ composed graph). Everything below holds for both.
 - SIGINT and SIGTERM end the process with exit code 0 (or the node's own, `exit_code`) after
   the node is destroyed, within the spin timeout (0.1 s) plus the callback that runs. From the
   first of them on, both are ignored: the teardown is not cut short, only SIGKILL ends it sooner.
-  A callback that raises ends the process with its traceback (exit code 1).
+  A callback that raises ends the process with its traceback (exit code 1). A stop during
+  start-up (from `run_nodes` on; not during the imports before it) ends the process the same
+  way once the nodes are created.
 - The process leaves from `run_nodes` itself, by `os._exit` once the nodes are destroyed, rclpy
   is shut down (which also ends its logging) and stdout and stderr are flushed: the
   interpreter's finalisation and the DDS library's exit handlers have nothing left to release
@@ -153,6 +155,22 @@ def run_nodes(nodes, args=None, prog=None, exit_code=None):
     the process (exit 2) naming that node. `exit_code()`, called after the teardown, gives the
     exit code of a stop (default 0)."""
     prog = prog or '+'.join(name for name, _, _ in nodes)
+    # A stop request during start-up (the harness tearing down a graph still starting) is a
+    # stop too: the nodes are created, destroyed at once and the process ends with exit code 0,
+    # rather than dying by the signal inside a constructor.
+    stop = threading.Event()
+    stopping = Future()
+    woken = []          # the executor, once there is one
+
+    def request_stop(signum, frame):
+        stop.set()
+        if not stopping.done():
+            stopping.set_result(signum)
+        for executor in woken:
+            executor.wake()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, request_stop)
     # rcl would log its own '[ERROR] [rcl]: Failed to parse global arguments' before ours.
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
     try:
@@ -180,17 +198,8 @@ def run_nodes(nodes, args=None, prog=None, exit_code=None):
             sys.exit(EXIT_CONFIGURATION)
         created.append(node)
     _apply_scheduling(created)
-    stop = threading.Event()
-    stopping = Future()
     executor = EventsExecutor()
-
-    def request_stop(signum, frame):
-        stop.set()
-        stopping.set_result(signum)
-        executor.wake()
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, request_stop)
+    woken.append(executor)
     for node in created:
         executor.add_node(node)
     failure = []
