@@ -25,8 +25,9 @@ Foxglove").
 - Services: the injector's inject_fault, clear_faults and list_faults and the controller's
   set_controller (schemas.BRIDGED_SERVICES) are Foxglove services of the same names, request and
   response in `cdr` with `ros2msg` schemas. A call's request is deserialized into the ROS request,
-  sent to the ROS service, and answered with the ROS reply serialized; a service that is not up,
-  does not answer within `service_timeout` s, or a request that does not decode, is a service-call
+  sent to the ROS service, and answered with the ROS reply serialized; a service that is not up
+  within `service_timeout` s, or does not answer within as long again, or a request that does
+  not decode, is a service-call
   failure whose message says why. foxglove-sdk runs each call on a thread of its own, outside the
   executor, which meanwhile takes the ROS reply.
 
@@ -95,7 +96,8 @@ class FoxgloveBridgeNode(Node):
                                      'messages', D),
             'queue_depth': (100, 'messages: keep-last depth of each forwarding subscription '
                                  '(what waits for the next batch)', I),
-            'service_timeout': (5.0, 's a bridged service call waits for the ROS reply', D),
+            'service_timeout': (5.0, 's a bridged service call waits for the ROS service, '
+                                'then as long for its reply', D),
         }
         for name, (default, description, kind) in params.items():
             self.declare_parameter(name, default, ParameterDescriptor(
@@ -221,8 +223,11 @@ class FoxgloveBridgeNode(Node):
                                  f'{err}') from None
         else:        # a request without fields carries nothing (its CDR is a padding byte)
             ros_request = srv_class.Request()
-        if not client.service_is_ready():
-            raise RuntimeError(f'ROS service {request.service_name} is not available')
+        # Waited for, not only checked: the bridge's client may match a service seconds after
+        # the service came up (DDS discovery on a loaded machine).
+        if not client.wait_for_service(timeout_sec=self._service_timeout):
+            raise RuntimeError(f'ROS service {request.service_name} is not available (waited '
+                               f'{self._service_timeout} s)')
         done = threading.Event()
         future = client.call_async(ros_request)
         future.add_done_callback(lambda _: done.set())
