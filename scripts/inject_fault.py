@@ -5,6 +5,7 @@
     inject_fault.py inject 2 bias --profile constant --amplitude 30     # joint by its number
     inject_fault.py list              # every fault held: scheduled, active or over
     inject_fault.py clear 3 | --all
+    inject_fault.py --domain N --namespace /arm1 list   # a graph launched with --namespace /arm1
 
 Exit codes (ftc_ros_common.exit_codes): 0 accepted, 2 usage error or a request the node refused
 (its reason is printed in one line), 3 service (or, for --in, /clock) not available in time,
@@ -19,7 +20,8 @@ import time
 
 from ftc_core.faults import (KIND_DESCRIPTIONS, KINDS, PROFILE_DESCRIPTIONS, PROFILE_PARAMETERS,
                              PROFILES)
-from ftc_ros_common.cli import ArgumentParser, domain_id
+from ftc_ros_common import names
+from ftc_ros_common.cli import ArgumentParser, domain_id, namespace
 from ftc_ros_common.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
 
 _PARAMS = ('amplitude', 'offset', 'frequency', 'phase', 'rise_time')
@@ -70,12 +72,15 @@ def build_parser():
         prog='inject_fault.py', formatter_class=formatter, epilog=_catalogue(),
         description='Inject, clear and list actuator faults (paper Eq. 4-6) through the '
                     'ftc_fault_injector services.')
-    parser.add_argument('--node', default='/ftc_fault_injector',
+    parser.add_argument('--node', default='/' + names.INJECTOR,
                         help='the injector node, whose services are NODE/inject_fault, ... '
                              '(default: %(default)s)')
     parser.add_argument('--timeout', type=_positive, default=5.0,
                         help='seconds of wall time to wait for the service (and /clock) '
                              '(default: %(default)s)')
+    parser.add_argument('--namespace', type=namespace, default='/',
+                        help='ROS namespace of the graph (launch_graph.py --namespace); NODE '
+                             'and /clock are looked up in it (default: %(default)s)')
     parser.add_argument('--domain', type=domain_id, default=None,
                         help='ROS_DOMAIN_ID to use (default: the caller\'s ROS_DOMAIN_ID)')
     commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
@@ -144,7 +149,8 @@ class Client:
         from rclpy.node import Node
         self._rclpy = rclpy
         self.timeout = args.timeout
-        self.prefix = '/' + args.node.strip('/')
+        self.prefix = names.from_root('/' + args.node.strip('/'), args.namespace)
+        self.clock_topic = names.resolve(names.CLOCK, args.namespace)
         self.context = rclpy.Context()
         init = {'domain_id': args.domain} if args.domain is not None else {}
         rclpy.init(args=[], context=self.context, **init)
@@ -178,8 +184,8 @@ class Client:
         from ftc_ros_common import qos
         from rosgraph_msgs.msg import Clock
         stamps = []
-        self.node.create_subscription(Clock, '/clock', lambda msg: stamps.append(msg.clock),
-                                      qos.CLOCK)
+        self.node.create_subscription(Clock, self.clock_topic,
+                                      lambda msg: stamps.append(msg.clock), qos.CLOCK)
         self._spin_until(lambda: stamps)
         if not stamps:
             raise Unavailable(f'no /clock message within {self.timeout:g} s (is the driver '

@@ -66,7 +66,7 @@ from ftc_core.drive_loop import (PENDING, REJECTED, REPEAT, DriveLoop, LoopHealt
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet, FaultSpecError
 from ftc_core.robot_model import ModelError, load_robot
-from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common import diagnostics, names, qos, stamps
 from ftc_ros_common.cdr import Layout, codec
 from ftc_ros_common.fault_msgs import spec_from_msg
 from ftc_ros_common.node_main import ConfigurationError, run
@@ -80,7 +80,7 @@ RECHECK_NS = 100_000_000     # ns: at most this often again when a second answer
 _WATCHDOG_IDLE_NS = 50_000_000   # ns between looks of the lockstep watchdog before the start
 FAULTS_RETRY = 0.02             # s between looks at the unnamed publishers of the active faults
 FAULTS_WAIT_NS = 2_000_000_000  # ns an unnamed publisher is waited for before a refusal
-COMMAND_TOPIC, FAULTS_TOPIC = '/joint_torque_command', '/ftc/active_faults'
+COMMAND_TOPIC, FAULTS_TOPIC = names.JOINT_TORQUE_COMMAND, names.ACTIVE_FAULTS
 
 # (name, default or type, description with unit)
 _PARAMETERS = (
@@ -308,11 +308,13 @@ class DriverNode(Node):
         self._period_done = (None, math.nan, 0.0)   # (Period, latency, wall period) of it
 
     def _init_ros(self):
-        self._pub_clock = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
-        self._pub_state = self.create_publisher(JointState, '/joint_states', qos.CONTROL)
-        self._pub_true = self.create_publisher(JointState, '/sim/true_joint_states', qos.CONTROL)
-        self._pub_status = self.create_publisher(DriverStatus, '/sim/driver_status', qos.CONTROL)
-        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self._pub_clock = self.create_publisher(ClockMsg, names.CLOCK, qos.CLOCK)
+        self._pub_state = self.create_publisher(JointState, names.JOINT_STATES, qos.CONTROL)
+        self._pub_true = self.create_publisher(JointState, names.TRUE_JOINT_STATES,
+                                               qos.CONTROL)
+        self._pub_status = self.create_publisher(DriverStatus, names.DRIVER_STATUS, qos.CONTROL)
+        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
+                                               qos.DIAGNOSTICS)
         self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, qos.CONTROL,
                                  raw=True)
         self._faults_sub = self._subscribe_faults()
@@ -320,7 +322,7 @@ class DriverNode(Node):
         self._faults_stale = False     # one was refused: take the injector's again once alone
         self._faults_msg = None        # the newest active faults, while not decided
         self._faults_since_ns = 0
-        self.create_service(StartRun, '~/start', self._on_start, qos_profile=qos.SERVICES)
+        self.create_service(StartRun, names.START, self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._faults_timer = self.create_timer(FAULTS_RETRY, self._decide_faults,
                                                clock=steady, autostart=False)

@@ -54,15 +54,18 @@ import numpy as np
 from ftc_core.classification import CLASSES, NONE
 from ftc_core.run_record import RunRecord
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
+from ftc_ros_common import names
 
-TRUE_STATES = '/sim/true_joint_states'
-MEASURED_STATES = '/joint_states'
-DESIRED_STATES = '/desired_joint_states'
-COMMAND = '/joint_torque_command'
-ESTIMATE = '/ftc/fault_estimate'
-ACTIVE_FAULTS = '/ftc/active_faults'
-CONTROLLER_STATE = '/ftc/controller_state'
-DRIVER_STATUS = '/sim/driver_status'
+# The graph's topics as named at the root; a bag recorded under a namespace reads alike
+# (_open_raw: names.graph_namespace, names.at_root).
+TRUE_STATES = names.resolve(names.TRUE_JOINT_STATES)
+MEASURED_STATES = names.resolve(names.JOINT_STATES)
+DESIRED_STATES = names.resolve(names.DESIRED_JOINT_STATES)
+COMMAND = names.resolve(names.JOINT_TORQUE_COMMAND)
+ESTIMATE = names.resolve(names.FAULT_ESTIMATE)
+ACTIVE_FAULTS = names.resolve(names.ACTIVE_FAULTS)
+CONTROLLER_STATE = names.resolve(names.CONTROLLER_STATE)
+DRIVER_STATUS = names.resolve(names.DRIVER_STATUS)
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TOPIC_TYPES = {
@@ -317,7 +320,9 @@ def describe_read_error(err):
 
 
 def _open_raw(path, topics):
-    """(connections by topic, {topic: [raw, ...]}, ftc_run metadata) of a bag; BagError."""
+    """(connections by topic, {topic: [raw, ...]}, ftc_run metadata) of a bag, topics by the
+    name they have at the root (a bag of a graph under /arm1: /arm1/joint_states is
+    /joint_states); BagError."""
     from rosbags.highlevel import AnyReader
     path = Path(path)
     if path.suffix == '.mcap' and path.is_file():
@@ -337,13 +342,20 @@ def _open_raw(path, topics):
     except Exception as err:  # rosbags raises many kinds for broken files  # noqa: BLE001
         raise BagError(f'{files}: cannot read the bag: {describe_read_error(err)}') from None
     try:
+        try:
+            ns = names.graph_namespace(con.topic for con in reader.connections)
+        except ValueError as err:
+            raise BagError(f'{files}: {err}: one graph per bag') from None
         connections = {}
         for con in reader.connections:
-            connections.setdefault(con.topic, con)
+            topic = names.at_root(con.topic, ns)
+            if topic is not None:
+                connections.setdefault(topic, con)
         wanted = [c for t, c in connections.items() if t in topics]
         raws = {t: [] for t in topics if t in connections}
+        root_name = {c.id: t for t, c in connections.items()}
         for con, _timestamp, raw in reader.messages(connections=wanted):
-            raws[con.topic].append(raw)
+            raws[root_name[con.id]].append(raw)
         run_meta = _run_metadata(path)
         store = reader.typestore
     except BagError:
@@ -352,7 +364,7 @@ def _open_raw(path, topics):
         raise BagError(f'{files}: cannot read the bag: {describe_read_error(err)}') from None
     finally:
         reader.close()
-    counts = {c.topic: c.msgcount for c in connections.values()}
+    counts = {t: c.msgcount for t, c in connections.items()}
     return path, store, connections, raws, run_meta, counts
 
 

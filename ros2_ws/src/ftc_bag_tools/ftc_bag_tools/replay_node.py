@@ -86,13 +86,13 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from ftc_bag_tools.bag_reader import describe_read_error
 from ftc_recorder.bag_writer import subscription_qos
 from ftc_recorder.recorder_node import message_class
-from ftc_ros_common import qos, stamps
+from ftc_ros_common import names, qos, stamps
 from ftc_ros_common.cli import ArgumentParser, domain_id
 from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_replay'
-CLOCK_TOPIC = '/clock'
+CLOCK_TOPIC = names.CLOCK
 NS_PER_S = 1_000_000_000
 
 

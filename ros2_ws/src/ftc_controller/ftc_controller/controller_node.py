@@ -57,7 +57,7 @@ from ftc_core.robot_model import load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 from ftc_interfaces.msg import ControllerState, FaultEstimate
 from ftc_interfaces.srv import SetController
-from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common import diagnostics, names, qos, stamps
 from ftc_ros_common.cdr import Layout, codec
 from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
@@ -177,15 +177,16 @@ class ControllerNode(rclpy.node.Node):
                                         'classification_margin')}})
         self._controller_layouts = {}    # (law, reasons) -> Layout of ControllerState
 
-        self.pub_torque = self.create_publisher(JointState, '/joint_torque_command', qos.CONTROL)
-        self.pub_state = self.create_publisher(ControllerState, '/ftc/controller_state',
+        self.pub_torque = self.create_publisher(JointState, names.JOINT_TORQUE_COMMAND,
+                                                qos.CONTROL)
+        self.pub_state = self.create_publisher(ControllerState, names.CONTROLLER_STATE,
                                                qos.CONTROL)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.create_subscription(FaultEstimate, '/ftc/fault_estimate', self._on_estimate,
+        self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_subscription(FaultEstimate, names.FAULT_ESTIMATE, self._on_estimate,
                                  qos.CONTROL, raw=True)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.NEWEST,
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_state, qos.NEWEST,
                                  raw=True)
-        self.create_service(SetController, '~/set_controller', self._on_set_controller,
+        self.create_service(SetController, names.SET_CONTROLLER, self._on_set_controller,
                             qos_profile=qos.SERVICES)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.wait_for_estimate:

@@ -31,13 +31,11 @@ from ftc_core.faults import FaultSet, FaultSpecError, check_fault_bounds, load_f
 from ftc_core.robot_model import load_robot
 from ftc_interfaces.msg import ActiveFaults
 from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults
-from ftc_ros_common import diagnostics, qos
+from ftc_ros_common import diagnostics, names, qos
 from ftc_ros_common.fault_msgs import spec_from_msg, spec_to_msg
 from ftc_ros_common.node_main import ConfigurationError, run
 
-NODE_NAME = 'ftc_fault_injector'
-ACTIVE_FAULTS_TOPIC = '/ftc/active_faults'
-DIAGNOSTICS_TOPIC = '/diagnostics'
+NODE_NAME = names.INJECTOR
 DIAGNOSTICS_PERIOD = 1.0  # s of graph time
 
 
@@ -74,14 +72,14 @@ class InjectorNode(Node):
             except FaultSpecError as err:
                 raise ConfigurationError(f"parameter 'schedule': fault {number}: {err}") from None
 
-        self._faults_pub = self.create_publisher(ActiveFaults, ACTIVE_FAULTS_TOPIC, qos.LATCHED)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+        self._faults_pub = self.create_publisher(ActiveFaults, names.ACTIVE_FAULTS, qos.LATCHED)
+        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                qos.DIAGNOSTICS)
-        self.create_service(InjectFault, '~/inject_fault', self._on_inject,
+        self.create_service(InjectFault, names.INJECT_FAULT, self._on_inject,
                             qos_profile=qos.SERVICES)
-        self.create_service(ClearFaults, '~/clear_faults', self._on_clear,
+        self.create_service(ClearFaults, names.CLEAR_FAULTS, self._on_clear,
                             qos_profile=qos.SERVICES)
-        self.create_service(ListFaults, '~/list_faults', self._on_list,
+        self.create_service(ListFaults, names.LIST_FAULTS, self._on_list,
                             qos_profile=qos.SERVICES)
         # The node's clock is graph time (use_sim_time): the timer runs on /clock.
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)

@@ -46,7 +46,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from ftc_foxglove_bridge.schemas import BRIDGED_SERVICES, ENCODING, channel_schema, service_schema
 from ftc_recorder.bag_writer import TopicFilter, TypeCatalog
 from ftc_recorder.recorder_node import endpoint_qos, matching_profile, message_class
-from ftc_ros_common import qos
+from ftc_ros_common import names, qos
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_foxglove_bridge'
@@ -123,7 +123,8 @@ class FoxgloveBridgeNode(Node):
         self._skipped = set()      # topics that cannot be advertised (warned once)
         self._bridged = {}         # service name -> (rclpy Client, service class)
         services = []
-        for name, service_type in BRIDGED_SERVICES.items():
+        for root_name, service_type in BRIDGED_SERVICES.items():
+            name = names.from_root(root_name, self.get_namespace())
             srv_class = message_class(service_type)
             self._bridged[name] = (
                 self.create_client(srv_class, name, qos_profile=qos.SERVICES), srv_class)

@@ -12,15 +12,18 @@
 import foxglove
 from foxglove.websocket import MessageSchema, ServiceSchema
 
+from ftc_ros_common import names
+
 ENCODING = 'cdr'
 SCHEMA_ENCODING = 'ros2msg'
-# The ROS services offered as Foxglove services, name -> type (docs/interfaces.md): the fault
-# injector's and the controller's switch of the control law.
+# The ROS services offered as Foxglove services, name at the root -> type (docs/interfaces.md):
+# the fault injector's and the controller's switch of the control law. Under a namespace the
+# bridge offers them by their names there (names.from_root).
 BRIDGED_SERVICES = {
-    '/ftc_fault_injector/inject_fault': 'ftc_interfaces/srv/InjectFault',
-    '/ftc_fault_injector/clear_faults': 'ftc_interfaces/srv/ClearFaults',
-    '/ftc_fault_injector/list_faults': 'ftc_interfaces/srv/ListFaults',
-    '/ftc_controller/set_controller': 'ftc_interfaces/srv/SetController',
+    names.service(names.INJECTOR, names.INJECT_FAULT): 'ftc_interfaces/srv/InjectFault',
+    names.service(names.INJECTOR, names.CLEAR_FAULTS): 'ftc_interfaces/srv/ClearFaults',
+    names.service(names.INJECTOR, names.LIST_FAULTS): 'ftc_interfaces/srv/ListFaults',
+    names.service(names.CONTROLLER, names.SET_CONTROLLER): 'ftc_interfaces/srv/SetController',
 }
 
 

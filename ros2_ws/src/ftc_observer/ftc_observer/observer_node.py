@@ -35,7 +35,7 @@ from ftc_core.gains import PRESETS_FILE, DetectionSettings, EsoGains, GainError,
 from ftc_core.robot_model import load_robot
 from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, StepGate
 from ftc_interfaces.msg import DriverStatus, FaultEstimate
-from ftc_ros_common import diagnostics, qos, stamps
+from ftc_ros_common import diagnostics, names, qos, stamps
 from ftc_ros_common.cdr import Layout, codec
 from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
@@ -144,14 +144,14 @@ class ObserverNode(rclpy.node.Node):
             'name': self.joint_names, 'position': zeros, 'velocity': zeros, 'effort': zeros})
         self._estimate_layouts = {}       # fault classes -> Layout of FaultEstimate
 
-        self.pub_estimate = self.create_publisher(FaultEstimate, '/ftc/fault_estimate',
+        self.pub_estimate = self.create_publisher(FaultEstimate, names.FAULT_ESTIMATE,
                                                   qos.CONTROL)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos.CONTROL,
+        self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_joint_state, qos.CONTROL,
                                  raw=True)
         # The drive's own account of each degraded period (every late or braked period is
         # published): a loop fault suspends detection (ftc_core.fault_observer).
-        self.create_subscription(DriverStatus, '/sim/driver_status', self._on_driver_status,
+        self.create_subscription(DriverStatus, names.DRIVER_STATUS, self._on_driver_status,
                                  qos.CONTROL)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.get_logger().info(

@@ -4,6 +4,9 @@ The equivalent of `ros2 bag record -s mcap` for this graph (there is no rosbag2 
 is thin: it polls the graph every `discovery_period` of wall time, subscribes raw (serialized
 CDR, `raw=True`) to each new topic it wants with a QoS that matches what the publishers offer,
 and hands every message to `ftc_recorder.bag_writer.BagWriter`, which holds the format.
+Under a namespace (a graph launched with --namespace) it records the topics in its namespace
+only (/arm1/joint_states, /arm1/clock, ...: not another graph's of the same domain, nor the
+global /rosout) unless one is listed by name; listed names resolve in its namespace.
 
 Times of a message: log_time = the node's clock when the message is taken, which is graph time
 (the driver's /clock) with `use_sim_time: true`, so that a replay follows the graph's clock.
@@ -14,7 +17,7 @@ argument to internal routine), and node_main runs every node on that executor. T
 message belongs to is in its header stamp. Before the first /clock message arrives, graph time
 is 0 and so is log_time.
 
-The service `~/flush` (ftc_interfaces/FlushRecording, i.e. /ftc_recorder/flush) makes the two
+The service `~/flush` (ftc_interfaces/FlushRecording, i.e. /<ns>/ftc_recorder/flush) makes the two
 conditions around a recorded run observable (fara_bringup's `Graph.wait_recording` before it,
 `Graph.flush_recording` after it). Its answer comes after every message that reached the
 recorder before the request has been written, and the open chunk has been closed and handed to
@@ -55,7 +58,7 @@ from ftc_interfaces.srv import FlushRecording
 from ftc_recorder.bag_writer import (PRESETS, RECORDING_RECORD, RUN_RECORD, BagError,
                                      BagWriter, TopicFilter, TypeCatalog, host_facts,
                                      package_version, qos_dict, run_metadata, subscription_qos)
-from ftc_ros_common import diagnostics, qos
+from ftc_ros_common import diagnostics, names, qos
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_recorder'
@@ -172,7 +175,9 @@ class RecorderNode(Node):
             raise ConfigurationError(
                 f"discovery_period: must be > 0 s, got {p['discovery_period']}")
         try:
-            self._filter = TopicFilter(tuple(p['topics']), p['topic_regex'], p['exclude_regex'],
+            # listed names resolve in the recorder's namespace, as a subscription's would
+            self._filter = TopicFilter(tuple(self.resolve_topic_name(t) for t in p['topics'] if t),
+                                       p['topic_regex'], p['exclude_regex'],
                                        p['include_hidden_topics'])
         except re.error as err:
             raise ConfigurationError(f'topic_regex/exclude_regex: invalid regex: {err}') from None
@@ -209,13 +214,13 @@ class RecorderNode(Node):
         self._newest = {}      # channel id -> the newest message written (serialized)
         self._skipped = {}         # topic -> reason (warned once)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+        self._diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS,
                                                qos.DIAGNOSTICS)
         self._last_diag = (time.monotonic(), 0)
         self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
                                              clock=self._steady)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
-        self._flush_service = self.create_service(FlushRecording, '~/flush', self._on_flush,
+        self._flush_service = self.create_service(FlushRecording, names.FLUSH, self._on_flush,
                                                   qos_profile=qos.SERVICES)
         self.get_logger().info(f'recording to {self._writer.path} (preset {p["storage_preset"]}, '
                                f'chunks closed every {p["chunk_interval"]} s)')
@@ -234,6 +239,9 @@ class RecorderNode(Node):
                 continue
             if not self._filter.wants(topic):
                 continue
+            if names.at_root(topic, self.get_namespace()) is None \
+                    and topic not in self._filter.topics:
+                continue   # another graph's, or a global one: recorded only when listed
             if len(types) != 1:
                 self._skip(topic, f'more than one type on the topic ({", ".join(types)})')
                 continue

@@ -1,9 +1,11 @@
-"""What the command-line tools share: their argument parser, the --domain argument and TCP ports.
+"""What the command-line tools share: their argument parser, the --domain and --namespace
+arguments and TCP ports.
 
 Their exit codes are those of ftc_ros_common.exit_codes (README, "Exit codes").
 """
 import argparse
 
+from ftc_ros_common import names
 from ftc_ros_common.exit_codes import EXIT_USAGE
 
 DOMAIN_MAX = 232   # the largest ROS_DOMAIN_ID Fast DDS accepts (its port formula)
@@ -20,6 +22,15 @@ def domain_id(text):
         raise argparse.ArgumentTypeError(f'must be a ROS domain id in 0..{DOMAIN_MAX}, '
                                          f'got {text!r}')
     return value
+
+
+def namespace(text):
+    """argparse type of --namespace: a ROS namespace, returned fully qualified ('arm1' ->
+    '/arm1'; argparse then exits 2 with one line naming the option and the rule broken)."""
+    try:
+        return names.namespace(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def port_number(text):
