@@ -3,7 +3,7 @@
 
     .venv/bin/python scripts/launch_graph.py [--controller aftc_ssmc] [--preset paper_experiment]
         [--clock lockstep|realtime] [--duration S] [--scenario NAME|FILE] [--domain N]
-        [--composed] [--no-fifo] [--foxglove [PORT]]
+        [--namespace NS] [--composed] [--no-fifo] [--foxglove [PORT]]
 
 Each node runs in a process of its own, or, with --composed, all of them in one container
 process under one executor (fara_bringup.container, as a ROS 2 component container runs
@@ -16,9 +16,10 @@ for a free one): open ws://127.0.0.1:PORT in Foxglove to watch the graph live, w
 ros2_ws/src/fara_bringup/config/foxglove_layout.json (README, "Live in Foxglove").
 
 The graph runs on a private ROS_DOMAIN_ID (one is reserved unless --domain is given) with
-discovery kept on localhost; the launcher prints the domain, waits until every node is up and the
-first closed-loop step has happened, prefixes each node's log lines with its name, and runs until
-the graph time reaches --duration or until Ctrl-C / SIGTERM, then stops every child within 5 s.
+discovery kept on localhost, at the root or under --namespace (ftc_ros_common.names); the
+launcher prints the domain, waits until every node is up and the first closed-loop step has
+happened, prefixes each node's log lines with its name, and runs until the graph time reaches
+--duration or until Ctrl-C / SIGTERM, then stops every child within 5 s.
 If a node dies, the launcher stops the others, says which node died and exits 1.
 
 Exit codes (ftc_ros_common.exit_codes): 0 the run lasted its --duration with a healthy loop, or
@@ -40,7 +41,7 @@ from fara_bringup.scenario_params import graph_parameters
 from ftc_core.control_laws import LAWS
 from ftc_core.run_verdict import status_verdict
 from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
-from ftc_ros_common.cli import ArgumentParser, domain_id, port_number
+from ftc_ros_common.cli import ArgumentParser, domain_id, namespace, port_number
 from ftc_ros_common.exit_codes import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED,
                                        EXIT_UNREACHABLE, EXIT_USAGE)
 
@@ -62,6 +63,10 @@ def parse_args(argv):
                         'the driver stops stepping exactly there')
     parser.add_argument('--domain', type=domain_id,
                         help='ROS_DOMAIN_ID, 0..232 (default: a free private one)')
+    parser.add_argument('--namespace', type=namespace, default='/',
+                        help='ROS namespace of the graph (default /): its topics and services '
+                        'under it, e.g. /arm1/joint_states, and /clock, /diagnostics remapped '
+                        'into it, so that graphs in one domain do not meet')
     parser.add_argument('--composed', action='store_true',
                         help='run every node in one process under one executor')
     parser.add_argument('--no-fifo', dest='fifo', action='store_false',
@@ -100,8 +105,8 @@ def main(argv=None):
         nodes += ('foxglove',)
         params['foxglove'] = {'port': args.foxglove}
     graph = Graph(GraphConfig(clock_mode=args.clock, params=params, domain_id=args.domain,
-                              nodes=nodes, autostart=False, composed=args.composed,
-                              fifo=args.fifo))
+                              namespace=args.namespace, nodes=nodes, autostart=False,
+                              composed=args.composed, fifo=args.fifo))
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -112,7 +117,9 @@ def main(argv=None):
     except RuntimeError as err:          # the --domain asked for is in use
         return fail(EXIT_USAGE, err)
     # while the nodes run, a line of the launcher's own is one write among theirs
-    forward_line(f'launch_graph: ROS_DOMAIN_ID={graph.domain.id}, scenario {scenario.name}, '
+    forward_line(f'launch_graph: ROS_DOMAIN_ID={graph.domain.id}'
+                 f'{"" if graph.namespace == "/" else ", namespace " + graph.namespace}, '
+                 f'scenario {scenario.name}, '
                  f'{controller}, {args.clock}{", composed" if args.composed else ""}'
                  f'{", SCHED_FIFO requested" if args.fifo and args.clock == "realtime" else ""}')
     died = unreachable = None

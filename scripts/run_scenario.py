@@ -2,7 +2,7 @@
 """Run a scenario through the node graph, record it to MCAP, and print its analysis.
 
     .venv/bin/python scripts/run_scenario.py SCENARIO [--controller LAW [LAW ...]]
-        [--clock lockstep|realtime] [--out DIR] [--variant LABEL] [--domain N]
+        [--clock lockstep|realtime] [--out DIR] [--variant LABEL] [--domain N] [--namespace NS]
         [--plot DIR [--format png|svg|pdf]] [--composed] [--no-fifo] [--foxglove [PORT]]
 
 For each controller (default: every law the scenario compares) the graph is started with the
@@ -13,6 +13,8 @@ to the final state and has written everything it received (Graph.flush_recording
 process is stopped (the recorder finalises the bag) and the bags are analysed and compared.
 Bags go to DIR/<scenario>_<law>/, the analysis to DIR/<scenario>_<law>[_<law> ...]_summary.yaml
 (named by the laws it compares; like the bags, never overwritten).
+--namespace NS runs the graph, the recorder included, under NS (as scripts/launch_graph.py);
+the bags then hold /NS/joint_states, ..., and read as the root's (ftc_bag_tools.bag_reader).
 --composed runs every node, the recorder included, in one process (scripts/launch_graph.py);
 In realtime the driver and the controller (or that process) ask for SCHED_FIFO 50 (as
 scripts/launch_graph.py; refused: one warning each); --no-fifo keeps the default scheduler.
@@ -37,7 +39,7 @@ from pathlib import Path
 
 import yaml
 
-from fara_bringup.graph import FOXGLOVE_PORT, GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
+from fara_bringup.graph import FOXGLOVE_PORT, GRAPH_NODES, Graph, GraphConfig
 from fara_bringup.processes import forward_line, show_status
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.analysis import analyze, compare, format_report
@@ -48,7 +50,8 @@ from ftc_core.plots import FORMATS
 from ftc_core.robot_model import load_robot
 from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
 from ftc_interfaces.srv import InjectFault
-from ftc_ros_common.cli import ArgumentParser, domain_id, port_number
+from ftc_ros_common import names
+from ftc_ros_common.cli import ArgumentParser, domain_id, namespace, port_number
 from ftc_ros_common.exit_codes import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED,
                                        EXIT_UNREACHABLE, EXIT_USAGE)
 from ftc_ros_common.fault_msgs import spec_to_msg
@@ -70,6 +73,10 @@ def parse_args(argv):
     parser.add_argument('--variant', help='variant label of the scenario, if it has variants')
     parser.add_argument('--domain', type=domain_id,
                         help='ROS_DOMAIN_ID, 0..232 (default: a free private one)')
+    parser.add_argument('--namespace', type=namespace, default='/',
+                        help='ROS namespace of the graph (default /): its topics and services '
+                        'under it, e.g. /arm1/joint_states, and /clock, /diagnostics remapped '
+                        'into it, so that graphs in one domain do not meet')
     parser.add_argument('--plot', metavar='DIR', help='write the figures of the runs to DIR')
     parser.add_argument('--format', choices=FORMATS, default='png',
                         help='file format of the figures (default png, 200 dpi)')
@@ -148,7 +155,7 @@ class Progress:
 
 
 def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, fifo=True,
-            foxglove=None):
+            foxglove=None, namespace='/'):
     """One recorded run of `law` (with the Foxglove bridge on port `foxglove` unless None);
     returns the exit codes of the nodes."""
     with tempfile.TemporaryDirectory(prefix='run_scenario_') as workdir:
@@ -165,7 +172,7 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
             nodes += ('foxglove',)
             params['foxglove'] = {'port': foxglove}
         graph = Graph(GraphConfig(clock_mode=clock_mode, params=params, domain_id=domain,
-                                  nodes=nodes, autostart=False, echo=echo,
+                                  namespace=namespace, nodes=nodes, autostart=False, echo=echo,
                                   composed=composed, fifo=fifo))
         try:
             graph.start()
@@ -179,13 +186,13 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
             joint_names = load_robot().joint_names
             for spec in scenario.faults:
                 response = graph.call_service(
-                    InjectFault, '/ftc_fault_injector/inject_fault',
+                    InjectFault, graph.name((names.INJECTOR, names.INJECT_FAULT)),
                     InjectFault.Request(fault=spec_to_msg(spec, joint_names)))
                 if not response.success:
                     raise BadInput(f'the injector refused a fault of the scenario: '
                                    f'{response.message}')
                 forward_line(f'run_scenario: {response.message}')   # 'fault N: ...'
-            graph.wait_recording(GRAPH_TOPICS)   # every topic recorded, publishers matched
+            graph.wait_recording()   # every topic of the graph recorded, publishers matched
             if foxglove is not None:
                 forward_line(f'run_scenario: Foxglove: open ws://127.0.0.1:'
                              f'{graph.foxglove_port()} (Open connection, Foxglove WebSocket)')
@@ -247,7 +254,7 @@ def main(argv=None):
               f'{scenario.duration:g} s -> {bag}', flush=True)
         try:
             codes = run_one(scenario, law, args.clock, bag, args.domain, not args.quiet, stop,
-                            args.composed, args.fifo, args.foxglove)
+                            args.composed, args.fifo, args.foxglove, args.namespace)
         except BadInput as err:
             return fail(EXIT_USAGE, f'{law}: {err}')
         except Unreachable as err:

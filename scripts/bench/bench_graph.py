@@ -36,8 +36,8 @@ import time
 from pathlib import Path
 
 from fara_bringup.domain import graph_environment, reserve_domain
-from fara_bringup.graph import (COMPOSED_KEY, GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig,
-                                 wait_until)
+from fara_bringup.graph import COMPOSED_KEY, GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
+from fara_bringup.harness import wait_until
 from fara_bringup.processes import ManagedProcess, stop_all
 from fara_bringup.ring import DONE_PATTERN, ROLES
 from fara_bringup.scenario_params import graph_parameters

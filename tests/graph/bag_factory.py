@@ -13,7 +13,8 @@
     once at t = 0:        /ftc/active_faults      the faults (start = onset)
 
 Step 0 is published `resend` times (the driver resends the state it waits on; the nodes answer
-each copy). The last row's state is the final state the driver ends on, so a reader gets rows
+each copy). `namespace` writes every topic under it (/arm1/joint_states, ...), as a recorder
+of a graph launched with --namespace records them. The last row's state is the final state the driver ends on, so a reader gets rows
 0 .. N-2 (the plant integrated them). CDR bytes come from rosbags' serializer (exact, as the
 bytes a subscription receives). Used by tests/graph/test_analysis.py and
 scripts/bench/bench_analyze_bag.py.
@@ -24,6 +25,7 @@ import numpy as np
 
 from ftc_core.classification import CLASSES
 from ftc_recorder.bag_writer import BagWriter, qos_dict, run_metadata
+from ftc_ros_common.names import from_root
 
 ALL_TOPICS = ('/sim/true_joint_states', '/joint_states', '/sim/driver_status',
               '/ftc/fault_estimate', '/joint_torque_command', '/ftc/controller_state',
@@ -43,7 +45,7 @@ THRESHOLDS = ((-3.0, -13.0, -9.0), (3.0, 13.0, 9.0))
 
 def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(),
               metadata=None, law=None, close=True, chunk_interval=1e9, thresholds=THRESHOLDS,
-              finished=True):
+              finished=True, namespace='/'):
     """Write `record` (a RunRecord with t = k dt from 0) as a bag at `path`; returns the writer
     (still open when `close` is False: a recorder killed after its last flush).
 
@@ -62,7 +64,8 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
     writer.open()
     writer.add_metadata('ftc_run', run_metadata({'controller': law, 'dt': record.dt,
                                                  **(metadata or {})}))
-    cids = {t: writer.add_topic(t, TYPES[t], [LATCHED if t == '/ftc/active_faults' else CONTROL])
+    cids = {t: writer.add_topic(from_root(t, namespace), TYPES[t],
+                                [LATCHED if t == '/ftc/active_faults' else CONTROL])
             for t in topics}
 
     def stamp(k):

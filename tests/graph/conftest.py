@@ -1,9 +1,11 @@
 """A launch_testing-style harness for plain pytest: real node processes on a private domain.
 
-`start_graph(**GraphConfig fields)` starts the nodes (fara_bringup.graph.Graph), each on a ROS
-domain reserved for this test (an id of TEST_DOMAINS, held by flock as fara_bringup.domain does),
-with discovery kept on localhost, and returns the running Graph (wait_ready(),
-wait_for_message(), call_service(), processes[key].wait_for_line()). At the end of the test every
+`start_graph(**GraphConfig fields)` starts the nodes (fara_bringup.harness.HarnessGraph), each
+on a ROS domain reserved for this test (an id of TEST_DOMAINS, held by flock as
+fara_bringup.domain does), with discovery kept on localhost, and returns the running graph
+(wait_ready(), wait_for_message(), call_service(), processes[key].wait_for_line()).
+`start_graph(namespace='/b', share_domain_with=a)` starts a graph on the domain of graph `a`
+(its reservation shared, DomainReservation.share()), under another namespace. At the end of the test every
 graph is stopped; then, as launch_testing's assertExitCodes, each process must have exited with
 code 0 (or the code the test declared in `graph.expected_exit_codes[key]`) and none may be left
 running. The output of every process is attached to the report of a failed test.
@@ -29,7 +31,8 @@ import time
 import pytest
 
 from fara_bringup.domain import reserve_domain
-from fara_bringup.graph import Graph, GraphConfig
+from fara_bringup.graph import GraphConfig
+from fara_bringup.harness import HarnessGraph
 
 # The test process's own probe nodes discover on this machine only, as the children do.
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
@@ -86,14 +89,17 @@ class GraphStarter:
         self.graphs = []
         self.stopped = {}      # id(graph) -> exit codes
 
-    def __call__(self, **config):
+    def __call__(self, share_domain_with=None, **config):
         config.setdefault('echo', False)
+        if share_domain_with is not None:
+            return self._start(HarnessGraph(GraphConfig(**config),
+                                            domain=share_domain_with.domain.share()))
         if config.get('domain_id') is not None:
-            return self._start(Graph(GraphConfig(**config)))
+            return self._start(HarnessGraph(GraphConfig(**config)))
         candidates = list(TEST_DOMAINS)
         random.shuffle(candidates)
         for domain in candidates:
-            graph = Graph(GraphConfig(**dict(config, domain_id=domain)))
+            graph = HarnessGraph(GraphConfig(**dict(config, domain_id=domain)))
             try:
                 return self._start(graph)
             except RuntimeError:

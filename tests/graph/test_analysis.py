@@ -481,3 +481,31 @@ def test_braked_periods_keep_the_estimation_metrics_defined(sims, tmp_path):
     core = metrics.compute(truncated(rec), settle=SETTLE)
     assert j2['est_err_rms'] == pytest.approx(core['joints']['joint_2']['est_err_rms'], rel=1e-12)
     assert 'est_err_rms' not in full['absent']
+
+
+def test_a_bag_recorded_under_a_namespace_analyses_as_one_at_the_root(sims, bags, tmp_path):
+    """The same run written under /arm1 (/arm1/joint_states, ...: a graph launched with
+    --namespace /arm1) reads into the same record and the same analysis as at the root; a bag
+    holding two graphs' topics (two namespaces) is refused, naming them."""
+    sc, recs = sims
+    bag = tmp_path / 'arm1'
+    write_bag(recs['aftc_ssmc'], bag, faults=sc.faults, late_steps=LATE, namespace='/arm1')
+    at_root, under = read_bag(bags['aftc_ssmc']), read_bag(bag)
+    for name in JOINT_FIELDS:
+        np.testing.assert_array_equal(getattr(under.record, name), getattr(at_root.record, name),
+                                      err_msg=name)
+    assert under.record.faults == at_root.record.faults
+    assert (under.late_cycles, under.notes) == (at_root.late_cycles, at_root.notes)
+    strip = ('bag', 'label', 'read_time')     # the path and the time taken differ, nothing else
+    assert {k: v for k, v in analyze(under).items() if k not in strip} == \
+        {k: v for k, v in analyze(at_root).items() if k not in strip}
+
+    from ftc_recorder.bag_writer import BagWriter
+    two = tmp_path / 'two'
+    writer = BagWriter(two)
+    writer.open()
+    for ns in ('/arm1', '/arm2'):
+        writer.add_topic(f'{ns}/joint_states', 'sensor_msgs/msg/JointState', [])
+    writer.close()
+    with pytest.raises(BagError, match=r'several namespaces \(/arm1, /arm2\)'):
+        read_bag(two)

@@ -25,7 +25,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from fara_bringup.domain import graph_environment
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, by_step, wait_until
+from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS
+from fara_bringup.harness import by_step, wait_until
 from fara_bringup.processes import ManagedProcess
 from ftc_foxglove_bridge.bridge_node import FORWARDER_NODE
 from ftc_foxglove_bridge.ws_client import FoxgloveClient, ServiceCallError

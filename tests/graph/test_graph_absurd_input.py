@@ -27,7 +27,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter, parameter_value_to_python
 
 from refusals import assert_fault_refused, keeps_stepping
-from fara_bringup.graph import wait_until
+from fara_bringup.harness import wait_until
 from ftc_core.faults import MAX_FAULTS
 from ftc_core.scenario import load_scenario
 from ftc_interfaces.msg import FaultSpec

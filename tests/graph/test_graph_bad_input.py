@@ -28,7 +28,7 @@ import yaml
 from sensor_msgs.msg import JointState
 
 from refusals import assert_fault_refused, keeps_stepping
-from fara_bringup.graph import by_step
+from fara_bringup.harness import by_step
 from ftc_core.gains import PRESETS_FILE
 from ftc_interfaces.msg import ActiveFaults, ControllerState, DriverStatus, FaultSpec
 from ftc_interfaces.srv import InjectFault, ListFaults, SetController, StartRun

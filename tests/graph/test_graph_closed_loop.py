@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
-from fara_bringup.graph import by_step, wait_until
+from fara_bringup.harness import by_step, wait_until
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.scenario import load_scenario
 from ftc_interfaces.msg import ControllerState, FaultEstimate, FaultSpec

@@ -24,7 +24,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from fara_bringup.domain import graph_environment
-from fara_bringup.graph import by_step, child_pids, pid_running, wait_until
+from fara_bringup.harness import by_step, child_pids, pid_running, wait_until
 from fara_bringup.processes import ManagedProcess
 from ftc_interfaces.msg import ControllerState, DriverStatus
 from ftc_recorder.bag_writer import recover

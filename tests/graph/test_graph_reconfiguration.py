@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from fara_bringup.graph import by_step, wait_until
+from fara_bringup.harness import by_step, wait_until
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.scenario import load_scenario
 from ftc_core.simulator import simulate

@@ -489,7 +489,7 @@ def read_unfinished_mcap(bag):
 @pytest.mark.timeout(150)
 def test_flush_answers_with_what_a_reader_of_the_bag_then_finds(start_graph, tmp_path):
     from fara_bringup.domain import graph_environment
-    from fara_bringup.graph import wait_until
+    from fara_bringup.harness import wait_until
     n = 1000
     bag = tmp_path / 'bag'
     # Chunks closed by time only once a minute: what the file holds below is the flush's doing.

@@ -13,10 +13,11 @@ import pytest
 import yaml
 
 from fara_bringup.domain import graph_environment
-from fara_bringup.graph import child_pids
+from fara_bringup.harness import child_pids
 from fara_bringup.processes import ManagedProcess
 from ftc_core.campaign import campaign_names
 from ftc_core.scenario import load_scenario, scenario_names
+from ftc_ros_common import names
 from ftc_ros_common.exit_codes import (EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE)
 
 REPO = Path(__file__).resolve().parents[2]
@@ -55,6 +56,9 @@ def test_a_domain_out_of_range_is_one_usage_line(script, args):
     ('run_scenario.py', ('exp_single_fault', '--clock', 'sometimes'), "invalid choice"),
     ('launch_graph.py', ('--foxglove', '70000'), "must be a TCP port in 0..65535"),
     ('run_scenario.py', ('exp_single_fault', '--foxglove', 'web'), "must be a TCP port"),
+    ('launch_graph.py', ('--namespace', '/2arm'), "namespace '/2arm': '2arm' is not a ROS name"),
+    ('run_scenario.py', ('exp_single_fault', '--namespace', 'a//b'), "'' is not a ROS name"),
+    ('inject_fault.py', ('--namespace', 'arm-1', 'list'), "'arm-1' is not a ROS name token"),
 ])
 def test_bad_input_exits_2_with_one_line(script, args, said):
     proc = run(script, *args)
@@ -152,6 +156,35 @@ def test_run_scenario_twice_into_one_folder_keeps_both_summaries(tmp_path, free_
     assert proc.returncode == EXIT_USAGE
     line = one_line(proc)
     assert 'refusing to overwrite' in line and str(summaries[0]) in line
+
+
+@pytest.mark.timeout(300)
+def test_run_scenario_under_a_namespace_records_and_analyses_as_at_the_root(tmp_path,
+                                                                           free_domain):
+    """run_scenario.py --namespace /arm1: the bag holds the graph's topics under /arm1 only,
+    and its analysis (lockstep: the same trajectory) equals that of the run at the root."""
+    scenario = short_scenario(tmp_path)
+    results = {}
+    for ns in ('/', '/arm1'):
+        out = tmp_path / (ns.strip('/') or 'root')
+        proc = run('run_scenario.py', scenario, '--controller', 'aftc_ssmc', '--out', out,
+                   '--quiet', '--domain', free_domain(), '--namespace', ns, timeout=240)
+        assert proc.returncode == EXIT_OK, proc.stdout[-2000:] + proc.stderr
+        bag = out / 'short_aftc_ssmc'
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        recorded = {t['topic_metadata']['name'] for t in info['topics_with_message_count']}
+        assert {names.resolve(t, ns) for t in names.GRAPH_TOPICS} <= recorded, recorded
+        if ns != '/':
+            assert all(t.startswith('/arm1/') for t in recorded), recorded
+        doc = yaml.safe_load((out / 'short_aftc_ssmc_summary.yaml').read_text())
+        # what differs between any two runs: the path, the start time, the read time, and the
+        # message counts (resent copies, dropped as duplicates by the reader; /rosout and
+        # /parameter_events are global, not recorded under a namespace)
+        results[ns] = {k: v for k, v in doc['bags'][0].items() if k not in (
+            'bag', 'label', 'read_time', 'metadata', 'topics', 'dropped_duplicates')}
+    differ = sorted(k for k in results['/'] if results['/'][k] != results['/arm1'].get(k))
+    assert not differ and results['/arm1'].keys() == results['/'].keys(), differ
+    print(f"\nunder /arm1 and at the root: the same analysis ({len(results['/'])} entries)")
 
 
 def _controller_pid(launcher):

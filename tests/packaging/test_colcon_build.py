@@ -35,7 +35,8 @@ import rclpy
 from catkin_pkg.package import parse_package
 
 from fara_bringup.domain import apply_network, graph_environment, reserve_domain
-from fara_bringup.graph import NODES, wait_until
+from fara_bringup.graph import NODES
+from fara_bringup.harness import wait_until
 from ftc_interfaces.srv import ListFaults
 
 REPO = Path(__file__).resolve().parents[2]

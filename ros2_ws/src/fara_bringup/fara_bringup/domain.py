@@ -68,11 +68,22 @@ _PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 
 
 class DomainReservation:
-    """An exclusive hold on one ROS domain id; release() or leave the `with` block to free it."""
+    """An exclusive hold on one ROS domain id; release() or leave the `with` block to free it.
+
+    `share()` gives a second holder of the same reservation (two graphs in one domain, under two
+    namespaces): the domain is free once every holder has released it."""
 
     def __init__(self, domain_id, handle):
         self.id = domain_id
         self._handle = handle
+
+    def share(self):
+        """Another holder of this reservation, released on its own. The flock belongs to the
+        open file, which a duplicated descriptor shares: the kernel drops it with the last one."""
+        if self._handle is None:
+            raise RuntimeError(f'ROS domain {self.id}: the reservation was released; nothing '
+                               'to share')
+        return DomainReservation(self.id, os.fdopen(os.dup(self._handle.fileno()), 'w'))
 
     def release(self):
         if self._handle is not None:

@@ -14,12 +14,14 @@ ROS domain with discovery kept on this machine, and watches them through a probe
   everything received on disk), both through the recorder's ~/flush service;
 - with the Foxglove bridge (node key `foxglove`, not in GRAPH_NODES): `foxglove_port()`, the
   port its WebSocket server listens on;
+- `call_service()` calls a service of the graph (the scenario's faults, for the runner);
 - `stop()` ends every child within about 5 s (processes.stop_all) and frees the domain.
 
-Helpers for tests of a running graph: `publisher()` (the probe publishes, e.g. bad commands),
-`wait_for_diagnostic()` (a /diagnostics status by name), `by_step()` (messages keyed by the step
-of their stamp, resends dropped), `wait_until()`, `child_pids()` (a process's children, from
-the process table) and `pid_running()`.
+`GraphConfig.namespace` runs every node, and the probe, under a namespace
+(ftc_ros_common.names.remap_rules: /arm1/joint_states, /arm1/clock, ...), so that graphs in
+one ROS domain do not meet; `Graph(config, domain=other.domain.share())` runs a graph on the
+domain another graph reserved. The helpers of tests and benchmarks (watching topics, publishing
+into the graph, the process table) are in fara_bringup.harness.
 
 The processes are started as `python -m <module>` with this interpreter, so the graph runs from
 the venv without any environment set by hand.
@@ -38,10 +40,9 @@ from rclpy.executors import SingleThreadedExecutor
 
 from fara_bringup.domain import apply_network, graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, forward_line, stop_all
-from diagnostic_msgs.msg import DiagnosticArray
 from ftc_interfaces.msg import DriverStatus
 from ftc_interfaces.srv import FlushRecording, StartRun
-from ftc_ros_common import qos, stamps
+from ftc_ros_common import names, qos
 
 
 @dataclass(frozen=True)
@@ -58,15 +59,15 @@ class NodeSpec:
 
 
 NODES = (
-    NodeSpec('driver', 'fara_sim_driver', 'fara_sim_driver.driver_node', 'fara_sim_driver',
+    NodeSpec('driver', 'fara_sim_driver', 'fara_sim_driver.driver_node', names.DRIVER,
              'DriverNode'),
-    NodeSpec('observer', 'ftc_observer', 'ftc_observer.observer_node', 'ftc_observer',
+    NodeSpec('observer', 'ftc_observer', 'ftc_observer.observer_node', names.OBSERVER,
              'ObserverNode'),
-    NodeSpec('controller', 'ftc_controller', 'ftc_controller.controller_node', 'ftc_controller',
+    NodeSpec('controller', 'ftc_controller', 'ftc_controller.controller_node', names.CONTROLLER,
              'ControllerNode'),
     NodeSpec('injector', 'ftc_fault_injector', 'ftc_fault_injector.injector_node',
-             'ftc_fault_injector', 'InjectorNode'),
-    NodeSpec('recorder', 'ftc_recorder', 'ftc_recorder.recorder_node', 'ftc_recorder',
+             names.INJECTOR, 'InjectorNode'),
+    NodeSpec('recorder', 'ftc_recorder', 'ftc_recorder.recorder_node', names.RECORDER,
              'RecorderNode'),
     NodeSpec('foxglove', 'ftc_foxglove_bridge', 'ftc_foxglove_bridge.bridge_node',
              'ftc_foxglove_bridge', 'FoxgloveBridgeNode'),
@@ -77,22 +78,14 @@ FIFO_PRIORITY = 50                      # SCHED_FIFO of a realtime graph's criti
 FIFO_NODES = ('driver', 'controller')   # ros2_control's: state k -> command k -> tick k+1
 NODE_BY_KEY = {spec.key: spec for spec in NODES}
 GRAPH_NODES = ('driver', 'observer', 'controller', 'injector')   # the graph without a recorder
-# Every topic the graph's nodes publish (docs/interfaces.md), what a recording must hold.
-GRAPH_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status',
-                '/joint_torque_command', '/ftc/fault_estimate', '/ftc/controller_state',
-                '/ftc/active_faults', '/diagnostics')
-# The topics on which the final step of a run appears once the nodes have answered the final
-# state (the driver's state, truth, clock and status, the observer's estimate, the controller's
-# command and controller state): nothing of the run is published after these.
-FINAL_STEP_TOPICS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status',
-                     '/ftc/fault_estimate', '/joint_torque_command', '/ftc/controller_state')
-DRIVER_OUTPUTS = ('/clock', '/joint_states', '/sim/true_joint_states', '/sim/driver_status')
-RECORDER_FLUSH = '/ftc_recorder/flush'   # ftc_interfaces/FlushRecording of the recorder node
-SERVICES = {'driver': ('/fara_sim_driver/start',),
-            'injector': ('/ftc_fault_injector/inject_fault', '/ftc_fault_injector/clear_faults',
-                         '/ftc_fault_injector/list_faults'),
-            'controller': ('/ftc_controller/set_controller',),
-            'recorder': (RECORDER_FLUSH,)}
+# Every topic the graph's nodes publish, what a recording must hold, at the root.
+GRAPH_TOPICS = tuple(names.resolve(topic) for topic in names.GRAPH_TOPICS)
+# The services each node offers, waited for by wait_ready: (node name, private name).
+SERVICES = {'driver': ((names.DRIVER, names.START),),
+            'injector': tuple((names.INJECTOR, service) for service in (
+                names.INJECT_FAULT, names.CLEAR_FAULTS, names.LIST_FAULTS)),
+            'controller': ((names.CONTROLLER, names.SET_CONTROLLER),),
+            'recorder': ((names.RECORDER, names.FLUSH),)}
 
 
 def config_file(package, node_name):
@@ -104,56 +97,6 @@ def config_file(package, node_name):
         return source
     from ament_index_python.packages import get_package_share_directory
     return Path(get_package_share_directory(package)) / 'config' / f'{node_name}.yaml'
-
-
-def by_step(messages, dt=0.002):
-    """{step k: the first message stamped t_k} of messages with a header (a state the driver
-    resent while it waited appears once)."""
-    dt_ns = stamps.period_ns(dt)
-    out = {}
-    for msg in list(messages):
-        out.setdefault(stamps.stamp_step(msg.header.stamp, dt_ns), msg)
-    return out
-
-
-def wait_until(condition, timeout, what, poll=0.02):
-    """The first true value of `condition()` within `timeout` s; TimeoutError says `what`."""
-    deadline = time.monotonic() + timeout
-    while True:
-        value = condition()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise TimeoutError(f'waited {timeout} s for {what}')
-        time.sleep(poll)
-
-
-def child_pids(pid):
-    """PIDs of the live processes whose parent is `pid` (Linux /proc)."""
-    children = []
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/stat') as fh:
-                stat = fh.read()
-        except OSError:
-            continue   # ended meanwhile
-        # pid (comm) state ppid ...: comm may hold spaces and parentheses, split after the last ')'
-        fields = stat[stat.rindex(')') + 2:].split()
-        if int(fields[1]) == pid and fields[0] != 'Z':
-            children.append(int(entry))
-    return sorted(children)
-
-
-def pid_running(pid):
-    """True while `pid` is a live process (an exited child not yet reaped counts as ended)."""
-    try:
-        with open(f'/proc/{pid}/stat') as fh:
-            stat = fh.read()
-    except OSError:
-        return False
-    return stat[stat.rindex(')') + 2:].split()[0] != 'Z'
 
 
 def parameter_argument(name, value):
@@ -193,6 +136,7 @@ class GraphConfig:
     params: dict = field(default_factory=dict)
     params_files: dict = field(default_factory=dict)
     domain_id: int | None = None
+    namespace: str = '/'         # of every node and the probe (names.remap_rules)
     echo: bool = True            # print the children's lines, prefixed with their key
     autostart: bool = True       # False: the driver holds step 0 until begin() is called
     composed: bool = False       # True: every node in one process (fara_bringup.container)
@@ -209,9 +153,13 @@ class GraphConfig:
 
 
 class Graph:
-    """A running graph (use as a context manager, or call start() and stop())."""
+    """A running graph (use as a context manager, or call start() and stop()).
 
-    def __init__(self, config):
+    `domain`: a DomainReservation to run on instead of reserving one (another graph's
+    `domain.share()`: two graphs in one domain, under two namespaces); the graph releases it at
+    stop(), and the domain is free once every holder has released it."""
+
+    def __init__(self, config, domain=None):
         if config.clock_mode not in ('lockstep', 'realtime'):
             raise ValueError(f'clock mode must be lockstep or realtime, got {config.clock_mode!r}')
         unknown = set(config.nodes) - set(NODE_BY_KEY)
@@ -223,10 +171,15 @@ class Graph:
                              f'this graph ({", ".join(sorted(keys))})')
         if not all(isinstance(v, str) for item in config.env.items() for v in item):
             raise ValueError(f'env: names and values must be strings, got {config.env!r}')
+        self.namespace = names.namespace(config.namespace)
+        if domain is not None and config.domain_id not in (None, domain.id):
+            raise ValueError(f'domain_id {config.domain_id} given with a reservation of domain '
+                             f'{domain.id}')
         self.config = config
         self.processes = {}
         self.ended = []          # processes replaced by start_node (kept for their output)
         self.domain = None
+        self._shared_domain = domain
         self._status = None
         self._status_lock = threading.Lock()
         self._status_event = threading.Condition(self._status_lock)
@@ -240,7 +193,7 @@ class Graph:
         self.stop()
 
     def start(self):
-        self.domain = reserve_domain(self.config.domain_id)
+        self.domain = self._shared_domain or reserve_domain(self.config.domain_id)
         self._env = graph_environment(self.domain.id, dict(os.environ, **self.config.env))
         # The probe is a participant of this process: on loopback as well (Fast DDS reads the
         # profile when this process creates its first participant).
@@ -302,7 +255,16 @@ class Graph:
         argv = ['--ros-args', '--params-file', str(params_file)]
         for name, value in params.items():
             argv += ['-p', parameter_argument(name, value)]
+        for rule in names.remap_rules(self.namespace):
+            argv += ['-r', rule]
         return argv
+
+    def name(self, interface):
+        """The fully qualified name of a topic of the graph (names.resolve), or of a node's
+        private service given as (node name, '~/name'), in this graph's namespace."""
+        if isinstance(interface, tuple):
+            return names.service(*interface, self.namespace)
+        return names.resolve(interface, self.namespace)
 
     def stop(self, grace=3.0):
         """Stop every child within grace + 2 s; returns {key: exit code}."""
@@ -320,9 +282,13 @@ class Graph:
     def _start_probe(self):
         self._context = rclpy.Context()
         rclpy.init(context=self._context, domain_id=self.domain.id)
-        self.probe = rclpy.create_node('fara_bringup_probe', context=self._context,
-                                       start_parameter_services=False)
-        self.probe.create_subscription(DriverStatus, '/sim/driver_status', self._on_status,
+        # In the graph's namespace, /clock and /diagnostics remapped as the nodes' are, so that
+        # the graph's names resolve for the probe as for its nodes.
+        self.probe = rclpy.create_node(
+            'fara_bringup_probe', context=self._context, start_parameter_services=False,
+            cli_args=['--ros-args'] + [a for rule in names.remap_rules(self.namespace)
+                                       for a in ('-r', rule)])
+        self.probe.create_subscription(DriverStatus, names.DRIVER_STATUS, self._on_status,
                                        qos.CONTROL)
         self._flush_client = None    # the recorder's ~/flush, created at the first call
         self._executor = SingleThreadedExecutor(context=self._context)
@@ -383,15 +349,17 @@ class Graph:
         """Until every node is discovered and its services are up, and then, with autostart,
         until the loop has closed once (without: until the driver holds step 0)."""
         deadline = time.monotonic() + timeout
-        wanted_nodes = {NODE_BY_KEY[key].node_name for key in self.config.nodes}
-        wanted_services = {s for key in self.config.nodes for s in SERVICES.get(key, ())}
+        wanted_nodes = {(NODE_BY_KEY[key].node_name, self.namespace)
+                        for key in self.config.nodes}
+        wanted_services = {self.name(service) for key in self.config.nodes
+                           for service in SERVICES.get(key, ())}
         while True:
             dead = self.dead()
             if dead:
                 process = self.processes[dead]
                 raise RuntimeError(f'{dead} exited with code {process.returncode} before the '
                                    f'graph was ready:\n' + '\n'.join(process.lines[-15:]))
-            nodes = {name for name, _ in self.probe.get_node_names_and_namespaces()}
+            nodes = set(self.probe.get_node_names_and_namespaces())
             # servers, not names: a client (the Foxglove bridge's) makes a name appear too
             services = {name for name in wanted_services if self.probe.count_services(name)}
             missing = sorted(wanted_nodes - nodes) + sorted(wanted_services - services)
@@ -417,24 +385,26 @@ class Graph:
         """Call the recorder's ~/flush once: every message it received before the call is
         written and on disk. Returns the Recording (counts per topic)."""
         client = self._flush_client
+        service = self.name((names.RECORDER, names.FLUSH))
         if client is None:
             client = self._flush_client = self.probe.create_client(
-                FlushRecording, RECORDER_FLUSH, qos_profile=qos.SERVICES)
+                FlushRecording, service, qos_profile=qos.SERVICES)
         if not client.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError(f'service {RECORDER_FLUSH} not available within {timeout} s')
+            raise TimeoutError(f'service {service} not available within {timeout} s')
         done = threading.Event()
         future = client.call_async(FlushRecording.Request())
         future.add_done_callback(lambda _: done.set())
         if not done.wait(timeout):
             client.remove_pending_request(future)
-            raise TimeoutError(f'service {RECORDER_FLUSH} did not answer within {timeout} s')
+            raise TimeoutError(f'service {service} did not answer within {timeout} s')
         return Recording.from_response(future.result())
 
-    def wait_recording(self, topics=GRAPH_TOPICS, timeout=30.0):
-        """Before a run: until the recorder records every topic of `topics` with its
-        subscription matched to every publisher of the topic (at least one), so that it receives
-        whatever is published from then on. Returns the Recording; TimeoutError names the
-        topics missing and why."""
+    def wait_recording(self, topics=names.GRAPH_TOPICS, timeout=30.0):
+        """Before a run: until the recorder records every topic of `topics` (names of the
+        graph, resolved in its namespace) with its subscription matched to every publisher of
+        the topic (at least one), so that it receives whatever is published from then on.
+        Returns the Recording; TimeoutError names the topics missing and why."""
+        topics = [self.name(topic) for topic in topics]
         deadline = time.monotonic() + timeout
         while True:
             dead = self.dead()
@@ -458,7 +428,7 @@ class Graph:
                                    f'{timeout} s')
             time.sleep(0.05)
 
-    def flush_recording(self, final_topics=FINAL_STEP_TOPICS, timeout=30.0):
+    def flush_recording(self, final_topics=names.FINAL_STEP_TOPICS, timeout=30.0):
         """After a run, before stop(): once the driver has finished, until the recorder holds the
         final step on each topic of `final_topics` it records (the nodes have answered the final
         state: what they publish after the driver's `finished`, e.g. the controller's state of
@@ -469,6 +439,7 @@ class Graph:
         if status is None or not status.finished:
             return self.flush_recorder(timeout)
         final_ns = status.header.stamp.sec * 1_000_000_000 + status.header.stamp.nanosec
+        final_topics = [self.name(topic) for topic in final_topics]
         deadline = time.monotonic() + timeout
         while True:
             recording = self.flush_recorder(max(1.0, deadline - time.monotonic()))
@@ -492,10 +463,11 @@ class Graph:
         (ftc_interfaces/StartRun); the request is repeated until then, within `timeout`."""
         deadline = time.monotonic() + timeout
         while True:
-            request = StartRun.Request(topics=list(DRIVER_OUTPUTS), subscriptions=[
-                self.probe.count_subscribers(topic) for topic in DRIVER_OUTPUTS])
-            response = self.call_service(StartRun, '/fara_sim_driver/start', request,
-                                         max(1.0, deadline - time.monotonic()))
+            outputs = [self.name(topic) for topic in names.DRIVER_OUTPUTS]
+            request = StartRun.Request(topics=outputs, subscriptions=[
+                self.probe.count_subscribers(topic) for topic in outputs])
+            response = self.call_service(StartRun, self.name((names.DRIVER, names.START)),
+                                         request, max(1.0, deadline - time.monotonic()))
             if response.started:
                 break
             if not response.message.startswith('waiting') or time.monotonic() > deadline:
@@ -504,65 +476,7 @@ class Graph:
         return self.wait_for_status(lambda s: s.step >= 1, max(1.0, deadline - time.monotonic()),
                                     'the first closed-loop step')
 
-    # -- active checks (tests, scenario runner) ------------------------------------------------
-    def wait_for_message(self, msg_type, topic, predicate=lambda msg: True, timeout=10.0,
-                         qos_profile=qos.CONTROL):
-        """The first message on `topic` (received from now on) satisfying `predicate`.
-
-        Raises TimeoutError saying what was waited for, how many messages came and the last one.
-        """
-        seen = []
-        found = []
-        cond = threading.Condition()
-
-        def on_message(msg):
-            with cond:
-                seen.append(msg)
-                if not found and predicate(msg):
-                    found.append(msg)
-                    cond.notify_all()
-
-        sub = self.probe.create_subscription(msg_type, topic, on_message, qos_profile)
-        try:
-            with cond:
-                if not cond.wait_for(lambda: found, timeout):
-                    last = repr(seen[-1])[:400] if seen else 'none'
-                    raise TimeoutError(f'no message on {topic} satisfied the condition within '
-                                       f'{timeout} s ({len(seen)} received; last: {last})')
-                return found[0]
-        finally:
-            self.probe.destroy_subscription(sub)
-
-    def wait_for_diagnostic(self, name, predicate=lambda status: True, timeout=10.0):
-        """The first DiagnosticStatus named `name` on /diagnostics (from now on) satisfying
-        `predicate`; TimeoutError as wait_for_message."""
-        def matching(msg):
-            return [st for st in msg.status if st.name == name and predicate(st)]
-        msg = self.wait_for_message(DiagnosticArray, '/diagnostics', matching, timeout,
-                                    qos.DIAGNOSTICS)
-        return matching(msg)[0]
-
-    def publisher(self, msg_type, topic, qos_profile=qos.CONTROL, subscribers=1, timeout=10.0):
-        """A publisher of the probe on `topic`, returned once `subscribers` subscriptions are
-        matched (so that what it publishes next is received). It lives until the graph stops."""
-        pub = self.probe.create_publisher(msg_type, topic, qos_profile)
-        wait_until(lambda: pub.get_subscription_count() >= subscribers, timeout,
-                   f'{subscribers} subscription(s) on {topic}')
-        return pub
-
-    def collect(self, msg_type, topic, qos_profile=qos.CONTROL, publishers=1, timeout=10.0):
-        """A list that receives every message on `topic` until the graph stops; returns once
-        the subscription is matched with `publishers` publishers (so nothing after is missed)."""
-        messages = []
-        sub = self.probe.create_subscription(msg_type, topic, messages.append, qos_profile)
-        deadline = time.monotonic() + timeout
-        while sub.get_publisher_count() < publishers:
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'{topic}: {sub.get_publisher_count()} publisher(s) matched '
-                                   f'within {timeout} s, {publishers} expected')
-            time.sleep(0.01)
-        return messages
-
+    # -- services ------------------------------------------------------------------------------
     def call_service(self, srv_type, name, request, timeout=10.0):
         """Call a service of the graph and return its response; TimeoutError if it does not
         answer (or is not available) within `timeout` s."""
