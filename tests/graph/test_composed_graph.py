@@ -34,6 +34,7 @@ def test_a_composed_node_refusing_its_parameters_ends_the_container_naming_it(st
     graph.expected_exit_codes[COMPOSED_KEY] = 2
     process = graph.processes[COMPOSED_KEY]
     assert process.popen.wait(60) == 2, process.output()
+    # exit code 2 and one line naming the node: the documented output of a refused parameter
     errors = [line for line in process.lines if 'configuration error' in line]
     assert errors == ['fara_sim_driver.driver_node:DriverNode: configuration error: '
                       'status_period: must be finite and >= 0 s, got -1.0'], process.output()

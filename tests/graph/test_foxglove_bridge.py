@@ -144,6 +144,7 @@ def test_launch_graph_with_one_flag_is_live_in_foxglove(free_domain):
             '--domain', str(domain), '--foxglove', '0']
     launcher = ManagedProcess('launcher', argv, graph_environment(domain))
     try:
+        # the address to open is the launcher's output to its user
         line = launcher.wait_for_line(r'launch_graph: Foxglove: open ws://127\.0\.0\.1:\d+', 60)
         port = int(re.search(r':(\d+) ', line).group(1))
         with FoxgloveClient(f'ws://127.0.0.1:{port}') as client:

@@ -78,6 +78,8 @@ def test_non_finite_plant_ends_the_driver_with_exit_1_and_one_line(start_graph, 
     graph.expected_exit_codes['driver'] = EXIT_RUN_FAILED
     driver = graph.processes['driver']
     assert driver.popen.wait(30) == EXIT_RUN_FAILED, driver.output()
+    # exit code 1 and one line on stderr (and the run summary) are the driver's documented
+    # output when it ends on a diverged plant: nothing of it is left to ask once it has exited
     reasons = [line for line in driver.output().splitlines()
                if line.startswith('fara_sim_driver: plant state not finite at step ')]
     print(f'\n{reasons}')

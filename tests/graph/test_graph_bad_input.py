@@ -64,7 +64,7 @@ def test_invalid_torque_commands_are_rejected_and_nothing_recorded_is_lost(start
                         params={'recorder': {'output': str(bag), 'topic_regex': '/joint_states'}})
     graph.wait_ready(timeout=60)
     recorder = graph.processes['recorder']
-    recorder.wait_for_line(r'recording /joint_states', 20)
+    graph.wait_recording(['/joint_states'], timeout=20)   # the recorder's ~/flush answer
     bad = graph.publisher(JointState, '/joint_torque_command')
     graph.begin()
     keeps_stepping(graph, 'the start')
@@ -84,18 +84,19 @@ def test_invalid_torque_commands_are_rejected_and_nothing_recorded_is_lost(start
         values = diagnostics.values(status)
         assert values['rejected_commands'] == str(counted.rejected_commands), values
     assert graph.status.rejected_commands == len(BAD_COMMANDS)
-    graph.processes['driver'].wait_for_line(r'command rejected \(', 5)
 
     # Stop the driver (the source of every step), then let the recorder take every message.
     driver = graph.processes['driver']
     assert driver.stop() == 0
+    # The run summary is the driver's own output at its end (what the benchmarks read): the
+    # number of steps it published, which no message carries once it has stopped.
     summary = driver.wait_for_line(r'run summary \(lockstep\): \d+ steps', 5)
     last = int(re.search(r'(\d+) steps', summary).group(1))
     graph.wait_for_diagnostic(
         'ftc_recorder: bag', lambda st: int(dict((v.key, v.value) for v in st.values)
                                             ['messages']) >= last + 1, timeout=15)
     assert recorder.stop() == 0
-    recorder.wait_for_line(r'bag .* closed: \d+ messages', 5)
+    assert (bag / 'metadata.yaml').is_file(), 'the recorder did not finalise the bag'
 
     from rosbags.highlevel import AnyReader
     with AnyReader([bag]) as reader:
@@ -160,6 +161,8 @@ def test_refused_controller_switch_changes_nothing(graph, law, preset, needle):
 # -- start-up --------------------------------------------------------------------------------------
 
 def config_line(process, key):
+    """The one line a node that refuses its parameters prints before exit code 2: its
+    documented output (docs/architecture.md, "Node conventions"), which the tests read."""
     lines = process.output().splitlines()
     assert not [ln for ln in lines if 'Traceback' in ln], process.output()
     errors = [ln for ln in lines if re.match(rf'{key}: (configuration error|invalid ROS '
@@ -397,6 +400,8 @@ def test_a_flood_of_commands_does_not_delay_the_watchdog(start_graph):
     thread.start()
     try:
         graph.processes['controller'].send(signal.SIGINT)
+        # The driver's error line is the one output that says how long its watchdog waited
+        # (wall time; DriverStatus has steps and counters only).
         line = graph.processes['driver'].wait_for_line(
             r'no valid command for step \d+ within \d+ ms of wall time: brakes engaged', 30)
     finally:
@@ -420,7 +425,6 @@ def test_active_faults_come_from_the_injector_only(start_graph):
     graph.begin()
     rogue = graph.publisher(ActiveFaults, '/ftc/active_faults', qos.LATCHED)
     rogue.publish(ActiveFaults(faults=[FaultSpec(id=7, joint='joint_2', kind='total_failure')]))
-    graph.processes['driver'].wait_for_line(r'active faults refused \(1 so far\)', 10)
     # (the rogue's message, and any the injector sends while the rogue is there, are refused)
     status = graph.wait_for_diagnostic(
         DRIVER_DIAG, lambda st: int(diagnostics.values(st)['active_faults_refused']) >= 1, 10)
@@ -431,7 +435,8 @@ def test_active_faults_come_from_the_injector_only(start_graph):
     assert graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
                               ListFaults.Request()).faults == []
     graph.probe.destroy_publisher(rogue)
-    graph.processes['driver'].wait_for_line(r'only the injector publishes on /ftc/active_faults', 10)
+    # the injector alone again: the loop diagnostic no longer names another publisher
+    graph.wait_for_diagnostic(LOOP_DIAG, lambda st: 'active faults from' not in st.message, 10)
     response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
                                   InjectFault.Request(fault=FaultSpec(
                                       joint='joint_1', kind='bias', profile='constant', amplitude=1.0)))

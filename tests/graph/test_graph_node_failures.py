@@ -94,6 +94,8 @@ def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_
     # driver hold the current step, and the answer to it releases the brakes.
     missed, rejected = released.missed_cycles, released.rejected_commands
     driver = graph.processes['driver']
+    # Which step the driver held for the restarted controller is in its log only (DriverStatus
+    # has no hold flag): the log line is the output that reports it.
     release = driver.wait_for_line(r'valid command for step \d+: brakes released', 5)
     released_at = int(re.search(r'step (\d+):', release).group(1))
     holds = [int(h) for h in re.findall(r'holding step (\d+) for its answer', driver.output())]
@@ -170,6 +172,7 @@ def test_sigint_to_the_launcher_ends_every_process_within_5_s(free_domain):
     launcher = ManagedProcess('launcher', argv, graph_environment(domain))
     children = []
     try:
+        # the launcher's console lines are its output to the user (it has no other)
         launcher.wait_for_line(r'graph ready, loop closed', 60)
         children = child_pids(launcher.pid)
         assert len(children) == 4, f'children of the launcher: {children}'
@@ -178,7 +181,7 @@ def test_sigint_to_the_launcher_ends_every_process_within_5_s(free_domain):
         launcher.popen.wait(10)
         wait_until(lambda: not any(pid_running(pid) for pid in children), 5, 'the children')
         elapsed = time.monotonic() - sent
-        line = launcher.wait_for_line(r'all nodes stopped in', 1)
+        line = launcher.wait_for_line(r'all nodes stopped in', 1)   # its children's exit codes
         print(f'\n{len(children)} children {children} gone {elapsed:.2f} s after SIGINT; {line}')
         assert elapsed <= 5.0
         assert launcher.returncode == 0, launcher.output()
@@ -201,8 +204,7 @@ def recording_graph(start_graph, bag, env=None, **recorder):
                         nodes=('driver', 'observer', 'controller', 'injector', 'recorder'),
                         params={'recorder': dict(output=str(bag), **recorder)})
     graph.wait_ready(timeout=60)
-    for topic in RECORDED:
-        graph.processes['recorder'].wait_for_line(rf'recording {topic} ', 20)
+    graph.wait_recording(RECORDED, timeout=20)   # the recorder's ~/flush answer
     graph.begin()
     return graph
 

@@ -23,6 +23,8 @@ def test_realtime_loop_closes_most_periods_tolerant_of_load(start_graph):
     assert end.step == steps
     driver = graph.processes['driver']
     assert driver.stop() == 0
+    # the run summary is the driver's own report at its end (the share of periods closed in
+    # time, which the benchmarks read too); DriverStatus counts late periods, not that share
     line = driver.wait_for_line(r'run summary \(realtime\)', 5)
     share = float(re.search(r'periods closed in time ([\d.]+) %', line).group(1)) / 100
     late = end.late_cycles

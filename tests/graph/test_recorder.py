@@ -396,7 +396,7 @@ def test_every_message_recorded_and_finalised_on_signal(start_graph, tmp_path, s
     recorder = graph.processes['recorder']
     recorder.send(sig)
     assert recorder.popen.wait(15) == 0, recorder.output()
-    assert 'closed:' in recorder.output()
+    assert (bag / 'metadata.yaml').is_file(), 'the recorder did not finalise the bag'
     check_full_bag(bag, n, n, summary)
     print(f"\nburst of {n} at {summary['burst_rate']:.0f} msg/s recorded completely")
 

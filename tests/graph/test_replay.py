@@ -133,7 +133,7 @@ def finish(process, timeout=30.0):
         pytest.fail(f'replay still running after {timeout} s:\n{process.output()}')
     process._reader.join(2.0)
     assert code == 0, process.output()
-    line = process.wait_for_line(r'^ftc_replay: summary ', 1.0)
+    line = process.wait_for_line(r'^ftc_replay: summary ', 1.0)   # its documented JSON output
     return json.loads(line.split('summary ', 1)[1])
 
 
@@ -268,7 +268,7 @@ def test_clock_publishes_the_bag_time(replay, basic_bag):
 
 def test_transient_local_reaches_a_late_subscriber(replay, basic_bag):
     graph, process = replay(basic_bag, '--topics', '/t/active_faults', '/t/joint_states')
-    process.wait_for_line(r'^ftc_replay: playing ', 20.0)
+    process.wait_for_line(r'^ftc_replay: playing ', 20.0)   # its console line: it has begun
     time.sleep(0.5)          # the latched message (t = 0 of the bag) is out; 1.5 s of bag left
     late = receive(graph, JointState, '/t/joint_states')
     got = graph.wait_for_message(ActiveFaults, '/t/active_faults', timeout=5.0,
@@ -394,7 +394,7 @@ def test_eso_rerun_with_other_gains_records_one_estimate_per_joint_state(start_g
         # default [], which rclpy types as a byte array).
         'recorder': {'output': str(new_bag), 'topic_regex': '/ftc/fault_estimate'}})
     graph.wait_ready(60.0)
-    graph.processes['recorder'].wait_for_line(r'recording /ftc/fault_estimate', 30.0)
+    graph.wait_recording(['/ftc/fault_estimate'], timeout=30.0)   # the recorder's ~/flush
     seen = graph.collect(FaultEstimate, '/ftc/fault_estimate', RECEIVE)
     # /clock has two subscribers (observer and recorder run on sim time): wait for both, or
     # the recorder may log everything at time 0 (seen: its participant discovered late).

@@ -202,6 +202,7 @@ def test_launch_graph_fails_a_run_whose_brakes_engaged_and_130_when_interrupted(
             '--duration', '6', '--domain', str(domain)]
     launcher = ManagedProcess('launcher', argv, graph_environment(domain))
     try:
+        # a launcher's console is its output to the user (and the nodes' logs, prefixed)
         launcher.wait_for_line(r'graph ready, loop closed', 60)
         controller = _controller_pid(launcher)
         os.kill(controller, signal.SIGSTOP)     # no command for 1.5 s: the watchdog brakes
