@@ -446,6 +446,7 @@ def test_sigkill_leaves_every_closed_chunk_recoverable(tmp_path, ros_env):
     ("metadata:='{not json'", 'metadata:'),
     ('storage_preset:=fastest', 'storage_preset:'),
     ('chunk_interval:=0.0', 'chunk_interval:'),
+    ("topics:=['bad name!']", "topics: 'bad name!' is not a topic name"),
 ])
 def test_bad_configuration_exits_2(tmp_path, ros_env, param, needle):
     bag = tmp_path / 'bag'

@@ -174,10 +174,15 @@ class RecorderNode(Node):
         if not p['discovery_period'] > 0:
             raise ConfigurationError(
                 f"discovery_period: must be > 0 s, got {p['discovery_period']}")
+        listed = []
+        for topic in filter(None, p['topics']):
+            try:   # resolved in the recorder's namespace, as a subscription's name would be
+                listed.append(self.resolve_topic_name(topic))
+            except Exception as err:  # rclpy raises its private RCLError  # noqa: BLE001
+                raise ConfigurationError(f'topics: {topic!r} is not a topic name: '
+                                         f'{str(err).split(", at ")[0]}') from None
         try:
-            # listed names resolve in the recorder's namespace, as a subscription's would
-            self._filter = TopicFilter(tuple(self.resolve_topic_name(t) for t in p['topics'] if t),
-                                       p['topic_regex'], p['exclude_regex'],
+            self._filter = TopicFilter(tuple(listed), p['topic_regex'], p['exclude_regex'],
                                        p['include_hidden_topics'])
         except re.error as err:
             raise ConfigurationError(f'topic_regex/exclude_regex: invalid regex: {err}') from None
