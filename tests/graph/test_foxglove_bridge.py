@@ -26,7 +26,8 @@ from sensor_msgs.msg import JointState
 
 from fara_bringup.domain import graph_environment
 from ftc_bag.type_registry import TypeCatalog
-from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS, by_step, wait_until
+from fara_bringup.graph import GRAPH_NODES, GRAPH_TOPICS
+from fara_bringup.harness import by_step, wait_until
 from fara_bringup.processes import ManagedProcess
 from ftc_foxglove_bridge.bridge_node import FORWARDER_NODE
 from ftc_foxglove_bridge.ws_client import FoxgloveClient, ServiceCallError
@@ -143,6 +144,7 @@ def test_launch_graph_with_one_flag_is_live_in_foxglove(free_domain):
             '--domain', str(domain), '--foxglove', '0']
     launcher = ManagedProcess('launcher', argv, graph_environment(domain))
     try:
+        # the address to open is the launcher's output to its user
         line = launcher.wait_for_line(r'launch_graph: Foxglove: open ws://127\.0\.0\.1:\d+', 60)
         port = int(re.search(r':(\d+) ', line).group(1))
         with FoxgloveClient(f'ws://127.0.0.1:{port}') as client:

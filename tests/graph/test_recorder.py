@@ -400,7 +400,7 @@ def test_every_message_recorded_and_finalised_on_signal(start_graph, tmp_path, s
     recorder = graph.processes['recorder']
     recorder.send(sig)
     assert recorder.popen.wait(15) == 0, recorder.output()
-    assert 'closed:' in recorder.output()
+    assert (bag / 'metadata.yaml').is_file(), 'the recorder did not finalise the bag'
     check_full_bag(bag, n, n, summary)
     print(f"\nburst of {n} at {summary['burst_rate']:.0f} msg/s recorded completely")
 
@@ -450,6 +450,7 @@ def test_sigkill_leaves_every_closed_chunk_recoverable(tmp_path, ros_env):
     ("metadata:='{not json'", 'metadata:'),
     ('storage_preset:=fastest', 'storage_preset:'),
     ('chunk_interval:=0.0', 'chunk_interval:'),
+    ("topics:=['bad name!']", "topics: 'bad name!' is not a topic name"),
 ])
 def test_bad_configuration_exits_2(tmp_path, ros_env, param, needle):
     bag = tmp_path / 'bag'
@@ -493,7 +494,7 @@ def read_unfinished_mcap(bag):
 @pytest.mark.timeout(150)
 def test_flush_answers_with_what_a_reader_of_the_bag_then_finds(start_graph, tmp_path):
     from fara_bringup.domain import graph_environment
-    from fara_bringup.graph import wait_until
+    from fara_bringup.harness import wait_until
     n = 1000
     bag = tmp_path / 'bag'
     # Chunks closed by time only once a minute: what the file holds below is the flush's doing.

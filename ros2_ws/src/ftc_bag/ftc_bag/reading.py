@@ -48,10 +48,14 @@ def describe_read_error(err):
     return f'{text}; {RECOVER_HINT}'
 
 
-def read_raw(path, topics):
+def read_raw(path, topics, rename=None):
     """(bag directory, typestore, connections by topic, {topic: [raw CDR, ...]} of the wanted
     `topics` in file order, decoded ftc_run record, {topic: message count}) of the bag at `path`
-    (its directory or .mcap file); BagError for a path that is not a readable bag."""
+    (its directory or .mcap file); BagError for a path that is not a readable bag.
+
+    `rename(bag_topics)` maps each topic name of the bag to the name it is read under, None to
+    skip it (a graph's topics under a namespace read as the root's: ftc_bag_tools.bag_reader);
+    a ValueError it raises is the bag's BagError. Without it, topics keep their names."""
     from rosbags.highlevel import AnyReader
     path = Path(path)
     if path.suffix == '.mcap' and path.is_file():
@@ -71,13 +75,20 @@ def read_raw(path, topics):
     except Exception as err:  # rosbags raises many kinds for broken files  # noqa: BLE001
         raise BagError(f'{files}: cannot read the bag: {describe_read_error(err)}') from None
     try:
+        in_bag = [con.topic for con in reader.connections]
+        try:
+            read_as = rename(in_bag) if rename else {t: t for t in in_bag}
+        except ValueError as err:
+            raise BagError(f'{files}: {err}') from None
         connections = {}
         for con in reader.connections:
-            connections.setdefault(con.topic, con)
+            if read_as.get(con.topic) is not None:
+                connections.setdefault(read_as[con.topic], con)
         wanted = [c for t, c in connections.items() if t in topics]
         raws = {t: [] for t in topics if t in connections}
+        name_of = {c.id: t for t, c in connections.items()}
         for con, _timestamp, raw in reader.messages(connections=wanted):
-            raws[con.topic].append(raw)
+            raws[name_of[con.id]].append(raw)
         run_meta = read_run_record(path)
         store = reader.typestore
     except BagError:
@@ -86,7 +97,7 @@ def read_raw(path, topics):
         raise BagError(f'{files}: cannot read the bag: {describe_read_error(err)}') from None
     finally:
         reader.close()
-    counts = {c.topic: c.msgcount for c in connections.values()}
+    counts = {t: c.msgcount for t, c in connections.items()}
     return path, store, connections, raws, run_meta, counts
 
 

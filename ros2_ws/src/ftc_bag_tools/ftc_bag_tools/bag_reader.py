@@ -50,15 +50,18 @@ from ftc_bag.reading import read_raw
 from ftc_core.classification import CLASSES, NONE
 from ftc_core.run_record import RunRecord
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
+from ftc_ros_common import names
 
-TRUE_STATES = '/sim/true_joint_states'
-MEASURED_STATES = '/joint_states'
-DESIRED_STATES = '/desired_joint_states'
-COMMAND = '/joint_torque_command'
-ESTIMATE = '/ftc/fault_estimate'
-ACTIVE_FAULTS = '/ftc/active_faults'
-CONTROLLER_STATE = '/ftc/controller_state'
-DRIVER_STATUS = '/sim/driver_status'
+# The graph's topics as named at the root; a bag recorded under a namespace reads alike
+# (_at_root: names.graph_namespace, names.at_root).
+TRUE_STATES = names.resolve(names.TRUE_JOINT_STATES)
+MEASURED_STATES = names.resolve(names.JOINT_STATES)
+DESIRED_STATES = names.resolve(names.DESIRED_JOINT_STATES)
+COMMAND = names.resolve(names.JOINT_TORQUE_COMMAND)
+ESTIMATE = names.resolve(names.FAULT_ESTIMATE)
+ACTIVE_FAULTS = names.resolve(names.ACTIVE_FAULTS)
+CONTROLLER_STATE = names.resolve(names.CONTROLLER_STATE)
+DRIVER_STATUS = names.resolve(names.DRIVER_STATUS)
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TOPIC_TYPES = {
@@ -94,6 +97,17 @@ class BagRun:
     @property
     def label(self):
         return self.record.controller or self.path.name
+
+
+def _at_root(topics):
+    """The bag's topics by the name they have at the root (a bag of a graph under /arm1:
+    /arm1/joint_states is /joint_states; another namespace's are not read); ValueError for a
+    bag of graphs in several namespaces."""
+    try:
+        ns = names.graph_namespace(topics)
+    except ValueError as err:
+        raise ValueError(f'{err}: one graph per bag') from None
+    return {topic: names.at_root(topic, ns) for topic in topics}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -196,7 +210,7 @@ def read_bag(path, dt=None):
     Raises BagError for a path that is not a readable bag, or a bag without the minimum.
     """
     start = time.perf_counter()
-    path, store, connections, raws, meta, counts = read_raw(path, TOPIC_TYPES)
+    path, store, connections, raws, meta, counts = read_raw(path, TOPIC_TYPES, rename=_at_root)
     notes = []
     for topic, want in TOPIC_TYPES.items():
         con = connections.get(topic)
