@@ -39,7 +39,7 @@ from pathlib import Path
 
 import yaml
 
-from fara_bringup.graph import FOXGLOVE_PORT, GRAPH_NODES, GRAPH_TOPICS, Graph, GraphConfig
+from fara_bringup.graph import FOXGLOVE_PORT, GRAPH_NODES, Graph, GraphConfig
 from fara_bringup.processes import forward_line
 from fara_bringup.scenario_params import graph_parameters
 from ftc_bag_tools.analysis import analyze, compare, format_report

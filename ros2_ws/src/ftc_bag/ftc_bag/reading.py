@@ -44,7 +44,7 @@ def describe_read_error(err):
         return ('a message definition (schema) in the file is unreadable or does not match '
                 'its type: the file is damaged')
     if name in ('UnicodeDecodeError', 'ScannerError', 'ParserError') or 'YAML' in text:
-        return f'text in the file (a name or the QoS metadata) is garbled: the file is damaged'
+        return 'text in the file (a name or the QoS metadata) is garbled: the file is damaged'
     return f'{text}; {RECOVER_HINT}'
 
 
