@@ -1,7 +1,8 @@
 """The controller node `ftc_controller`: the sliding mode controller on the graph.
 
 A thin shell around `ftc_core.controller.Controller` (nominal model, a trajectory preset of
-ftc_core.trajectories, a gain preset, a law). Per joint state of step k (docs/architecture.md,
+ftc_core.trajectories, a gain preset whose ESO the parameters eso.* may override for the
+closed-loop check, merged as a scenario's are, ftc_core.gains.with_overrides; a law). Per joint state of step k (docs/architecture.md,
 step order, 2):
 
     /joint_states (k: q_meas_k, dq_meas_k) + /ftc/fault_estimate of step k-1
@@ -50,7 +51,7 @@ from sensor_msgs.msg import JointState
 
 from ftc_core.control_laws import LAWS
 from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, POLICIES, Controller
-from ftc_core.gains import PRESETS_FILE, GainError, load_preset
+from ftc_core.gains import PRESETS_FILE, GainError, load_preset, with_overrides
 from ftc_core.step_gate import (JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, WAIT, EstimateBuffer,
                                StepGate)
 from ftc_core.robot_model import load_robot
@@ -59,6 +60,7 @@ from ftc_interfaces.msg import ControllerState, FaultEstimate
 from ftc_interfaces.srv import SetController
 from ftc_ros_common import diagnostics, qos, stamps
 from ftc_ros_common.cdr import Layout, codec
+from ftc_ros_common.gain_parameters import declare_overrides
 from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
 
@@ -135,6 +137,9 @@ class ControllerNode(rclpy.node.Node):
         if desired.n != self.n:
             raise ConfigurationError(f'parameter trajectory = {trajectory_name!r}: {desired.n} '
                                      f'joints, the arm has {self.n}')
+        # ESO overrides: the closed-loop check of a law runs with the observer's gains
+        self.overrides, self.overridden = declare_overrides(
+            self, ('eso',), use='the ESO of the closed-loop check of every law; ')
         preset = self._load_preset(preset_name, ConfigurationError)
         try:
             self.controller = Controller(self.model, desired, preset, law, self.dt, tau_switch,
@@ -204,10 +209,16 @@ class ControllerNode(rclpy.node.Node):
     # -- configuration -------------------------------------------------------------------------
 
     def _load_preset(self, name, error=GainError):
+        """Preset `name` with the ESO overrides (the scenario files' merge)."""
         try:
-            return load_preset(name, self.n, path=self.presets_file)
+            preset = load_preset(name, self.n, path=self.presets_file)
         except GainError as err:
             raise error(f'parameter preset = {name!r}: {err}') from None
+        try:
+            return with_overrides(preset, **self.overrides)
+        except (GainError, TypeError, ValueError) as err:
+            raise error(f'parameter {err} (preset {name!r}, overridden: '
+                        f'{", ".join(self.overridden)})') from None
 
     def _refusal(self, law, preset_name, err):
         param = 'controller' if law not in LAWS else 'preset'

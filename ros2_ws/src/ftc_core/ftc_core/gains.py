@@ -14,7 +14,7 @@ and the SSMC xi-integral state. The loop matrix is obtained by running the real 
 and law classes once per state direction on a linear model, so it is exactly what they compute.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import MappingProxyType
 
@@ -166,6 +166,24 @@ def load_preset(name, n=3, path=PRESETS_FILE):
     except TypeError as err:  # missing or unknown field
         raise GainError(f'{name}: {err}') from None
     return GainPreset(name, eso, detection, MappingProxyType(laws))
+
+
+def with_overrides(preset, eso=None, detection=None, where=''):
+    """`preset` with some ESO (alpha, eps, v) and detection (lower, upper, persistence) values
+    replaced, validated as a whole (GainError naming `where`eso.<key> or detection.<key>): the
+    one merge of the scenario files' `eso` and of the observer's and controller's parameters."""
+    if not eso and not detection:
+        return preset
+    n = len(preset.eso.eps)
+    changes = {}
+    if eso:
+        values = {'alpha': preset.eso.alpha, 'eps': preset.eso.eps, 'v': preset.eso.v, **eso}
+        changes['eso'] = EsoGains.create(n, where=f'{where}eso', **values)
+    if detection:
+        values = {'lower': preset.detection.lower, 'upper': preset.detection.upper,
+                  'persistence': preset.detection.persistence, **detection}
+        changes['detection'] = DetectionSettings.create(n, where=f'{where}detection', **values)
+    return replace(preset, **changes)
 
 
 class _LinearModel:

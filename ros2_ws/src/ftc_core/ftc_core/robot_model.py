@@ -28,7 +28,7 @@ import yaml
 
 from ftc_core.dynamics import RobotDynamics
 
-__all__ = ['ModelError', 'DriveTrain', 'load_robot', 'read_drive_train']
+__all__ = ['ModelError', 'DriveTrain', 'joint_names', 'load_robot', 'read_drive_train']
 
 _SIMPLE_TRANSMISSION = 'transmission_interface/SimpleTransmission'
 
@@ -204,6 +204,34 @@ def read_drive_train(joint_names: tuple[str, ...], urdf: pathlib.Path | str | No
     return DriveTrain(gear_ratio=_gear_ratios(urdf, joint_names), encoder_lines=lines,
                       rotor_inertia=rotor, rated_torque=rated, peak_torque=peak,
                       joint_names=tuple(joint_names))
+
+
+def joint_names(urdf: pathlib.Path | str | None = None) -> tuple[str, ...]:
+    """The moving (non-fixed) joints of the URDF in the model's order, depth first from the root
+    link as ``load_robot`` builds them, read from the XML without building the model: for a
+    caller that needs only the names (a fault schedule, a message layout)."""
+    urdf = pathlib.Path(urdf) if urdf is not None else _default_urdf()
+    root = ET.parse(urdf).getroot()
+    below: dict[str, list[tuple[str, str, str]]] = {}   # parent link -> (joint, type, child)
+    for joint in root.findall('joint'):                 # not those inside <transmission>
+        parent, child = joint.find('parent'), joint.find('child')
+        if parent is None or child is None:
+            raise ValueError(f'{urdf}: joint {joint.get("name")!r} needs a <parent> and a <child>')
+        below.setdefault(parent.get('link'), []).append(
+            (joint.get('name'), joint.get('type'), child.get('link')))
+    children = {child for entries in below.values() for _, _, child in entries}
+    names: list[str] = []
+
+    def walk(link: str) -> None:
+        for name, kind, child in below.get(link, ()):
+            if kind != 'fixed':
+                names.append(name)
+            walk(child)
+
+    for link in root.findall('link'):
+        if link.get('name') not in children:
+            walk(link.get('name'))
+    return tuple(names)
 
 
 def _apply_model_error(model: pin.Model, error: ModelError) -> None:

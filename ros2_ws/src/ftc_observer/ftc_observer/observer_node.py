@@ -1,7 +1,8 @@
 """The observer node `ftc_observer`: the ESO, its filter and fault detection on the graph.
 
 A thin shell around `ftc_core.fault_observer.FaultObserver` (nominal model, gains of a preset of
-ftc_core/presets/gains.yaml, optionally overridden by parameters). Per joint state of step k
+ftc_core/presets/gains.yaml, optionally overridden by parameters through the scenario files' merge,
+ftc_ros_common.gain_parameters). Per joint state of step k
 (docs/architecture.md, step order, 3):
 
     /joint_states (k: q_meas_k, effort = sat(tau_{k-1}))  ->  FaultObserver.update  ->
@@ -21,7 +22,6 @@ ftc_core/presets/gains.yaml, optionally overridden by parameters). Per joint sta
   (ftc_ros_common.cdr), not as rclpy message objects; a joint state of another layout is read
   by the generic codec.
 """
-import math
 import time
 
 import numpy as np
@@ -31,44 +31,19 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from sensor_msgs.msg import JointState
 
 from ftc_core.fault_observer import FaultObserver
-from ftc_core.gains import PRESETS_FILE, DetectionSettings, EsoGains, GainError, load_preset
+from ftc_core.gains import PRESETS_FILE, GainError, load_preset, with_overrides
 from ftc_core.robot_model import load_robot
 from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, StepGate
 from ftc_interfaces.msg import DriverStatus, FaultEstimate
 from ftc_ros_common import diagnostics, qos, stamps
 from ftc_ros_common.cdr import Layout, codec
+from ftc_ros_common.gain_parameters import declare_overrides
 from ftc_ros_common.joint_order import JointOrder
 from ftc_ros_common.node_main import ConfigurationError, run
 
 NODE_NAME = 'ftc_observer'
 DIAGNOSTICS_PERIOD = 1.0  # s of graph time
 WARN_THROTTLE = 1.0       # s between repeated per-step warnings
-
-# Gain overrides: parameter -> (section, field). Unset (or an empty list) keeps the preset's value.
-_OVERRIDES = {
-    'eso.alpha': ('eso', 'alpha', '[a1, a2, a3] of the ESO polynomial s^3 + a1 s^2 + a2 s + a3 '
-                  '(Eq. 10), dimensionless, Hurwitz'),
-    'eso.eps': ('eso', 'eps', 'ESO eps (Eq. 10), dimensionless, 0 < eps < 1, scalar or per joint'),
-    'eso.v': ('eso', 'v', 'fault-estimate low-pass coefficient v (Eq. 54), dimensionless, '
-              '0 < v <= 1 (1 = no filter)'),
-    'detection.lower': ('detection', 'lower', 'lower detection threshold on the torque '
-                        'estimate, N m, scalar or per joint'),
-    'detection.upper': ('detection', 'upper', 'upper detection threshold on the torque '
-                        'estimate, N m, scalar or per joint, > lower'),
-    'detection.persistence': ('detection', 'persistence', 'samples (steps) outside the band '
-                              'before a joint is detected, integer >= 1'),
-}
-
-
-def _whole(value):
-    """True for an int, or a float with an integer value (YAML may give 5.0)."""
-    return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value) and value == int(value))
-
-
-def _plain(value):
-    """A parameter value as a Python scalar or list (rclpy gives arrays as array.array)."""
-    return value if isinstance(value, (bool, int, float, str)) or value is None else list(value)
 
 
 class ObserverNode(rclpy.node.Node):
@@ -105,28 +80,13 @@ class ObserverNode(rclpy.node.Node):
             preset = load_preset(preset_name, n, path=presets_file)
         except GainError as err:
             raise ConfigurationError(f'parameter preset = {preset_name!r}: {err}') from None
-        sections = {'eso': dict(alpha=preset.eso.alpha, eps=preset.eso.eps, v=preset.eso.v),
-                    'detection': dict(lower=preset.detection.lower, upper=preset.detection.upper,
-                                      persistence=preset.detection.persistence)}
-        overridden = []
-        for name, (section, field, meaning) in _OVERRIDES.items():
-            value = _plain(self.declare_parameter(
-                name, None,
-                ParameterDescriptor(dynamic_typing=True, read_only=True,
-                                    description=f'{meaning}; unset keeps the preset\'s')).value)
-            if value is None or value == []:
-                continue
-            if field == 'persistence' and not _whole(value):
-                raise ConfigurationError(f'parameter {name} = {value!r}: need an integer >= 1')
-            sections[section][field] = value
-            overridden.append(name)
+        overrides, overridden = declare_overrides(self)
         try:
-            self.eso_gains = EsoGains.create(n, where='eso', **sections['eso'])
-            self.detection = DetectionSettings.create(n, where='detection',
-                                                      **sections['detection'])
+            preset = with_overrides(preset, **overrides)
         except (GainError, TypeError, ValueError) as err:
             raise ConfigurationError(f'parameter {err} (preset {preset_name!r}, overridden: '
                                      f'{", ".join(overridden) or "none"})') from None
+        self.eso_gains, self.detection = preset.eso, preset.detection
         self.observer = FaultObserver(self.model, self.eso_gains, self.detection, self.dt)
 
         self._gate = StepGate()           # which states to act on (ftc_core.step_gate)
