@@ -45,7 +45,7 @@ from ftc_bag_tools.bag_reader import read_bag
 from ftc_bag_tools.figures import make_plots
 from ftc_core.control_laws import LAWS
 from ftc_core.plots import FORMATS
-from ftc_core.robot_model import load_robot
+from ftc_core.robot_model import joint_names, load_robot
 from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
 from ftc_interfaces.srv import InjectFault
 from ftc_ros_common.cli import ArgumentParser, domain_id, port_number
@@ -176,11 +176,11 @@ def run_one(scenario, law, clock_mode, bag, domain, echo, stop, composed=False, 
                 graph.wait_ready(timeout=60)
             except TimeoutError as err:
                 raise Unreachable(str(err)) from None
-            joint_names = load_robot().joint_names
+            names = joint_names()
             for spec in scenario.faults:
                 response = graph.call_service(
                     InjectFault, '/ftc_fault_injector/inject_fault',
-                    InjectFault.Request(fault=spec_to_msg(spec, joint_names)))
+                    InjectFault.Request(fault=spec_to_msg(spec, names)))
                 if not response.success:
                     raise BadInput(f'the injector refused a fault of the scenario: '
                                    f'{response.message}')

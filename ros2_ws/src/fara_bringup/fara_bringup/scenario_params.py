@@ -2,9 +2,10 @@
 
 The same scenario runs in the offline simulator and in the graph: the driver gets the plant's
 model error, the actuator limits (on or off), the encoder settings, the start pose, the period and
-the plant sub-steps; the observer and the controller get the gain preset (with the scenario's ESO
-overrides), the law, the trajectory and the period (and the controller the scenario's
-`reconfiguration`); the injector gets the period (the bound of its faults' frequencies) and the
+the plant sub-steps (the scenario's ftc_core.run_config.RunConfig as the driver's parameters);
+the observer and the controller get the gain preset with the scenario's ESO overrides (each
+merges them as the simulator does, ftc_core.gains.with_overrides) and the period, the controller
+also the law, the trajectory and the scenario's `reconfiguration`; the injector gets the period (the bound of its faults' frequencies) and the
 fault schedule (a preset name, or a YAML file written to
 `workdir` for a scenario's own list of faults).
 """
@@ -12,8 +13,8 @@ from pathlib import Path
 
 import yaml
 
-from ftc_core.robot_model import load_robot
-from ftc_core.trajectories import trajectory as trajectory_preset
+from ftc_core.robot_model import joint_names
+from ftc_core.run_config import driver_parameters
 
 
 def graph_parameters(scenario, controller, preset=None, workdir=None):
@@ -25,26 +26,13 @@ def graph_parameters(scenario, controller, preset=None, workdir=None):
         raise ValueError(f'scenario {scenario.name}: eso_initial_error is an offline setting '
                          '(ftc_core.simulator); the observer node has none')
     gains = preset or scenario.gains
-    q0 = scenario.initial_q
-    if q0 is None:
-        q0 = trajectory_preset(scenario.trajectory).evaluate(0.0)[0]
-    error = scenario.model_error
-    driver = {'dt': scenario.dt, 'initial_positions': [float(x) for x in q0],
-              'plant_substeps': scenario.substeps,
-              'model_error.payload_mass': float(error.payload_mass),
-              'model_error.mass_scale': float(error.mass_scale),
-              'model_error.friction_scale': float(error.friction_scale),
-              'actuator_limits': scenario.actuator_limits,
-              'encoder.ideal': scenario.encoder.ideal,
-              'encoder.velocity_cutoff_hz': float(scenario.encoder.velocity_cutoff_hz)}
-    if error.payload_com is not None:
-        driver['model_error.payload_com'] = [float(x) for x in error.payload_com]
-    observer = {'dt': scenario.dt, 'preset': gains}
-    for key, value in scenario.eso_overrides.items():
-        observer[f'eso.{key}'] = [float(x) for x in value] if isinstance(value, (list, tuple)) \
-            else float(value)
+    driver = driver_parameters(scenario.run_config())
+    overrides = {f'eso.{key}': [float(x) for x in value] if isinstance(value, (list, tuple))
+                 else float(value) for key, value in scenario.eso_overrides.items()}
+    observer = {'dt': scenario.dt, 'preset': gains, **overrides}
     return {'driver': driver, 'observer': observer,
             'controller': {'dt': scenario.dt, 'preset': gains, 'controller': controller,
+                           **overrides,
                            'trajectory': scenario.trajectory,
                            'reconfiguration': scenario.reconfiguration},
             'injector': {'dt': scenario.dt, 'schedule': _schedule(scenario, workdir)}}
@@ -58,7 +46,7 @@ def _schedule(scenario, workdir):
     if workdir is None:
         raise ValueError(f'scenario {scenario.name} has its own faults: a workdir is needed to '
                          'write them for the injector')
-    names = load_robot().joint_names
+    names = joint_names()
     path = Path(workdir) / f'{scenario.name}_faults.yaml'
     path.write_text(yaml.safe_dump([spec.to_dict(names) for spec in scenario.faults]))
     return str(path)

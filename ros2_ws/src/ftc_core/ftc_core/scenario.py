@@ -61,15 +61,15 @@ import yaml
 from ftc_core.control_laws import LAWS
 from ftc_core.faults import (MAX_FAULT_TIME, PAPER_FAULT_PRESETS, FaultSpec, FaultSpecError,
                              check_fault_bounds, paper_faults)
-from ftc_core.gains import EsoGains, GainError, load_preset
+from ftc_core.gains import GainError, load_preset, with_overrides
 from ftc_core.robot_model import ModelError, load_robot
-from ftc_core.trajectories import TRAJECTORY_PRESETS
+from ftc_core.run_config import DEFAULT_DT, EncoderSettings, RunConfig
+from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory as make_trajectory
 
 __all__ = ['Scenario', 'ScenarioError', 'EncoderSettings', 'Variant', 'load_scenario',
            'scenario_names', 'SCENARIO_DIR', 'DEFAULT_DT', 'DEFAULT_DIVERGENCE_BOUND']
 
 SCENARIO_DIR = pathlib.Path(__file__).parent / 'scenarios'
-DEFAULT_DT = 0.002
 DEFAULT_DIVERGENCE_BOUND = 1.0  # rad; the trajectories move +-0.5 rad at most
 MAX_DURATION = MAX_FAULT_TIME   # s: the longest run, one day of graph time
 
@@ -88,21 +88,6 @@ _NAME = re.compile(r'^[A-Za-z0-9_-]+$')
 
 class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the file and the key."""
-
-
-@dataclass(frozen=True)
-class EncoderSettings:
-    """``ideal`` passes the true state through; otherwise the robot's incremental encoders with a
-    velocity low-pass of ``velocity_cutoff_hz`` (0 = unfiltered)."""
-
-    ideal: bool = True
-    velocity_cutoff_hz: float = 0.0
-
-    def describe(self):
-        if self.ideal:
-            return 'ideal'
-        cut = 'unfiltered' if self.velocity_cutoff_hz == 0 else f'{self.velocity_cutoff_hz:g} Hz'
-        return f'2048-line x4 incremental, velocity {cut}'
 
 
 @dataclass(frozen=True)
@@ -152,6 +137,17 @@ class Scenario:
     @property
     def fault_onset(self):
         return min((f.start for f in self.faults), default=None)
+
+    def run_config(self):
+        """The run of this scenario (ftc_core.run_config): the drive's settings, the start state
+        (default: the trajectory's q_d(0), at rest) and the gains with the ESO overrides."""
+        q0 = self.initial_q
+        if q0 is None:
+            q0 = make_trajectory(self.trajectory).evaluate(0.0)[0]
+        return RunConfig(dt=self.dt, model_error=self.model_error, encoder=self.encoder,
+                         actuator_limits=self.actuator_limits, plant_substeps=self.substeps,
+                         initial_positions=tuple(q0), initial_velocities=self.initial_dq,
+                         gains=self.gains, eso_overrides=self.eso_overrides)
 
     def gain_preset(self):
         """The gain preset with this scenario's ESO overrides applied (validated)."""
@@ -257,15 +253,10 @@ def _gain_preset(name, eso_overrides, source):
         preset = load_preset(name)
     except GainError as err:
         _fail(source, 'gains', str(err))
-    if not eso_overrides:
-        return preset
-    values = dict(alpha=preset.eso.alpha, eps=preset.eso.eps, v=preset.eso.v)
-    values.update(eso_overrides)
     try:
-        eso = EsoGains.create(len(preset.eso.eps), where=f'{source}: eso', **values)
+        return with_overrides(preset, eso=eso_overrides, where=f'{source}: ')
     except GainError as err:
         raise ScenarioError(str(err)) from None
-    return replace(preset, eso=eso)
 
 
 def _parse(data, source, where=''):

@@ -4,8 +4,10 @@
 very components the nodes wrap, in the step order of docs/architecture.md, so that the ROS graph
 reproduces its trajectory (to 1e-9 rad):
 
-    drive      ftc_core.drive.SimulatedDrive   plant = load_robot(model_error), encoder, end stops
-                                               and torque limits (none with actuator_limits false)
+    drive      ftc_core.drive.SimulatedDrive   ftc_core.run_config.build_drive of the scenario's
+                                               run_config() (as the driver node builds it): plant
+                                               = load_robot(model_error), encoder, end stops and
+                                               torque limits (none with actuator_limits false)
     controller ftc_core.controller.Controller  nominal load_robot(), the scenario's law and gains
     observer   ftc_core.fault_observer.FaultObserver  nominal load_robot(), ESO + filter + detection
                                                (reset with the scenario's eso_initial_error)
@@ -48,11 +50,11 @@ import numpy as np
 from ftc_core.classification import CLASSES
 from ftc_core.controller import Controller
 from ftc_core.drive import SimulatedDrive
-from ftc_core.encoder import Encoder
 from ftc_core.fault_observer import FaultObserver
 from ftc_core.faults import FaultSet
 from ftc_core.robot_model import load_robot
 from ftc_core.run_record import JOINT_FIELDS, RunRecord
+from ftc_core.run_config import build_drive
 from ftc_core.scenario import Scenario, ScenarioError, load_scenario
 from ftc_core.trajectories import trajectory as make_trajectory
 
@@ -95,18 +97,13 @@ def build_components(scenario, controller=None, variant=None):
     if law not in sc.controllers:
         raise ScenarioError(f'{sc.source}: controllers: {law!r} is not one of the laws this '
                             f'scenario compares ({", ".join(sc.controllers)})')
-    preset = sc.gain_preset()
-    plant_model = load_robot(sc.model_error)
-    faults = FaultSet(plant_model.joint_names)
+    config = sc.run_config()               # the drive as the driver node builds it
+    preset = config.gain_preset()
+    drive = build_drive(config)
+    faults = drive.faults
     for spec in sc.faults:
         faults.add(spec)
-    drive_train = plant_model.drive_train
-    encoder = Encoder(drive_train.encoder_lines, drive_train.gear_ratio, sc.dt,
-                      cutoff_hz=sc.encoder.velocity_cutoff_hz, ideal=sc.encoder.ideal)
-    drive = SimulatedDrive(plant_model, faults, encoder, sc.dt, sc.substeps, sc.actuator_limits)
     traj = make_trajectory(sc.trajectory)
-    q0 = traj.evaluate(0.0)[0] if sc.initial_q is None else sc.initial_q
-    drive.reset(q0, sc.initial_dq)
     ctrl = Controller(load_robot(), traj, preset, law, sc.dt,   # refuses an unstable loop
                       reconfiguration=sc.reconfiguration)
     observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt)
