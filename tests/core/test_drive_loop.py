@@ -296,3 +296,49 @@ def test_active_faults_are_taken_from_the_injector_alone_and_wait_for_unnamed_pu
     assert active_faults_verdict([unnamed]) == (WAIT, [unnamed])
     assert active_faults_verdict(['/ftc_fault_injector', unnamed, '/rogue']) == \
         (REFUSE, ['/rogue'])
+
+
+def test_the_active_faults_gate_waits_for_unnamed_publishers_then_refuses_and_resubscribes():
+    from ftc_core.drive_loop import FAULTS_WAIT_NS, REFUSE, TAKE, WAIT, ActiveFaultsGate
+    unnamed = '_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_'
+    gate = ActiveFaultsGate()
+    assert gate.decide(['/ftc_fault_injector'], 0) == (None, None, [])   # nothing to decide
+    assert gate.decide(['/ftc_fault_injector'], 0, 'm1') == (TAKE, 'm1', [])
+    assert gate.decide(['/ftc_fault_injector', unnamed], 10, 'm2') == (WAIT, None, [unnamed])
+    assert gate.decide(['/ftc_fault_injector', unnamed], 20, 'm3')[0] == WAIT   # newest kept
+    assert gate.message == 'm3'
+    # named in time: the newest is taken
+    assert gate.decide(['/ftc_fault_injector'], 10 + FAULTS_WAIT_NS - 1) == (TAKE, 'm3', [])
+    assert gate.refused == 0 and not gate.resubscribe(['/ftc_fault_injector'])
+    # never named: refused once the wait, counted from the first look, has lasted FAULTS_WAIT_NS
+    assert gate.decide([unnamed], 100, 'm4')[0] == WAIT
+    assert gate.decide([unnamed], 100 + FAULTS_WAIT_NS - 1)[0] == WAIT
+    assert gate.decide([unnamed], 100 + FAULTS_WAIT_NS) == (REFUSE, 'm4', [unnamed])
+    assert gate.message is None and gate.refused == 1
+    # a named other publisher: refused at once; resubscribe once the injector is alone again
+    assert gate.decide(['/ftc_fault_injector', '/rogue'], 0, 'm5') == (REFUSE, 'm5', ['/rogue'])
+    assert gate.refused == 2
+    assert not gate.resubscribe(['/ftc_fault_injector', '/rogue'])
+    assert gate.resubscribe(['/ftc_fault_injector'])
+    assert not gate.resubscribe(['/ftc_fault_injector'])       # once
+
+
+def test_commanders_are_recounted_on_a_second_answer_at_most_every_recount_period(robot):
+    from ftc_core.drive_loop import RECOUNT_NS
+    loop = make_loop(robot, 'lockstep')
+    second = 'a second, different answer to step 3: the first answer to a step is applied'
+    assert loop.recount_due(second, 0)                        # never counted yet
+    loop.count_commanders(1, 1_000)
+    assert not loop.recount_due(second, 1_000 + RECOUNT_NS)
+    assert loop.recount_due(second, 1_000 + RECOUNT_NS + 1)
+    assert not loop.recount_due('stale stamp: answers step 2', 1_000 + 10 * RECOUNT_NS)
+    assert not loop.recount_due(None, 1_000 + 10 * RECOUNT_NS)
+    loop.count_commanders(2, 2_000)                           # two known: nothing to learn
+    assert not loop.recount_due(second, 2_000 + 10 * RECOUNT_NS)
+
+
+def test_a_realtime_loop_behind_by_a_whole_period_skips_to_the_next_grid_point():
+    from ftc_core.drive_loop import next_deadline
+    assert next_deadline(1_000, 1_500, 1_000) == (2_000, 0, -500)      # in time
+    assert next_deadline(1_000, 2_900, 1_000) == (2_000, 0, 900)       # late, not a period
+    assert next_deadline(1_000, 4_500, 1_000) == (4_000, 2, 2_500)     # two deadlines skipped

@@ -1,13 +1,10 @@
 """fara_sim_driver: the simulated 500 Hz FARA-AT2 joint driver (docs/architecture.md).
 
-(Longer than a thin node should be, about 700 lines, because it holds the wall-clock machinery
-of both clock modes (the realtime thread with its absolute-deadline sleep, the lockstep timers),
-the checks of its 20 parameters, and five topics and two diagnostics; every rule of a control
-step is in ftc_core.drive_loop, unit-tested there.)
-
 A thin shell around `ftc_core.drive_loop.DriveLoop` (the step protocol: which command drives
-which period, hold, watchdog, brakes, counters) over `ftc_core.drive.SimulatedDrive` (plant with
-its model error, encoders, end stops): the node declares parameters, converts messages, keeps the
+which period, hold, watchdog, brakes, counters, whose active faults are taken) over
+`ftc_core.drive.SimulatedDrive` (plant with its model error, encoders, end stops), both built
+from the parameters by `ftc_core.run_config` with its checks (RunConfig, LoopSettings; a refusal
+names the parameter, exit code 2): the node declares parameters, converts messages, keeps the
 wall clock (the realtime thread, the lockstep timers) and publishes. Per step k it publishes, stamped
 t_k = k dt, /joint_states (encoder reading, effort = the command applied over the period just
 ended) and /sim/true_joint_states (true q, dq, torque truly applied); /clock every `clock_period`
@@ -19,28 +16,21 @@ broadcasters are; 0 sends them every period.
 Clock modes (parameter `clock_mode`):
 
 - lockstep: the subscription callback applies the valid command answering state k, integrates
-  [t_k, t_{k+1}) and publishes state k+1 at once. While it waits, a steady timer republishes
-  state k every `resend_period`; after the first command a watchdog thread of its own (no flood
-  of messages in the executor can delay it) wakes when the wait for the current step's command
-  reaches `lockstep_watchdog_timeout`: the brakes engage and it steps the plant every dt of wall
-  time with the brakes on, until a valid command for the current step releases them. A
-  valid but stale command while braked shows that a controller answers again (a restarted one
-  catching up): the driver then holds the current step for its answer, up to
-  `lockstep_watchdog_timeout`, so the loop closes again however slowly it runs.
-- realtime: a loop thread ticks on absolute CLOCK_MONOTONIC deadlines every dt (clock_nanosleep
-  with TIMER_ABSTIME through ctypes: Python 3.11 has no time.clock_nanosleep). The subscription
-  callback only stores the newest valid command answering one of the last max_command_age + 1
-  states, under a lock. At tick k+1 the newest is applied (late if it does not answer state k),
-  else the previous one is held (a held period, a loop fault; the watchdog counts it).
-  For a loop that closes in time on a loaded machine the driver (and the controller) run with
-  SCHED_FIFO (parameter realtime_priority, which the launchers set to 50 in realtime).
+  [t_k, t_{k+1}) and publishes state k+1 at once; a steady timer republishes state k every
+  `resend_period` while it waits. A watchdog thread of its own (no flood of messages in the
+  executor can delay it) takes braked periods every dt of wall time once the wait reaches
+  `lockstep_watchdog_timeout` (DriveLoop.watchdog_wait_ns: the rules, holding a step for a
+  restarted controller among them).
+- realtime: a loop thread ticks on absolute CLOCK_MONOTONIC deadlines every dt
+  (ftc_ros_common.scheduling.sleep_until); the subscription callback only offers the command
+  to the loop under a lock, and each tick applies the newest admitted one (DriveLoop.tick: in
+  time, late or held). The driver (and the controller) run with SCHED_FIFO (parameter
+  realtime_priority, which the launchers set to 50 in realtime).
 
 Both modes hold step 0 (resending it) until the first valid command answering it arrives. The
 arithmetic never depends on wall time: the plant sees only the commands and t_k = k dt.
 Late and missed cycles are defined in ftc_interfaces/msg/DriverStatus.msg.
 """
-import ctypes
-import ctypes.util
 import math
 import threading
 import time
@@ -59,108 +49,25 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from ftc_core.drive import LoopTiming, SimulatedDrive, command_order
-from ftc_core.drive_loop import (PENDING, REJECTED, REPEAT, DriveLoop, LoopHealth,
-                                 TAKE, WAIT, active_faults_verdict, foreign_fault_publishers,
-                                 start_refusal, unexpected_publishers)
-from ftc_core.encoder import Encoder
+from ftc_core.drive import LoopTiming, command_order
+from ftc_core.drive_loop import (FAULTS_RETRY_NS, PENDING, REFUSE, REJECTED, REPEAT, TAKE, WAIT,
+                                 ActiveFaultsGate, LoopHealth, next_deadline, start_refusal,
+                                 unexpected_publishers)
 from ftc_core.faults import FaultSet, FaultSpecError
-from ftc_core.robot_model import ModelError, load_robot
+from ftc_core.run_config import (DRIVER_PARAMETERS, LoopSettings, RunConfig, RunConfigError,
+                                 build_drive, build_loop, driver_parameters)
 from ftc_ros_common import diagnostics, qos, stamps
 from ftc_ros_common.cdr import Layout, codec
 from ftc_ros_common.fault_msgs import spec_from_msg
 from ftc_ros_common.node_main import ConfigurationError, run
+from ftc_ros_common.scheduling import sleep_until
 
 NODE_NAME = 'fara_sim_driver'
-CLOCK_MODES = ('realtime', 'lockstep')
 _PUB_RING = 256               # publish times kept for the latency of late answers [steps]
 LOOP_HEALTH_WINDOW = 1.0      # s of graph time over which the loop's health is judged
 PUBLISHER_CHECK_PERIOD = 1.0  # s of wall time between checks of who publishes the inputs
-RECHECK_NS = 100_000_000     # ns: at most this often again when a second answer comes
 _WATCHDOG_IDLE_NS = 50_000_000   # ns between looks of the lockstep watchdog before the start
-FAULTS_RETRY = 0.02             # s between looks at the unnamed publishers of the active faults
-FAULTS_WAIT_NS = 2_000_000_000  # ns an unnamed publisher is waited for before a refusal
 COMMAND_TOPIC, FAULTS_TOPIC = '/joint_torque_command', '/ftc/active_faults'
-
-# (name, default or type, description with unit)
-_PARAMETERS = (
-    ('clock_mode', 'realtime', "realtime (absolute-deadline loop at dt on the wall clock) or "
-     "lockstep (advance when the command answering the current state arrives)"),
-    ('dt', 0.002, 'control period [s], a whole number of nanoseconds (0.002 = 500 Hz)'),
-    ('plant_substeps', 1, 'RK4 integration steps per control period [-], >= 1'),
-    ('initial_positions', [0.0, 0.0, 0.0], 'start pose [rad] in URDF joint order, inside the '
-     'position limits; the arm starts at rest and the encoders are homed there'),
-    ('model_error.payload_mass', 0.0, 'plant model error: payload point mass on link_3 [kg], >= 0'),
-    ('model_error.payload_com', Parameter.Type.DOUBLE_ARRAY, 'plant model error: payload '
-     'position (x, y, z) in the link_3 frame [m]; unset = the tool-flange origin'),
-    ('model_error.mass_scale', 1.0, 'plant model error: factor on every link mass and inertia '
-     '[-], > 0'),
-    ('model_error.friction_scale', 1.0, 'plant model error: factor on the Coulomb and viscous '
-     'friction of Eq. 44 [-], >= 0'),
-    ('actuator_limits', True, 'true: saturate the command to the torque limits and stop the '
-     'joints at the position limits; false: ideal actuators, neither (the paper\'s Section 5 '
-     'setting) [bool]'),
-    ('encoder.ideal', False, 'true: report the true q and dq instead of the encoder reading '
-     '[bool]'),
-    ('encoder.velocity_cutoff_hz', 0.0, 'cut-off of the low-pass on the count-difference '
-     'velocity [Hz], 0 = unfiltered'),
-    ('watchdog_cycles', 25, 'realtime: control periods without a valid command before the '
-     'brakes engage [periods], >= 1 (25 = 50 ms at 500 Hz)'),
-    ('max_command_age', 2, 'realtime: a command answering a state up to this many periods '
-     'before the current one is still applied (late) instead of holding an older one '
-     '[periods], >= 0; 0 = only an answer to the current state'),
-    ('lockstep_watchdog_timeout', 1.0, 'lockstep: wall time waiting for the command of the '
-     'current step before the brakes engage, and braked, holding a step for a controller that '
-     'answers again [s], > 0; long enough that a loaded machine does '
-     'not trip it, since a braked step breaks the bit-identity of lockstep runs'),
-    ('resend_period', 0.1, 'wall time between republications of a state the driver waits on '
-     '[s], > 0'),
-    ('autostart', True, 'start the run with the first valid command answering step 0 [bool]; '
-     'false: hold step 0 until the ~/start service is called (a launcher that must have its '
-     'recorder subscribed first)'),
-    ('duration', 0.0, 'graph time after which the driver stops stepping and reports the run '
-     'finished [s], >= 0; 0 = until the node is stopped'),
-    ('clock_period', 0.05, 'graph time between /clock messages [s], >= 0, rounded to whole '
-     'periods; 0 = every period (each /clock costs every use_sim_time node a wake-up)'),
-    ('status_period', 0.1, 'graph time between /sim/driver_status messages [s], >= 0, rounded '
-     'to whole periods; 0 = every period; a change of a counter or flag is published at once'),
-)
-
-
-# -- absolute-deadline sleep ---------------------------------------------------------------------
-
-class _Timespec(ctypes.Structure):
-    _fields_ = [('tv_sec', ctypes.c_long), ('tv_nsec', ctypes.c_long)]
-
-
-def _make_sleep_until():
-    """sleep_until(deadline_ns) on CLOCK_MONOTONIC (time.monotonic_ns's clock)."""
-    if hasattr(time, 'clock_nanosleep'):   # not in Python 3.11
-        def sleep_until(deadline_ns):
-            time.clock_nanosleep(time.CLOCK_MONOTONIC, time.TIMER_ABSTIME, deadline_ns)
-        return sleep_until
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
-        nanosleep = libc.clock_nanosleep
-        nanosleep.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(_Timespec),
-                              ctypes.c_void_p]
-        nanosleep.restype = ctypes.c_int
-    except (OSError, AttributeError):
-        def sleep_until(deadline_ns):
-            delay = deadline_ns - time.monotonic_ns()
-            if delay > 0:
-                time.sleep(delay / 1e9)
-        return sleep_until
-    timer_abstime = 1   # TIMER_ABSTIME on Linux
-
-    def sleep_until(deadline_ns):
-        ts = _Timespec(*divmod(deadline_ns, stamps.NS_PER_S))
-        while nanosleep(time.CLOCK_MONOTONIC, timer_abstime, ctypes.byref(ts), None) == 4:
-            pass     # EINTR: a signal woke us; sleep on to the same deadline
-    return sleep_until
-
-
-sleep_until = _make_sleep_until()
 
 
 class DriverNode(Node):
@@ -168,9 +75,10 @@ class DriverNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
-        for name, default, description in _PARAMETERS:   # read at start only: read-only
-            self.declare_parameter(name, default, ParameterDescriptor(description=description,
-                                                                      read_only=True))
+        defaults = driver_parameters(RunConfig(), LoopSettings())
+        for name, description in DRIVER_PARAMETERS:   # read at start only: read-only
+            self.declare_parameter(name, defaults.get(name, Parameter.Type.DOUBLE_ARRAY),
+                                   ParameterDescriptor(description=description, read_only=True))
         if self.get_parameter('use_sim_time').value:
             # The driver is the clock source: it must not wait on its own /clock.
             self.set_parameters([Parameter('use_sim_time', value=False)])
@@ -185,7 +93,7 @@ class DriverNode(Node):
         self._publish_state()
         self.get_logger().info(
             f'{self._mode} at {1.0 / self._dt:g} Hz, {self._n} joints, start pose '
-            f'{self._q0.tolist()} rad, plant model error {self._model_error}; holding step 0 '
+            f'{list(self._q0)} rad, plant model error {self._model_error}; holding step 0 '
             + ('until the first command' if self._armed else 'until ~/start is called'))
 
     # -- configuration ---------------------------------------------------------------------------
@@ -197,85 +105,26 @@ class DriverNode(Node):
             return None
 
     def _configure(self):
-        self._mode = self._param('clock_mode')
-        if self._mode not in CLOCK_MODES:
-            raise ConfigurationError(f'clock_mode: must be one of {", ".join(CLOCK_MODES)}, '
-                                     f'got {self._mode!r}')
-        self._dt = self._param('dt')
+        """The drive and its loop from the parameters, through ftc_core.run_config's checks."""
+        params = {name: self._param(name) for name, _ in DRIVER_PARAMETERS}
+        self._dt = params['dt']
         try:
             self._dt_ns = stamps.period_ns(self._dt)
         except (ValueError, OverflowError) as err:
             raise ConfigurationError(f'dt: {err}') from None
-        com = self._param('model_error.payload_com')
         try:
-            self._model_error = ModelError(
-                payload_mass=self._param('model_error.payload_mass'),
-                payload_com=None if com is None else tuple(com),
-                mass_scale=self._param('model_error.mass_scale'),
-                friction_scale=self._param('model_error.friction_scale'))
-        except ValueError as err:
-            raise ConfigurationError(str(err).replace('ModelError.', 'model_error.')) from None
-        robot = load_robot(self._model_error)
-        self._n, self._joint_names = robot.n, list(robot.joint_names)
-        q0 = np.array(self._param('initial_positions'), dtype=float)
-        if q0.shape != (self._n,) or not np.all(np.isfinite(q0)):
-            raise ConfigurationError(f'initial_positions: need {self._n} finite values [rad], '
-                                     f'got {q0.tolist()}')
-        outside = (q0 < robot.position_lower) | (q0 > robot.position_upper)
-        if outside.any():
-            j = int(np.argmax(outside))
-            raise ConfigurationError(
-                f'initial_positions: {self._joint_names[j]} = {q0[j]:g} rad is outside its '
-                f'limits [{robot.position_lower[j]:g}, {robot.position_upper[j]:g}] rad')
-        self._q0 = q0
-        cutoff = self._param('encoder.velocity_cutoff_hz')
-        if not (math.isfinite(cutoff) and cutoff >= 0.0):
-            raise ConfigurationError(f'encoder.velocity_cutoff_hz: must be finite and >= 0 Hz, '
-                                     f'got {cutoff}')
-        substeps = self._param('plant_substeps')
-        if substeps < 1:
-            raise ConfigurationError(f'plant_substeps: must be >= 1, got {substeps}')
-        cycles = self._param('watchdog_cycles')
-        if cycles < 1:
-            raise ConfigurationError(f'watchdog_cycles: must be >= 1 period, got {cycles}')
-        timeout = self._param('lockstep_watchdog_timeout')
-        if not (math.isfinite(timeout) and timeout > 0.0):
-            raise ConfigurationError(f'lockstep_watchdog_timeout: must be finite and > 0 s, got '
-                                     f'{timeout}')
-        # Lockstep: the brakes engage once the wait for the current step's command has lasted
-        # this long on the monotonic clock (measured, not counted in timer ticks, which a busy
-        # executor delivers late).
-        self._lockstep_timeout_ns = round(timeout * 1e9)
-        self._resend_period = self._param('resend_period')
-        if not (math.isfinite(self._resend_period) and self._resend_period > 0.0):
-            raise ConfigurationError(f'resend_period: must be finite and > 0 s, got '
-                                     f'{self._resend_period}')
-        duration = self._param('duration')
-        if not (math.isfinite(duration) and duration >= 0.0):
-            raise ConfigurationError(f'duration: must be finite and >= 0 s, got {duration}')
-        self._final_step = round(duration / self._dt) if duration > 0.0 else None
-        self._clock_every, self._status_every = (self._every(name)
+            config = RunConfig.from_parameters(params)
+            self._settings = LoopSettings.from_parameters(params)
+            self._drive = build_drive(config)
+        except RunConfigError as err:
+            raise ConfigurationError(str(err)) from None
+        self._loop = build_loop(self._drive, self._settings)
+        self._mode, self._armed = self._settings.clock_mode, self._settings.autostart
+        self._model_error, self._q0 = config.model_error, config.initial_positions
+        self._joint_names = list(self._drive.plant.dynamics.joint_names)
+        self._n = len(self._joint_names)
+        self._clock_every, self._status_every = (self._settings.every(name, self._dt)
                                                  for name in ('clock_period', 'status_period'))
-        self._armed = self._param('autostart')
-        train = robot.drive_train
-        encoder = Encoder(train.encoder_lines, train.gear_ratio, self._dt, cutoff_hz=cutoff,
-                          ideal=self._param('encoder.ideal'))
-        self._drive = SimulatedDrive(robot, FaultSet(self._joint_names), encoder, self._dt,
-                                     substeps, self._param('actuator_limits'))
-        self._drive.reset(q0)
-        age = self._param('max_command_age')
-        if age < 0:
-            raise ConfigurationError(f'max_command_age: must be >= 0 periods, got {age}')
-        self._loop = DriveLoop(self._drive, self._mode, watchdog_cycles=cycles,
-                               lockstep_timeout_ns=self._lockstep_timeout_ns,
-                               max_command_age=age, final_step=self._final_step)
-
-    def _every(self, name):
-        """A publication period parameter [s] as a whole number of control periods >= 1."""
-        period = self._param(name)
-        if not (math.isfinite(period) and period >= 0.0):
-            raise ConfigurationError(f'{name}: must be finite and >= 0 s, got {period}')
-        return max(1, round(period / self._dt))
 
     def _init_state(self):
         n = self._n
@@ -316,17 +165,14 @@ class DriverNode(Node):
         self.create_subscription(JointState, COMMAND_TOPIC, self._on_command, qos.CONTROL,
                                  raw=True)
         self._faults_sub = self._subscribe_faults()
-        self._faults_refused = 0       # active-faults messages not taken (a foreign publisher)
-        self._faults_stale = False     # one was refused: take the injector's again once alone
-        self._faults_msg = None        # the newest active faults, while not decided
-        self._faults_since_ns = 0
+        self._fault_gate = ActiveFaultsGate()   # whose active faults are taken
         self.create_service(StartRun, '~/start', self._on_start, qos_profile=qos.SERVICES)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._faults_timer = self.create_timer(FAULTS_RETRY, self._decide_faults,
+        self._faults_timer = self.create_timer(FAULTS_RETRY_NS / 1e9, self._decide_faults,
                                                clock=steady, autostart=False)
-        self._resend_timer = self.create_timer(self._resend_period, self._on_resend, clock=steady)
+        self._resend_timer = self.create_timer(self._settings.resend_period, self._on_resend,
+                                               clock=steady)
         self._rogue = ''               # unexpected publishers of the inputs (checked at 1 Hz)
-        self._publishers_checked_ns = 0
         self._contests_logged = 0
         self.create_timer(PUBLISHER_CHECK_PERIOD, self._check_publishers, clock=steady)
         # Realtime: the loop's periods; lockstep: the watchdog. A thread of its own, so that no
@@ -370,18 +216,16 @@ class DriverNode(Node):
                     self.get_logger().info(
                         f'braked: a valid command answering step {step} shows a controller '
                         f'answering again; holding step {current} for its answer (up to '
-                        f'{self._lockstep_timeout_ns / 1e9:g} s)')
+                        f'{self._settings.lockstep_timeout_ns / 1e9:g} s)')
             else:
-                loop.rejected += 1
-                loop.last_rejection = reason
+                loop.reject(reason)
             if reason is not None:
                 self._reject(reason, step, current, arrival)
-                recheck = (reason.startswith('a second') and loop.commanders <= 1
-                           and arrival - self._publishers_checked_ns > RECHECK_NS)
+                recount = loop.recount_due(reason, arrival)
             else:
                 self._lockstep_advance(tau, arrival)
                 return
-        if recheck:        # a second answer: is there a second commander?
+        if recount:        # a second answer: is there a second commander?
             self._check_publishers()
 
     def _reject(self, reason, step, current, arrival):
@@ -401,44 +245,31 @@ class DriverNode(Node):
     def _subscribe_faults(self):
         return self.create_subscription(ActiveFaults, FAULTS_TOPIC, self._on_faults, qos.LATCHED)
 
-    def _fault_publishers(self):
+    def _publishers(self, topic):
         return [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                for i in self.get_publishers_info_by_topic(FAULTS_TOPIC)]
+                for i in self.get_publishers_info_by_topic(topic)]
 
     def _on_faults(self, msg):
-        self._faults_msg = msg          # decided now, or once every publisher is named
-        self._decide_faults()
+        self._decide_faults(msg)
 
-    def _decide_faults(self):
-        """Take the newest active-faults message while the injector alone publishes them
-        (ftc_core.drive_loop.active_faults_verdict); rclpy gives no publisher identity per
-        message, so while another node publishes there every message is refused and the faults
-        installed stay. A publisher the graph has not named yet is waited for (every
-        FAULTS_RETRY s, up to FAULTS_WAIT s, then refused)."""
-        msg = self._faults_msg
-        if msg is None:
-            return
-        verdict, others = active_faults_verdict(self._fault_publishers())
+    def _decide_faults(self, msg=None):
+        """Take the newest active-faults message, refuse it, or look again while a publisher is
+        not named yet (ftc_core.drive_loop.ActiveFaultsGate: the injector alone is obeyed)."""
+        verdict, decided, others = self._fault_gate.decide(self._publishers(FAULTS_TOPIC),
+                                                       time.monotonic_ns(), msg)
         if verdict == WAIT:
-            now = time.monotonic_ns()
-            if self._faults_timer.is_canceled():       # the first look: wait from now
-                self._faults_since_ns = now
+            if self._faults_timer.is_canceled():
                 self._faults_timer.reset()
-                return
-            if now - self._faults_since_ns < FAULTS_WAIT_NS:
-                return
+            return
         self._faults_timer.cancel()
-        self._faults_msg = None
-        if verdict != TAKE:
-            self._faults_refused += 1
-            self._faults_stale = True
+        if verdict == REFUSE:
             self.get_logger().error(
-                f'active faults refused ({self._faults_refused} so far): {", ".join(others)} '
+                f'active faults refused ({self._fault_gate.refused} so far): {", ".join(others)} '
                 f'publish on {FAULTS_TOPIC} beside the injector; the '
                 f'{len(self._drive.faults.specs)} faults installed stay until only the injector '
                 'publishes there')
-            return
-        self._install_faults(msg)
+        elif verdict == TAKE:
+            self._install_faults(decided)
 
     def _install_faults(self, msg):
         faults = FaultSet(self._joint_names)
@@ -468,7 +299,7 @@ class DriverNode(Node):
                     'already started' if self._loop.started else 'already armed (autostart)')
                 return response
             refusal = start_refusal(list(request.topics), list(request.subscriptions), matched)
-            if not refusal and self._faults_msg is not None:
+            if not refusal and self._fault_gate.message is not None:
                 refusal = 'waiting for the active faults: a publisher is not named yet'
             if refusal:
                 response.started, response.message = False, refusal
@@ -485,15 +316,11 @@ class DriverNode(Node):
         and shown on the loop diagnostic. rclpy gives no publisher identity per message, so the
         loop learns how many commanders there are: two that answer the same steps contest it
         (DriveLoop: nothing is applied until one remains)."""
-        commanders = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                      for i in self.get_publishers_info_by_topic(COMMAND_TOPIC)]
-        fault_publishers = self._fault_publishers()
-        self._publishers_checked_ns = time.monotonic_ns()
+        commanders = self._publishers(COMMAND_TOPIC)
+        fault_publishers = self._publishers(FAULTS_TOPIC)
         with self._lock:
-            self._loop.commanders = len(commanders)
-        if self._faults_stale and not foreign_fault_publishers(fault_publishers):
-            # the injector alone again: subscribe anew to be given its latest (latched) list
-            self._faults_stale = False
+            self._loop.count_commanders(len(commanders), time.monotonic_ns())
+        if self._fault_gate.resubscribe(fault_publishers):
             self.destroy_subscription(self._faults_sub)
             self._faults_sub = self._subscribe_faults()
             self.get_logger().info(f'only the injector publishes on {FAULTS_TOPIC} again; '
@@ -546,8 +373,8 @@ class DriverNode(Node):
         if holding:
             self.get_logger().warning(
                 f'braked: no answer for step {loop.step} within '
-                f'{self._lockstep_timeout_ns / 1e6:.0f} ms of holding it; stepping on the wall '
-                'clock again with the brakes on')
+                f'{self._settings.lockstep_timeout_ns / 1e6:.0f} ms of holding it; stepping '
+                'on the wall clock again with the brakes on')
         elif not braked:
             self.get_logger().warning(
                 f'no valid command for step {loop.step} within '
@@ -571,7 +398,7 @@ class DriverNode(Node):
                 self._resend_timer.cancel()    # the loop publishes every period from now on
                 return
             # (braked stepping publishes every dt; a held braked step is resent like any other)
-            if now - self._last_pub_ns < 0.5 * self._resend_period * 1e9:
+            if now - self._last_pub_ns < 0.5 * self._settings.resend_period * 1e9:
                 return
             self._republish()
             self._last_pub_ns = now
@@ -621,11 +448,8 @@ class DriverNode(Node):
                                           'brakes engaged until a valid command arrives')
             elif braked and not loop.brakes:
                 self._log_release()
-            deadline += dt_ns
-            behind = time.monotonic_ns() - deadline
-            if behind > dt_ns:    # a whole period lost: skip to the next grid point
-                skipped = behind // dt_ns
-                deadline += skipped * dt_ns
+            deadline, skipped, behind = next_deadline(deadline, time.monotonic_ns(), dt_ns)
+            if skipped:
                 self._overruns += 1
                 self.get_logger().warning(f'loop overran by {behind / 1e6:.2f} ms, {skipped} '
                                           'deadline(s) skipped', throttle_duration_sec=1.0)
@@ -714,24 +538,10 @@ class DriverNode(Node):
     def _fill_status(self):
         """DriverStatus of the current step, after the period `_period_done` (filled only
         when sent)."""
-        done, latency, period = self._period_done
-        loop, drive, status = self._loop, self._drive, self._msg_status
-        self._fill_clock()
-        status.header.stamp = self._msg_clock.clock
-        status.step = loop.step
-        status.period = float(period)
-        status.command_latency = float(latency)
-        status.command_late = done is not None and done.late
-        status.command_age = -1 if done is None else done.command_age
-        status.command_held = done is not None and done.held
-        status.late_cycles = loop.late
-        status.missed_cycles = loop.missed
-        status.rejected_commands = loop.rejected
-        status.saturation_count = drive.saturation_count.tolist()
-        status.position_limit_hit = drive.position_limit_hit.tolist()
-        status.brakes_engaged = bool(drive.brakes)
-        status.started = loop.started
-        status.finished = loop.finished
+        status = self._msg_status
+        status.header.stamp = self._fill_clock().clock
+        for name, value in self._loop.status_values(*self._period_done).items():
+            setattr(status, name, value)
         return status
 
     # -- diagnostics -------------------------------------------------------------------------------
@@ -753,25 +563,10 @@ class DriverNode(Node):
         not an actuator fault)."""
         level, message = level_message
         drive, loop = self._drive, self._loop
-        values = dict(step=loop.step, clock_mode=self._mode, late_cycles=loop.late,
-                      missed_cycles=loop.missed, rejected_commands=loop.rejected,
-                      last_rejection=loop.last_rejection or '-', overruns=self._overruns,
-                      brakes_engaged=bool(drive.brakes),
-                      active_faults=len(drive.faults.specs),
-                      active_faults_refused=self._faults_refused)
-        for j, name in enumerate(self._joint_names):
-            values[f'saturation_count.{name}'] = int(drive.saturation_count[j])
-            values[f'position_limit_hit.{name}'] = bool(drive.position_limit_hit[j])
+        values = loop.drive_values(self._overruns, self._fault_gate.refused)
         statuses = [diagnostics.status(f'{NODE_NAME}: drive', level, message, **values)]
-        loop_level, loop_message = self._health.level()
-        rogue = self._rogue
-        if self._failed:
-            loop_level, loop_message = DiagnosticStatus.ERROR, 'stopped: the plant diverged'
-        elif loop.contested:
-            loop_level, loop_message = DiagnosticStatus.ERROR, f'{loop.contest_reason()}; {rogue}'
-        elif rogue:
-            loop_level = max(loop_level, DiagnosticStatus.WARN)
-            loop_message = f'{loop_message}; {rogue}'
+        loop_level, loop_message = loop.loop_status(self._health.level(), self._failed,
+                                                    self._rogue)
         statuses.append(diagnostics.status(f'{NODE_NAME}: loop', loop_level, loop_message,
                                            **self._health.values(), late_cycles=loop.late,
                                            command_publishers=loop.commanders, contests=loop.contests,
@@ -798,20 +593,7 @@ class DriverNode(Node):
 
     def summary(self):
         """One line of run statistics (logged on shutdown)."""
-        s = self._timing.summary()
-        loop = self._loop
-        text = (f'run summary ({self._mode}): {loop.step} steps, late {loop.late}, missed '
-                f'{loop.missed}, rejected {loop.rejected}; periods closed in time '
-                f'{100.0 * s["in_time_share"]:.2f} %; command latency p50/p99/max '
-                f'{s["latency_p50"] * 1e3:.3f}/{s["latency_p99"] * 1e3:.3f}/'
-                f'{s["latency_max"] * 1e3:.3f} ms')
-        if self._failed:
-            text += f'; plant stopped: {self._failed}'
-        if self._mode == 'realtime':
-            text += (f'; period p50/p99/max {s["period_p50"] * 1e3:.3f}/'
-                     f'{s["period_p99"] * 1e3:.3f}/{s["period_max"] * 1e3:.3f} ms, jitter p99 '
-                     f'{s["jitter_p99"] * 1e6:.0f} us, overruns {self._overruns}')
-        return text
+        return self._loop.summary(self._timing.summary(), self._overruns, self._failed)
 
 
 def main(args=None):

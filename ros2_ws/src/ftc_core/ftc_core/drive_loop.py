@@ -54,6 +54,7 @@ REJECTED = 'rejected'    # counted; the reason says why
 
 ANSWERS_KEPT = 500       # steps (1 s at 500 Hz) whose first answer is kept to recognise a second
                          # one: a controller waiting for its estimate answers up to 0.5 s late
+RECOUNT_NS = 100_000_000  # ns: on second answers, the commanders are counted at most this often
 CONTEST_STEPS = 50       # steps without a second answer that end a contest (0.1 s at 500 Hz)
 
 
@@ -136,6 +137,7 @@ class DriveLoop:
         self.last_rejection = ''
         self.answers = RecentAnswers()   # the answer accepted for each recent step
         self.commanders = 1              # publishers on the command topic (the node's count)
+        self.commanders_checked_ns = None   # when the node last counted them
         self.contests = 0                # contests begun (a second commander answered)
         self.contested_since_step = None   # the step of the latest second answer, contested
         self._contest_seen = RecentAnswers()   # contested: the first answer seen per step
@@ -195,20 +197,23 @@ class DriveLoop:
                 # runs the loop ahead of this one (older than ANSWERS_KEPT steps)
                 self._contest()
         if reason is not None:
-            self.rejected += 1
-            self.last_rejection = reason
-            return REJECTED, reason
+            return self.reject(reason)
         if self.mode == 'lockstep':
             self._accept(tau, step)
             return APPLY, None
         if self.pending is not None and step < self.pending[1]:
-            self.rejected += 1
-            self.last_rejection = (f'stale stamp: answers step {step}, an answer to step '
-                                   f'{self.pending[1]} is waiting')
-            return REJECTED, self.last_rejection
+            return self.reject(f'stale stamp: answers step {step}, an answer to step '
+                               f'{self.pending[1]} is waiting')
         self.pending = (tau, step)
         self._accept(tau, step)
         return PENDING, None
+
+    def reject(self, reason):
+        """Count a command rejected for `reason` (also one the node could not read);
+        returns (REJECTED, reason)."""
+        self.rejected += 1
+        self.last_rejection = reason
+        return REJECTED, reason
 
     def _answer_to(self, step):
         """The command already accepted for `step`, or None."""
@@ -237,6 +242,18 @@ class DriveLoop:
             self.contests += 1
         self.contested_since_step = self.step
         self.pending = None                 # it may be the other commander's
+
+    def count_commanders(self, count, now_ns):
+        """The node counted `count` publishers on the command topic at `now_ns`."""
+        self.commanders, self.commanders_checked_ns = count, now_ns
+
+    def recount_due(self, reason, now_ns):
+        """After a rejection for `reason`: should the node count the commanders now? On a
+        second, different answer while it knows of one only (the second may be new), at most
+        every RECOUNT_NS (a flood of second answers must not flood the ROS graph queries)."""
+        return (reason is not None and reason.startswith('a second') and self.commanders <= 1
+                and (self.commanders_checked_ns is None
+                     or now_ns - self.commanders_checked_ns > RECOUNT_NS))
 
     def contest_reason(self):
         return (f'contested: {self.commanders} publishers answer the same steps on the command '
@@ -307,6 +324,64 @@ class DriveLoop:
             return OK, ('waiting for the first command answering step 0' if armed else
                         'holding step 0 until ~/start')
         return OK, f'running ({self.mode})'
+
+    def status_values(self, done=None, latency=float('nan'), period=0.0):
+        """The fields of ftc_interfaces/DriverStatus (but its stamp and clock mode) after the
+        Period `done` (None: the start), with its command latency and wall period [s]."""
+        drive = self.drive
+        return dict(step=self.step, period=float(period), command_latency=float(latency),
+                    command_late=done is not None and done.late,
+                    command_age=-1 if done is None else done.command_age,
+                    command_held=done is not None and done.held, late_cycles=self.late,
+                    missed_cycles=self.missed, rejected_commands=self.rejected,
+                    saturation_count=drive.saturation_count.tolist(),
+                    position_limit_hit=drive.position_limit_hit.tolist(),
+                    brakes_engaged=bool(drive.brakes), started=self.started,
+                    finished=self.finished)
+
+    def loop_status(self, health, failed=None, rogue=''):
+        """(level, message) of the loop diagnostic: LoopHealth's `health` (level, message),
+        overruled by a failed plant or a contest (ERROR) and raised to WARN by `rogue`, the
+        unexpected publishers of the driver's inputs (unexpected_publishers)."""
+        level, message = health
+        if failed:
+            return ERROR, 'stopped: the plant diverged'
+        if self.contested:
+            return ERROR, f'{self.contest_reason()}; {rogue}'
+        if rogue:
+            return max(level, WARN), f'{message}; {rogue}'
+        return level, message
+
+    def drive_values(self, overruns=0, faults_refused=0):
+        """The key values of the drive diagnostic: counters (with the node's realtime overruns
+        and refused active-faults messages), brakes, faults, and per joint the saturated periods
+        and whether an end stop was hit."""
+        drive = self.drive
+        values = dict(step=self.step, clock_mode=self.mode, late_cycles=self.late,
+                      missed_cycles=self.missed, rejected_commands=self.rejected,
+                      last_rejection=self.last_rejection or '-', overruns=overruns,
+                      brakes_engaged=bool(drive.brakes), active_faults=len(drive.faults.specs),
+                      active_faults_refused=faults_refused)
+        for j, name in enumerate(drive.plant.dynamics.joint_names):
+            values[f'saturation_count.{name}'] = int(drive.saturation_count[j])
+            values[f'position_limit_hit.{name}'] = bool(drive.position_limit_hit[j])
+        return values
+
+    def summary(self, timing, overruns=0, failed=None):
+        """One line of run statistics, with `timing` the LoopTiming.summary() of the run."""
+        s = timing
+        text = (f'run summary ({self.mode}): {self.step} steps, late {self.late}, missed '
+                f'{self.missed}, rejected {self.rejected}; periods closed in time '
+                f'{100.0 * s["in_time_share"]:.2f} %; command latency p50/p99/max '
+                f'{s["latency_p50"] * 1e3:.3f}/{s["latency_p99"] * 1e3:.3f}/'
+                f'{s["latency_max"] * 1e3:.3f} ms')
+        if failed:
+            text += f'; plant stopped: {failed}'
+        if self.mode == 'realtime':
+            text += (f'; period p50/p99/max {s["period_p50"] * 1e3:.3f}/'
+                     f'{s["period_p99"] * 1e3:.3f}/{s["period_max"] * 1e3:.3f} ms, jitter p99 '
+                     f'{s["jitter_p99"] * 1e6:.0f} us, overruns {overruns}')
+        return text
 
     def watchdog_wait_ns(self, now_ns):
         """Lockstep: ns until a braked period is due (0: now), None while there is no watchdog
@@ -414,6 +489,57 @@ def active_faults_verdict(fault_publishers, injector=INJECTOR):
     return (WAIT, foreign) if foreign else (TAKE, [])
 
 
+FAULTS_RETRY_NS = 20_000_000      # ns between looks at an active-faults publisher not yet named
+FAULTS_WAIT_NS = 2_000_000_000    # ns such a publisher is waited for before a refusal
+
+
+class ActiveFaultsGate:
+    """Which active-faults message the driver takes (rclpy gives no publisher identity per
+    message, so the rule is on who publishes: `active_faults_verdict`).
+
+    `decide(publishers, now_ns, message)` keeps the newest message until it is decided: taken
+    while the injector alone publishes, refused while another named node does; while a publisher
+    is not named yet, the caller looks again every FAULTS_RETRY_NS, and after FAULTS_WAIT_NS of
+    waiting the message is refused. After a refusal the driver keeps its faults until the
+    injector is alone again (`resubscribe`), then takes the injector's latest (latched) list.
+    """
+
+    def __init__(self, injector=INJECTOR):
+        self.injector = injector
+        self.message = None      # the newest message, not decided yet
+        self.waiting_since_ns = None
+        self.refused = 0         # messages refused
+        self.stale = False       # one was refused: take the injector's again once it is alone
+
+    def decide(self, publishers, now_ns, message=None):
+        """(TAKE | WAIT | REFUSE | None, the message decided or None, the other publishers) for
+        the newest message (`message` replaces the one kept); None: nothing to decide."""
+        if message is not None:
+            self.message = message
+        if self.message is None:
+            return None, None, []
+        verdict, others = active_faults_verdict(publishers, self.injector)
+        if verdict == WAIT:
+            if self.waiting_since_ns is None:
+                self.waiting_since_ns = now_ns
+            if now_ns - self.waiting_since_ns < FAULTS_WAIT_NS:
+                return WAIT, None, others
+            verdict = REFUSE        # never named in time
+        decided, self.message, self.waiting_since_ns = self.message, None, None
+        if verdict == REFUSE:
+            self.refused += 1
+            self.stale = True
+        return verdict, decided, others
+
+    def resubscribe(self, publishers):
+        """True once, when the injector publishes alone again after a refusal: the driver then
+        subscribes anew to be given the injector's latest list."""
+        if self.stale and not foreign_fault_publishers(publishers, self.injector):
+            self.stale = False
+            return True
+        return False
+
+
 def unexpected_publishers(commanders, fault_publishers, injector=INJECTOR):
     """A description of who should not publish the driver's inputs, or '': more than one node
     on the torque command topic, or a node other than the injector on the active faults."""
@@ -424,6 +550,16 @@ def unexpected_publishers(commanders, fault_publishers, injector=INJECTOR):
     if others:
         parts.append(f'active faults from {", ".join(others)}')
     return '; '.join(parts)
+
+
+def next_deadline(deadline_ns, now_ns, dt_ns):
+    """Realtime: (the deadline after `deadline_ns`, periods skipped, ns behind it) at `now_ns`.
+    A loop more than a whole period behind skips to the next grid point (an overrun) rather than
+    run the lost periods back to back."""
+    deadline_ns += dt_ns
+    behind = now_ns - deadline_ns
+    skipped = behind // dt_ns if behind > dt_ns else 0
+    return deadline_ns + skipped * dt_ns, skipped, behind
 
 
 def start_refusal(topics, wanted, matched):

@@ -10,8 +10,15 @@ SCHED_FIFO processes would starve every other process on the machine (the record
 
 Memory is not locked (mlockall): nothing in the loop pages on this machine, so locking would buy
 nothing measurable here.
+
+`sleep_until(deadline_ns)` is the absolute-deadline sleep of a realtime loop (the driver's):
+clock_nanosleep with TIMER_ABSTIME on CLOCK_MONOTONIC, through ctypes on Python 3.11, which has
+no time.clock_nanosleep.
 """
+import ctypes
+import ctypes.util
 import os
+import time
 
 MAX_PRIORITY = 99
 
@@ -50,3 +57,37 @@ def request_fifo(priority):
                        'braked; docs/performance.md)')
     return True, (f'SCHED_FIFO priority {priority}: the loop pre-empts ordinary processes, so '
                   'it closes in time on a loaded machine')
+
+
+class _Timespec(ctypes.Structure):
+    _fields_ = [('tv_sec', ctypes.c_long), ('tv_nsec', ctypes.c_long)]
+
+
+def _make_sleep_until():
+    """sleep_until(deadline_ns) on CLOCK_MONOTONIC (time.monotonic_ns's clock)."""
+    if hasattr(time, 'clock_nanosleep'):   # not in Python 3.11
+        def sleep_until(deadline_ns):
+            time.clock_nanosleep(time.CLOCK_MONOTONIC, time.TIMER_ABSTIME, deadline_ns)
+        return sleep_until
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+        nanosleep = libc.clock_nanosleep
+        nanosleep.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(_Timespec),
+                              ctypes.c_void_p]
+        nanosleep.restype = ctypes.c_int
+    except (OSError, AttributeError):
+        def sleep_until(deadline_ns):
+            delay = deadline_ns - time.monotonic_ns()
+            if delay > 0:
+                time.sleep(delay / 1e9)
+        return sleep_until
+    timer_abstime = 1   # TIMER_ABSTIME on Linux
+
+    def sleep_until(deadline_ns):
+        ts = _Timespec(*divmod(deadline_ns, 1_000_000_000))
+        while nanosleep(time.CLOCK_MONOTONIC, timer_abstime, ctypes.byref(ts), None) == 4:
+            pass     # EINTR: a signal woke us; sleep on to the same deadline
+    return sleep_until
+
+
+sleep_until = _make_sleep_until()
