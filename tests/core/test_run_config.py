@@ -48,7 +48,8 @@ def test_the_driver_parameters_round_trip_through_the_run_config():
 @pytest.mark.parametrize('name, value, needle', [
     ('dt', -0.002, 'dt: must be finite and > 0 s, got -0.002'),
     ('plant_substeps', 0, 'plant_substeps: must be >= 1, got 0'),
-    ('encoder.velocity_cutoff_hz', math.inf, 'encoder.velocity_cutoff_hz: must be finite and >= 0 Hz'),
+    ('encoder.velocity_cutoff_hz', math.inf,
+     'encoder.velocity_cutoff_hz: must be finite and >= 0 Hz'),
     ('model_error.mass_scale', 0.0, 'model_error.mass_scale must be > 0'),
     ('clock_mode', 'bogus', "clock_mode: must be one of realtime, lockstep, got 'bogus'"),
     ('watchdog_cycles', 0, 'watchdog_cycles: must be >= 1 period, got 0'),

@@ -5,13 +5,13 @@ which period, hold, watchdog, brakes, counters, whose active faults are taken) o
 `ftc_core.drive.SimulatedDrive` (plant with its model error, encoders, end stops), both built
 from the parameters by `ftc_core.run_config` with its checks (RunConfig, LoopSettings; a refusal
 names the parameter, exit code 2): the node declares parameters, converts messages, keeps the
-wall clock (the realtime thread, the lockstep timers) and publishes. Per step k it publishes, stamped
-t_k = k dt, /joint_states (encoder reading, effort = the command applied over the period just
-ended) and /sim/true_joint_states (true q, dq, torque truly applied); /clock every `clock_period`
-and /sim/driver_status every `status_period` and whenever a counter or flag changes. Every
-message costs each subscriber process a wake-up (docs/performance.md), so the two topics that
-only monitor the run are sent at a lower rate by default, as Gazebo's /clock and ros2_control's
-broadcasters are; 0 sends them every period.
+wall clock (the realtime thread, the lockstep timers) and publishes. Per step k it publishes,
+stamped t_k = k dt, /joint_states (encoder reading, effort = the command applied over the period
+just ended) and /sim/true_joint_states (true q, dq, torque truly applied); /clock every
+`clock_period` and /sim/driver_status every `status_period` and whenever a counter or flag
+changes. Every message costs each subscriber process a wake-up (docs/performance.md), so the
+two topics that only monitor the run are sent at a lower rate by default, as Gazebo's /clock and
+ros2_control's broadcasters are; 0 sends them every period.
 
 Clock modes (parameter `clock_mode`):
 
@@ -245,7 +245,7 @@ class DriverNode(Node):
     def _subscribe_faults(self):
         return self.create_subscription(ActiveFaults, FAULTS_TOPIC, self._on_faults, qos.LATCHED)
 
-    def _publishers(self, topic):
+    def _publisher_names(self, topic):
         return [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
                 for i in self.get_publishers_info_by_topic(topic)]
 
@@ -255,8 +255,8 @@ class DriverNode(Node):
     def _decide_faults(self, msg=None):
         """Take the newest active-faults message, refuse it, or look again while a publisher is
         not named yet (ftc_core.drive_loop.ActiveFaultsGate: the injector alone is obeyed)."""
-        verdict, decided, others = self._fault_gate.decide(self._publishers(FAULTS_TOPIC),
-                                                       time.monotonic_ns(), msg)
+        verdict, decided, others = self._fault_gate.decide(
+            self._publisher_names(FAULTS_TOPIC), time.monotonic_ns(), msg)
         if verdict == WAIT:
             if self._faults_timer.is_canceled():
                 self._faults_timer.reset()
@@ -316,8 +316,8 @@ class DriverNode(Node):
         and shown on the loop diagnostic. rclpy gives no publisher identity per message, so the
         loop learns how many commanders there are: two that answer the same steps contest it
         (DriveLoop: nothing is applied until one remains)."""
-        commanders = self._publishers(COMMAND_TOPIC)
-        fault_publishers = self._publishers(FAULTS_TOPIC)
+        commanders = self._publisher_names(COMMAND_TOPIC)
+        fault_publishers = self._publisher_names(FAULTS_TOPIC)
         with self._lock:
             self._loop.count_commanders(len(commanders), time.monotonic_ns())
         if self._fault_gate.resubscribe(fault_publishers):

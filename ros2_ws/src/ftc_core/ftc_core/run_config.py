@@ -134,8 +134,9 @@ def build_drive(config: RunConfig, faults: FaultSet | None = None) -> SimulatedD
     outside = (q0 < plant.position_lower) | (q0 > plant.position_upper)
     if outside.any():
         j = int(np.argmax(outside))
+        low, high = plant.position_lower[j], plant.position_upper[j]
         raise RunConfigError(f'initial_positions: {names[j]} = {q0[j]:g} rad is outside its '
-                             f'limits [{plant.position_lower[j]:g}, {plant.position_upper[j]:g}] rad')
+                             f'limits [{low:g}, {high:g}] rad')
     train = plant.drive_train
     encoder = Encoder(train.encoder_lines, train.gear_ratio, config.dt,
                       cutoff_hz=config.encoder.velocity_cutoff_hz, ideal=config.encoder.ideal)
