@@ -342,3 +342,19 @@ def test_a_realtime_loop_behind_by_a_whole_period_skips_to_the_next_grid_point()
     assert next_deadline(1_000, 1_500, 1_000) == (2_000, 0, -500)      # in time
     assert next_deadline(1_000, 2_900, 1_000) == (2_000, 0, 900)       # late, not a period
     assert next_deadline(1_000, 4_500, 1_000) == (4_000, 2, 2_500)     # two deadlines skipped
+
+
+def test_a_joint_that_reaches_an_end_stop_is_reported_once(robot):
+    loop = make_loop(robot, 'lockstep')
+    drive = loop.drive
+    drive.reset(np.array([0.0, 0.0, robot.position_lower[2] + 0.01]))
+    assert loop.newly_at_limit() == []
+    push = np.array([0.0, 0.0, robot.torque_limit[2]])
+    for k in range(1000):
+        loop.offer(robot.gravity(drive.plant.q) - push, k)
+        loop.advance(robot.gravity(drive.plant.q) - push)
+        if drive.position_limit_hit[2]:
+            break
+    assert loop.newly_at_limit() == ['joint_3']
+    loop.advance(robot.gravity(drive.plant.q) - push)
+    assert drive.at_limit[2] and loop.newly_at_limit() == []      # still there: not again

@@ -83,7 +83,7 @@ class DriverNode(Node):
             # The driver is the clock source: it must not wait on its own /clock.
             self.set_parameters([Parameter('use_sim_time', value=False)])
             self.get_logger().info('use_sim_time ignored: this node publishes /clock')
-        self._configure()
+        config = self._configure()
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._start = threading.Event()
@@ -93,7 +93,8 @@ class DriverNode(Node):
         self._publish_state()
         self.get_logger().info(
             f'{self._mode} at {1.0 / self._dt:g} Hz, {self._n} joints, start pose '
-            f'{list(self._q0)} rad, plant model error {self._model_error}; holding step 0 '
+            f'{list(config.initial_positions)} rad, plant model error {config.model_error}; '
+            'holding step 0 '
             + ('until the first command' if self._armed else 'until ~/start is called'))
 
     # -- configuration ---------------------------------------------------------------------------
@@ -105,7 +106,8 @@ class DriverNode(Node):
             return None
 
     def _configure(self):
-        """The drive and its loop from the parameters, through ftc_core.run_config's checks."""
+        """The drive and its loop from the parameters, through ftc_core.run_config's checks;
+        returns the RunConfig."""
         params = {name: self._param(name) for name, _ in DRIVER_PARAMETERS}
         self._dt = params['dt']
         try:
@@ -120,14 +122,13 @@ class DriverNode(Node):
             raise ConfigurationError(str(err)) from None
         self._loop = build_loop(self._drive, self._settings)
         self._mode, self._armed = self._settings.clock_mode, self._settings.autostart
-        self._model_error, self._q0 = config.model_error, config.initial_positions
         self._joint_names = list(self._drive.plant.dynamics.joint_names)
         self._n = len(self._joint_names)
         self._clock_every, self._status_every = (self._settings.every(name, self._dt)
                                                  for name in ('clock_period', 'status_period'))
+        return config
 
     def _init_state(self):
-        n = self._n
         self._failed = None             # reason the plant cannot go on (diverged), or None
         self._overruns = 0
         self._pending_faults = None     # realtime: FaultSet to install at the next tick
@@ -136,7 +137,6 @@ class DriverNode(Node):
         self._last_pub_ns = 0
         self._timing = LoopTiming(self._dt)
         self._health = LoopHealth(round(LOOP_HEALTH_WINDOW / self._dt))
-        self._limit_warned = np.zeros(n, dtype=bool)
         self._steps_per_second = max(1, round(1.0 / self._dt))
         self._diag_window = (DiagnosticStatus.OK, '')   # worst since the last publication
         self._diag_published = None                     # level last published
@@ -487,14 +487,9 @@ class DriverNode(Node):
             self.get_logger().info(f'run finished at step {loop.step} '
                                    f'(duration {loop.step * self._dt:g} s); no more steps')
         self._publish_state(done, latency, period)
-        drive = self._drive
-        newly = drive.position_limit_hit & ~self._limit_warned
-        if newly.any():
-            self._limit_warned |= newly
-            for j in np.flatnonzero(newly):
-                self.get_logger().warning(
-                    f'{self._joint_names[j]} hit its position limit at step {loop.step} and was '
-                    'stopped there')
+        for name in loop.newly_at_limit():
+            self.get_logger().warning(f'{name} hit its position limit at step {loop.step} and '
+                                      'was stopped there')
 
     def _exit_failed(self):
         """End the process (exit code 1, the reason on stderr) after the plant failed."""

@@ -138,6 +138,7 @@ class DriveLoop:
         self.answers = RecentAnswers()   # the answer accepted for each recent step
         self.commanders = 1              # publishers on the command topic (the node's count)
         self.commanders_checked_ns = None   # when the node last counted them
+        self._limit_reported = np.zeros(n, dtype=bool)   # end stops reported (newly_at_limit)
         self.contests = 0                # contests begun (a second commander answered)
         self.contested_since_step = None   # the step of the latest second answer, contested
         self._contest_seen = RecentAnswers()   # contested: the first answer seen per step
@@ -338,6 +339,14 @@ class DriveLoop:
                     position_limit_hit=drive.position_limit_hit.tolist(),
                     brakes_engaged=bool(drive.brakes), started=self.started,
                     finished=self.finished)
+
+    def newly_at_limit(self):
+        """The joints that reached an end stop for the first time since the last call (each is
+        reported once per run)."""
+        hit = self.drive.position_limit_hit
+        newly = hit & ~self._limit_reported
+        self._limit_reported = self._limit_reported | hit
+        return [self.drive.plant.dynamics.joint_names[j] for j in np.flatnonzero(newly)]
 
     def loop_status(self, health, failed=None, rogue=''):
         """(level, message) of the loop diagnostic: LoopHealth's `health` (level, message),
