@@ -36,6 +36,11 @@ A period (`tick` in realtime, `advance` or a braked `tick` in lockstep) integrat
   releases them.
 The drive reports each period in `Period`; a braked period's effort is NaN (ftc_core.drive), so
 the observer excludes it (ftc_core.fault_observer).
+
+Also the driver's other policies, so that the node keeps only timers, topics and calls: who may
+set the active faults (`ActiveFaultsGate`: the injector alone; a publisher not named yet is
+waited for), when to count the commanders again (`recount_due`), the realtime deadline grid
+(`next_deadline`), the DriverStatus fields, the diagnostics' values and levels, the run summary.
 """
 from collections import deque
 from dataclasses import dataclass
