@@ -34,20 +34,28 @@ enter no other joint's terms (M (qdd_d + c de + alpha dxi) takes 0 for it: a loc
 accelerate), and its torque is left to the controller's policy.
 """
 
-from typing import NamedTuple
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ftc_core.model_protocol import Matrix, RobotModel, Vector
+
+if TYPE_CHECKING:  # pragma: no cover - typing only, ftc_core.gains imports this module
+    from ftc_core.gains import ControllerGains
 
 LAWS = ('pftc_smc', 'aftc_smc', 'aftc_ssmc')
 
 
-def sat(s, lam):
+def sat(s: float, lam: float) -> float:
     """Eq. 49 for one joint: sgn(s) where |s| >= lam, s / lam otherwise (lam > 0; NaN stays NaN).
     On Python floats: the law sums its torque per joint (see SlidingModeLaw.compute)."""
     return -1.0 if s <= -lam else 1.0 if s >= lam else s / lam
 
 
-def sync_matrices(psi, gamma):
+def sync_matrices(psi: ArrayLike, gamma: ArrayLike) -> tuple[Matrix, Matrix]:
     """(S, X) with eps = S e (Eq. 18) and xi = X e (Eq. 20), cyclic in the joint index."""
     psi = np.asarray(psi, dtype=float)
     n = psi.size
@@ -57,7 +65,8 @@ def sync_matrices(psi, gamma):
     return s_mat, g_eps - shift.T @ g_eps        # (shift.T @ v)_i = v_{i-1}
 
 
-def ring_matrices(psi, gamma, excluded):
+def ring_matrices(psi: ArrayLike, gamma: ArrayLike,
+                  excluded: ArrayLike) -> tuple[Matrix, Matrix]:
     """(S, X) of Eq. 18 and 20 over the joints not `excluded` ((n,) bool), as n x n matrices:
     the `sync_matrices` of the remaining joints' psi and gamma (cyclic in index order) in their
     rows and columns, zero in the excluded joints' rows and columns."""
@@ -92,7 +101,8 @@ class SlidingModeLaw:
     All the terms linear in (e, de, int xi) come from one precomputed matrix product.
     """
 
-    def __init__(self, gains, dt, n, excluded=None):
+    def __init__(self, gains: ControllerGains, dt: float, n: int,
+                 excluded: ArrayLike | None = None) -> None:
         if gains.law not in LAWS:
             raise ValueError(f'unknown law {gains.law!r}; expected one of {LAWS}')
         self.law, self.dt, self.n = gains.law, float(dt), n
@@ -119,11 +129,12 @@ class SlidingModeLaw:
                                np.hstack([zero, surf, zero]), np.hstack([sync, zero, zero])])
         self.reset()
 
-    def reset(self, xi_integral=None):
+    def reset(self, xi_integral: ArrayLike | None = None) -> None:
         """Set the integral of xi (default 0)."""
         self.xi_integral = np.zeros(self.n) if xi_integral is None else np.array(xi_integral, dtype=float)
 
-    def compute(self, q, dq, qd, dqd, qdd, phi_hat, model):
+    def compute(self, q: Vector, dq: Vector, qd: Vector, dqd: Vector, qdd: Vector,
+                phi_hat: Vector, model: RobotModel) -> tuple[Vector, LawState]:
         """Torque tau_k [N m] and its LawState from the measured and desired state at t_k."""
         n = self.n
         x = np.concatenate((qd - q, dqd - dq, self.xi_integral))

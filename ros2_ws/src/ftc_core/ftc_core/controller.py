@@ -36,14 +36,18 @@ k-1, docs/architecture.md), so they compute the same torques.
   At least one joint stays in the law: a classification of the last remaining joint is reported
   by the observer but not acted on. A switch of law or preset keeps the exclusion.
 """
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ftc_core.classification import FAILED_CLASSES, STUCK
 from ftc_core.control_laws import LAWS, LawState, SlidingModeLaw
-from ftc_core.gains import (GainError, configuration_grid, mass_matrices_at,
-                            validate_closed_loop)
+from ftc_core.dynamics import RobotDynamics
+from ftc_core.gains import (ControllerGains, EsoGains, GainError, GainPreset, configuration_grid,
+                            mass_matrices_at, validate_closed_loop)
+from ftc_core.model_protocol import Vector
+from ftc_core.trajectories import Trajectory
 
 DEFAULT_SWITCH_TIME_CONSTANT = 0.05  # s: 25 samples at 500 Hz, short next to the trajectories
 # The command of a joint taken out of the law, by the class it was taken out for.
@@ -75,8 +79,12 @@ class Controller:
     a classified stuck or failed joint (module docstring).
     """
 
-    def __init__(self, model, trajectory, preset, law, dt,
-                 switch_time_constant=DEFAULT_SWITCH_TIME_CONSTANT, reconfiguration=True):
+    preset: GainPreset
+    _law: SlidingModeLaw
+
+    def __init__(self, model: RobotDynamics, trajectory: Trajectory, preset: GainPreset, law: str,
+                 dt: float, switch_time_constant: float = DEFAULT_SWITCH_TIME_CONSTANT,
+                 reconfiguration: bool = True) -> None:
         if not switch_time_constant > 0:
             raise ValueError(f'switch_time_constant must be > 0 s, got {switch_time_constant}')
         self.model = model
@@ -86,21 +94,21 @@ class Controller:
         self.reconfiguration = bool(reconfiguration)
         self._clear_reconfiguration()
         self._decay = np.exp(-self.dt / self.switch_time_constant)
-        self.preset = None
-        self._law = None
-        self._passed = set()          # (EsoGains, ControllerGains) that passed check() here
+        # (EsoGains, ControllerGains) that passed check() here
+        self._passed: set[tuple[EsoGains, ControllerGains]] = set()
         self.configure(preset, law)
         self._offset = np.zeros(model.n)
         self._bumpless = False        # an offset was taken since reset (else it is exactly 0)
-        self._pending = None          # the law that was active before an unapplied change
-        self._last_used = None        # whether the last command used the estimate
-        self._last_tau_ob = None
+        # the law that was active before an unapplied change
+        self._pending: SlidingModeLaw | None = None
+        self._last_used: bool | None = None     # whether the last command used the estimate
+        self._last_tau_ob: Vector | None = None
 
     @property
-    def law(self):
+    def law(self) -> str:
         return self._law.law
 
-    def check(self, preset, law):
+    def check(self, preset: GainPreset, law: str) -> None:
         """Raise GainError unless `law` of `preset` is a valid set for this loop at dt.
 
         The sampled-loop check takes about 0.1 s (a stall of 50 periods at 500 Hz), so a gain set
@@ -122,16 +130,16 @@ class Controller:
                              where=f'{preset.name}.controllers.{law}')
         self._passed.add(key)
 
-    def configure(self, preset, law):
+    def configure(self, preset: GainPreset, law: str) -> None:
         """Switch to `law` of `preset` (validated first; bumpless from the next command)."""
         self.check(preset, law)
-        if self._law is not None:
+        if hasattr(self, '_law'):       # not the first law, set by the constructor
             self._pending = self._pending or self._law
         self.preset = preset
         self._law = SlidingModeLaw(preset.controllers[law], self.dt, self.model.n,
                                    self._excluded)
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget the integral, any bumpless offset, pending change and reconfiguration."""
         self._clear_reconfiguration()
         if self._law.excluded.any():
@@ -143,13 +151,13 @@ class Controller:
         self._pending = None
         self._last_used = None
 
-    def _clear_reconfiguration(self):
+    def _clear_reconfiguration(self) -> None:
         n = self.model.n
         self._excluded = np.zeros(n, dtype=bool)
         self._reconf_time = np.full(n, np.nan)
         self._reconf_reason = ('',) * n
 
-    def _reconfigure(self, t, fault_class):
+    def _reconfigure(self, t: float, fault_class: Sequence[str]) -> None:
         """Take the joints newly classified as failed out of the law (module docstring)."""
         newly = [j for j, kind in enumerate(fault_class)
                  if kind in FAILED_CLASSES and not self._excluded[j]]
@@ -163,7 +171,7 @@ class Controller:
         if not excluded.any() or (excluded == self._excluded).all():
             return
         reason = list(self._reconf_reason)
-        for j in np.flatnonzero(excluded & ~self._excluded):
+        for j in np.flatnonzero(excluded & ~self._excluded).tolist():
             self._reconf_time[j], reason[j] = t, fault_class[j]
         self._reconf_reason = tuple(reason)
         self._excluded = excluded
@@ -173,7 +181,9 @@ class Controller:
         self._law.reset()
         self._pending = self._pending or old
 
-    def command(self, step, t, q_meas, dq_meas, phi_hat_filtered, fault_class=None):
+    def command(self, step: int, t: float, q_meas: Vector, dq_meas: Vector,
+                phi_hat_filtered: Vector | None,
+                fault_class: Sequence[str] | None = None) -> Command:
         """Torque for step k from y_k, the newest estimate (None: run uncompensated) and the
         classification that came with it (per joint, classification.CLASSES; None: none)."""
         if self.reconfiguration and fault_class is not None:
@@ -199,6 +209,7 @@ class Controller:
             self._pending, self._bumpless = None, True
         elif self._last_used is not None and used != self._last_used:
             # The compensation dropped out (or came back): keep the torque continuous.
+            assert self._last_tau_ob is not None     # set with _last_used
             self._offset -= state.tau_ob if used else -self._last_tau_ob
             self._bumpless = True
         self._last_used, self._last_tau_ob = used, state.tau_ob

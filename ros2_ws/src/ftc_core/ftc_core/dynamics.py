@@ -104,7 +104,7 @@ class RobotDynamics:
         """Joint friction F_f(dq) = F_c sgn(dq) + F_v dq of Eq. 44, with sgn(0) = 0."""
         return np.array(self._friction_list(dq.tolist()))
 
-    def _friction_list(self, dq):
+    def _friction_list(self, dq: list[float]) -> list[float]:
         """Eq. 44 on Python floats (for n = 3 about 3x faster than four numpy ufuncs on 3-element
         arrays, with the same IEEE operations in the same order: sgn(dq) F_c + F_v dq). sgn is
         written out (as np.sign: -1, 0 or 1, NaN for NaN); a function call per joint would cost
@@ -127,13 +127,14 @@ class RobotDynamics:
         return pin.aba(self.model, self.data, q, dq,
                        np.array(self._friction_free_torque(tau.tolist(), dq.tolist())))
 
-    def forward_dynamics_list(self, q: list, dq: list, tau: list) -> list:
+    def forward_dynamics_list(self, q: list[float], dq: list[float],
+                              tau: list[float]) -> list[float]:
         """`forward_dynamics` on lists of Python floats, returning a list: the plant's RK4
         stages are list arithmetic, and this saves the conversions in between."""
         return pin.aba(self.model, self.data, np.array(q), np.array(dq),
                        np.array(self._friction_free_torque(tau, dq))).tolist()
 
-    def _friction_free_torque(self, tau, dq):
+    def _friction_free_torque(self, tau: list[float], dq: list[float]) -> list[float]:
         """tau - F_f(dq) on Python floats, the torque ABA sees."""
         return [t - f for t, f in zip(tau, self._friction_list(dq))]
 

@@ -42,14 +42,19 @@ the 40 ms lag of the Eq. 54 filter. No sub-steps are needed. f_hat over [t_{k-1}
 """
 
 import numpy as np
+from typing import Any
+
+from numpy.typing import ArrayLike, NDArray
+
+from ftc_core.model_protocol import Matrix, RobotModel, Vector
 
 
-def eso_poles(alpha, eps):
+def eso_poles(alpha: ArrayLike, eps: float) -> NDArray[np.inexact[Any]]:
     """Continuous ESO poles [rad/s]: roots of s^3 + a1 s^2 + a2 s + a3, divided by eps."""
     return np.roots(np.r_[1.0, np.asarray(alpha, dtype=float)]) / float(eps)
 
 
-def eso_gain(alpha, eps, dt):
+def eso_gain(alpha: ArrayLike, eps: float, dt: float) -> Vector:
     """Current-estimator gain K (3,) with eig((I - K C) F) = exp(eso_poles(alpha, eps) dt)."""
     f = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
     cf = f[0]
@@ -68,7 +73,7 @@ class ExtendedStateObserver:
     `state` and its rows are copies: set `state` to change them.
     """
 
-    def __init__(self, alpha, eps, dt, n):
+    def __init__(self, alpha: ArrayLike, eps: ArrayLike, dt: float, n: int) -> None:
         eps = np.broadcast_to(np.asarray(eps, dtype=float), (n,))
         self.n, self.dt = n, float(dt)
         self.gain = np.array([eso_gain(alpha, e, dt) for e in eps]).T          # (3, n)
@@ -80,24 +85,24 @@ class ExtendedStateObserver:
     # on Python floats is cheaper than the ten numpy calls of the (3, n) products, so the state
     # is kept as three lists.
     @property
-    def state(self):
+    def state(self) -> Matrix:
         return np.array([self._x1, self._x2, self._phi])
 
     @state.setter
-    def state(self, value):
+    def state(self, value: ArrayLike) -> None:
         self._x1, self._x2, self._phi = np.asarray(value, dtype=float).reshape(3, self.n).tolist()
 
     x1_hat = property(lambda self: np.array(self._x1))
     x2_hat = property(lambda self: np.array(self._x2))
     phi_hat = property(lambda self: np.array(self._phi))
 
-    def reset(self, q0, dq0=None):
+    def reset(self, q0: ArrayLike, dq0: Vector | None = None) -> None:
         """Start at x1_hat = q0, x2_hat = dq0 (default 0), phi_hat = 0."""
         zero = np.zeros(self.n)
         self.state = (np.broadcast_to(q0, (self.n,)), zero if dq0 is None else dq0, zero)
         self.q_prev = np.array(self._x1)
 
-    def update(self, q_meas, tau, model):
+    def update(self, q_meas: ArrayLike, tau: Vector, model: RobotModel) -> Vector:
         """Advance from step k-1 to k with q_meas = q_k and tau = tau_{k-1}; return phi_hat_k."""
         f_hat = model.forward_dynamics(self.q_prev, np.array(self._x2), tau).tolist()
         dt, half_dt2 = self.dt, self._half_dt2
@@ -116,7 +121,7 @@ class ExtendedStateObserver:
         return np.array(phi)
 
 
-def torque_equivalent(model, q, phi_hat):
+def torque_equivalent(model: RobotModel, q: Vector, phi_hat: Vector) -> Vector:
     """tau_ob = -M(q) phi_hat [N m] of Eq. 25, the estimate of zeta = rho tau + psi - f (Eq. 8)."""
     return -model.mass_matrix(q).dot(phi_hat)
 
@@ -129,23 +134,26 @@ class LowPassFilter:
     (v = 0.05 at 2 ms: 39 ms).
     """
 
-    def __init__(self, v, n):
+    def __init__(self, v: float, n: int) -> None:
         if not 0.0 < v <= 1.0:
             raise ValueError(f'filter coefficient v must be in (0, 1], got {v}')
         self.v, self.n = float(v), n
         self.reset()
 
     # y is kept as a list: for n = 3 one comprehension on Python floats beats three numpy calls
-    y = property(lambda self: np.array(self._y), doc='The filter state y_{k-1} (n,), a copy.')
+    @property
+    def y(self) -> Vector:
+        """The filter state y_{k-1} (n,), a copy."""
+        return np.array(self._y)
 
     @y.setter
-    def y(self, value):
+    def y(self, value: ArrayLike) -> None:
         self._y = np.array(np.broadcast_to(np.asarray(value, dtype=float), (self.n,))).tolist()
 
-    def reset(self, y0=0.0):
+    def reset(self, y0: ArrayLike = 0.0) -> None:
         self.y = y0
 
-    def update(self, x):
+    def update(self, x: ArrayLike) -> Vector:
         a, v = 1.0 - self.v, self.v
         self._y = [a * y + v * u for y, u in zip(self._y, np.asarray(x, dtype=float).tolist())]
         return np.array(self._y)

@@ -14,16 +14,21 @@ and the SSMC xi-integral state. The loop matrix is obtained by running the real 
 and law classes once per state direction on a linear model, so it is exactly what they compute.
 """
 
+import os
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any, Self
 
 import numpy as np
+from numpy.typing import ArrayLike
 import yaml
 
 from ftc_core.control_laws import LAWS, SlidingModeLaw
 from ftc_core.detection import DEFAULT_PERSISTENCE
 from ftc_core.eso import ExtendedStateObserver, LowPassFilter
+from ftc_core.model_protocol import Matrix, RobotModel, Vector
 from ftc_core.validation import InputError, per_joint, require_per_joint
 
 PRESETS_FILE = Path(__file__).parent / 'presets' / 'gains.yaml'
@@ -37,12 +42,13 @@ class GainError(InputError):
 class EsoGains:
     """ESO (Eq. 10) and filter (Eq. 54) parameters; eps is one value per joint."""
 
-    alpha: tuple
-    eps: tuple
+    alpha: tuple[float, ...]
+    eps: tuple[float, ...]
     v: float
 
     @classmethod
-    def create(cls, n, alpha, eps, v, where='eso'):
+    def create(cls, n: int, alpha: Sequence[float], eps: ArrayLike, v: ArrayLike,
+               where: str = 'eso') -> Self:
         if np.ndim(alpha) != 1 or len(alpha) != 3:
             raise GainError(f'{where}.alpha = {alpha!r}: need three coefficients (a1, a2, a3)')
         a = per_joint(alpha, 3, f'{where}.alpha', GainError)
@@ -63,19 +69,20 @@ class ControllerGains:
     """Per-joint diagonal gains of one law (Eq. 24-25, 46-49), each a tuple of n floats."""
 
     law: str
-    c: tuple
-    alpha: tuple
-    kappa: tuple
-    k1: tuple
-    k2: tuple
-    k3: tuple
-    lam: tuple
-    psi: tuple
-    gamma: tuple
+    c: tuple[float, ...]
+    alpha: tuple[float, ...]
+    kappa: tuple[float, ...]
+    k1: tuple[float, ...]
+    k2: tuple[float, ...]
+    k3: tuple[float, ...]
+    lam: tuple[float, ...]
+    psi: tuple[float, ...]
+    gamma: tuple[float, ...]
 
     @classmethod
-    def create(cls, n, law, c, k1, k2, lam, alpha=0.0, kappa=0.0, k3=0.0, psi=1.0, gamma=1.0,
-               where=None):
+    def create(cls, n: int, law: str, c: ArrayLike, k1: ArrayLike, k2: ArrayLike, lam: ArrayLike,
+               alpha: ArrayLike = 0.0, kappa: ArrayLike = 0.0, k3: ArrayLike = 0.0,
+               psi: ArrayLike = 1.0, gamma: ArrayLike = 1.0, where: str | None = None) -> Self:
         where = where or law
         if law not in LAWS:
             raise GainError(f'{where}: unknown law {law!r}, expected one of {LAWS}')
@@ -100,12 +107,13 @@ class DetectionSettings:
     """Per-joint band [lower, upper] on the torque estimate [N m] and the persistence [samples]
     of the fault detection for monitoring (Figs. 10, 13; detection.py)."""
 
-    lower: tuple
-    upper: tuple
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
     persistence: int
 
     @classmethod
-    def create(cls, n, lower, upper, persistence=DEFAULT_PERSISTENCE, where='detection'):
+    def create(cls, n: int, lower: ArrayLike, upper: ArrayLike,
+               persistence: int = DEFAULT_PERSISTENCE, where: str = 'detection') -> Self:
         lo = per_joint(lower, n, f'{where}.lower', GainError)
         hi = per_joint(upper, n, f'{where}.upper', GainError)
         require_per_joint(hi, lambda x: x > np.asarray(lo), f'{where}.upper',
@@ -120,10 +128,10 @@ class GainPreset:
     name: str
     eso: EsoGains
     detection: DetectionSettings
-    controllers: MappingProxyType  # law -> ControllerGains
+    controllers: MappingProxyType[str, ControllerGains]  # law -> ControllerGains
 
 
-def load_preset(name, n=3, path=PRESETS_FILE):
+def load_preset(name: str, n: int = 3, path: str | os.PathLike[str] = PRESETS_FILE) -> GainPreset:
     """Load and statically validate preset `name` from the YAML file (schema at its top)."""
     try:
         with open(path, encoding='utf-8') as fh:
@@ -150,14 +158,15 @@ def load_preset(name, n=3, path=PRESETS_FILE):
     return GainPreset(name, eso, detection, MappingProxyType(laws))
 
 
-def with_overrides(preset, eso=None, detection=None, where=''):
+def with_overrides(preset: GainPreset, eso: Mapping[str, Any] | None = None,
+                   detection: Mapping[str, Any] | None = None, where: str = '') -> GainPreset:
     """`preset` with some ESO (alpha, eps, v) and detection (lower, upper, persistence) values
     replaced, validated as a whole (GainError naming `where`eso.<key> or detection.<key>): the
     one merge of the scenario files' `eso` and of the observer's and controller's parameters."""
     if not eso and not detection:
         return preset
     n = len(preset.eso.eps)
-    changes = {}
+    changes: dict[str, Any] = {}
     if eso:
         values = {'alpha': preset.eso.alpha, 'eps': preset.eso.eps, 'v': preset.eso.v, **eso}
         changes['eso'] = EsoGains.create(n, where=f'{where}eso', **values)
@@ -171,25 +180,26 @@ def with_overrides(preset, eso=None, detection=None, where=''):
 class _LinearModel:
     """Constant M, H = 0: the loop after exact model cancellation, linearised at one M(q)."""
 
-    def __init__(self, m):
+    def __init__(self, m: ArrayLike) -> None:
         self.m = np.asarray(m, dtype=float)
         self.n = self.m.shape[0]
         self.m_inv = np.linalg.inv(self.m)
 
-    def mass_matrix(self, q):
+    def mass_matrix(self, q: Vector) -> Matrix:
         return self.m
 
-    def bias(self, q, dq):
+    def bias(self, q: Vector, dq: Vector) -> Vector:
         return np.zeros(self.n)
 
-    def forward_dynamics(self, q, dq, tau):
+    def forward_dynamics(self, q: Vector, dq: Vector, tau: Vector) -> Vector:
         return self.m_inv @ tau
 
 
 _BLOCKS = ('q', 'dq', 'dq_f', 'x1_hat', 'x2_hat', 'phi_hat', 'q_prev', 'tau_prev', 'phi_f', 'xi_int')
 
 
-def closed_loop_matrix(eso_gains, ctrl_gains, m, dt, velocity_pole=0.0):
+def closed_loop_matrix(eso_gains: EsoGains, ctrl_gains: ControllerGains, m: ArrayLike,
+                       dt: float, velocity_pole: float = 0.0) -> Matrix:
     """Transition matrix of the sampled loop at mass matrix m (state blocks as in _BLOCKS)."""
     model = _LinearModel(m)
     n = model.n
@@ -201,7 +211,7 @@ def closed_loop_matrix(eso_gains, ctrl_gains, m, dt, velocity_pole=0.0):
     scale = 1e-6 * min(ctrl_gains.lam) / (1.0 + max(map(max, (ctrl_gains.c, ctrl_gains.alpha,
                                                                 ctrl_gains.kappa))))
 
-    def step(x):
+    def step(x: Vector) -> Vector:
         q, dq, dqf, x1h, x2h, ph, qp, taup, phf, xint = x.reshape(len(_BLOCKS), n)
         eso.state, eso.q_prev = np.vstack([x1h, x2h, ph]), qp
         filt.y, law.xi_integral = phf, xint
@@ -237,15 +247,20 @@ class StabilityReport:
     radii: tuple                  # spectral radius per configuration
 
 
-def closed_loop_stability(eso_gains, ctrl_gains, mass_matrices, dt, velocity_pole=0.0):
+def closed_loop_stability(eso_gains: EsoGains, ctrl_gains: ControllerGains,
+                          mass_matrices: Sequence[ArrayLike], dt: float,
+                          velocity_pole: float = 0.0) -> StabilityReport:
     """Spectral radius of the sampled loop over mass matrices M(q_j) (see module docstring)."""
-    radii, worst = [], None
+    radii: list[float] = []
+    worst: tuple[int, Any, Vector] | None = None
     for j, m in enumerate(mass_matrices):
         eig, vec = np.linalg.eig(closed_loop_matrix(eso_gains, ctrl_gains, m, dt, velocity_pole))
         i = int(np.argmax(np.abs(eig)))
         radii.append(float(abs(eig[i])))
         if worst is None or radii[-1] > radii[worst[0]]:
             worst = (j, eig[i], vec[:, i])
+    if worst is None:
+        raise ValueError('closed_loop_stability needs at least one mass matrix')
     j, lam, v = worst
     n = np.asarray(mass_matrices[j]).shape[0]
     joint = int(np.argmax(np.abs(v[:n]) + np.abs(v[n:2 * n])))
@@ -253,7 +268,9 @@ def closed_loop_stability(eso_gains, ctrl_gains, mass_matrices, dt, velocity_pol
     return StabilityReport(rho, 1.0 - rho, j, joint, complex(lam), tuple(radii))
 
 
-def validate_closed_loop(eso_gains, ctrl_gains, mass_matrices, dt, velocity_pole=0.0, where=''):
+def validate_closed_loop(eso_gains: EsoGains, ctrl_gains: ControllerGains,
+                         mass_matrices: Sequence[ArrayLike], dt: float,
+                         velocity_pole: float = 0.0, where: str = '') -> StabilityReport:
     """Raise GainError if the sampled loop is not stable (spectral radius >= 1); else report."""
     rep = closed_loop_stability(eso_gains, ctrl_gains, mass_matrices, dt, velocity_pole)
     if rep.spectral_radius >= 1.0:
@@ -264,12 +281,13 @@ def validate_closed_loop(eso_gains, ctrl_gains, mass_matrices, dt, velocity_pole
     return rep
 
 
-def mass_matrices_at(model, configurations):
+def mass_matrices_at(model: RobotModel, configurations: Iterable[ArrayLike]) -> list[Matrix]:
     """M(q) of the model at each configuration (e.g. configuration_grid(...) plus q(0))."""
     return [model.mass_matrix(np.asarray(q, dtype=float)) for q in configurations]
 
 
-def configuration_grid(lower, upper, points=3):
+def configuration_grid(lower: Iterable[float], upper: Iterable[float],
+                       points: int = 3) -> list[Vector]:
     """All combinations of `points` evenly spaced values per joint in [lower_i, upper_i]."""
     axes = [np.linspace(lo, hi, points) for lo, hi in zip(lower, upper)]
     return [np.array(c) for c in np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, len(axes))]

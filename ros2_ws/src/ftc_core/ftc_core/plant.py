@@ -26,6 +26,11 @@ The holding brakes of the drive (`brakes = True`, engaged by the driver's watchd
 joint the same way.
 """
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ftc_core.dynamics import RobotDynamics
+from ftc_core.faults import FaultSet
+from ftc_core.model_protocol import Vector
 
 
 class Plant:
@@ -38,7 +43,8 @@ class Plant:
     (no saturation, `torque_limit` is +inf).
     """
 
-    def __init__(self, dynamics, faults, dt, substeps=1, torque_limits=True):
+    def __init__(self, dynamics: RobotDynamics, faults: FaultSet, dt: float, substeps: int = 1,
+                 torque_limits: bool = True) -> None:
         if not dt > 0 or int(substeps) != substeps or substeps < 1:
             raise ValueError(f'need dt > 0 and an integer substeps >= 1, got {dt}, {substeps}')
         self.dynamics = dynamics
@@ -56,7 +62,7 @@ class Plant:
         self.brakes = False
         self.reset(np.zeros(dynamics.n))
 
-    def reset(self, q0, dq0=None, t0=0.0):
+    def reset(self, q0: ArrayLike, dq0: ArrayLike | None = None, t0: float = 0.0) -> None:
         """Start from (q0, dq0) at time t0 with no lock and cleared counters."""
         n = self.dynamics.n
         self.q = np.array(q0, dtype=float).reshape(n)
@@ -69,11 +75,11 @@ class Plant:
         self._lock_position = self.q.copy()
 
     @property
-    def locked(self):
+    def locked(self) -> NDArray[np.bool_]:
         """Joints held by a lock-in-place fault during the last period, (n,) bool."""
         return self._locked.copy()
 
-    def step(self, tau_cmd):
+    def step(self, tau_cmd: ArrayLike) -> Vector:
         """Integrate over [t, t + dt) with `tau_cmd` held; returns the torque applied at t (n,).
 
         The returned torque is what the actuators deliver at the start of the period, after
@@ -110,7 +116,7 @@ class Plant:
         self.t = round((self.t + self.dt) / self.dt) * self.dt
         return applied
 
-    def _saturate(self, cmd):
+    def _saturate(self, cmd: list[float]) -> list[float]:
         """np.clip of the command list to the torque limits on Python floats, counting the
         clipped joints in `saturation_count` and flagging them in `saturated` (NaN propagates
         and counts as clipped). Within the limits, the common case, it is one comparison per
@@ -128,7 +134,7 @@ class Plant:
         self.saturation_count += self.saturated
         return sat
 
-    def _update_locks(self):
+    def _update_locks(self) -> None:
         _, _, locked = self.faults.evaluate(self.t)
         locked = locked | self.brakes
         newly = locked & ~self._locked
@@ -138,7 +144,7 @@ class Plant:
         self._locked = locked
         self._any_locked = bool(locked.any())
 
-    def _step_free(self, tau):
+    def _step_free(self, tau: list[float]) -> Vector:
         """`step` without locks and brakes, for the saturated command `tau` (a list): the same
         RK4 as below, on Python floats (for n = 3 several times faster than numpy calls on
         3-element arrays; same IEEE operations in the same order, so the same numbers)."""
@@ -165,17 +171,17 @@ class Plant:
         self.t = round((self.t + self.dt) / self.dt) * self.dt
         return applied
 
-    def _accel(self, t, q, dq, tau):
+    def _accel(self, t: float, q: Vector, dq: Vector, tau: Vector) -> Vector:
         return self.dynamics.forward_dynamics(q, dq, self.faults.apply(tau, t))
 
-    def _holding_torque(self, tau):
+    def _holding_torque(self, tau: Vector) -> Vector:
         """Joint torques M ddq + H at t with the locks enforced; on a locked joint this is the
         torque actuator and lock deliver together (its `tau_applied`, docs/core_models.md)."""
         dq = np.where(self._locked, 0.0, self.dq)
         ddq = self._accel_locked(self.t, self.q, dq, tau)
         return self.dynamics.inverse_dynamics(self.q, dq, ddq)
 
-    def _accel_locked(self, t, q, dq, tau):
+    def _accel_locked(self, t: float, q: Vector, dq: Vector, tau: Vector) -> Vector:
         free = ~self._locked
         dq = np.where(free, dq, 0.0)
         rhs = self.faults.apply(tau, t) - self.dynamics.bias(q, dq)

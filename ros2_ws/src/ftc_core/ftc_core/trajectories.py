@@ -7,18 +7,31 @@
 per joint, t in seconds since the start of the run.
 """
 import math
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ftc_core.model_protocol import Vector
 
 # Eq. 53 is written in the 500 Hz sample index k: sin(pi k / 1600) = sin(omega t), k = 500 t.
 _EXPERIMENT_RATE = 500.0
+
+
+class Trajectory(Protocol):
+    """What the controller follows: the desired state at time t [s]."""
+
+    def evaluate(self, t: float) -> tuple[Vector, Vector, Vector]:
+        """(q_d, dq_d, ddq_d) at t, (n,) each [rad, rad/s, rad/s^2]."""
+        ...
 
 
 class SineTrajectory:
     """One sine per joint; amplitude [rad], omega [rad/s], phase [rad], offset [rad] are scalars
     or (n,) arrays, broadcast to a common (n,)."""
 
-    def __init__(self, amplitude, omega, phase=0.0, offset=0.0):
+    def __init__(self, amplitude: ArrayLike, omega: ArrayLike, phase: ArrayLike = 0.0,
+                 offset: ArrayLike = 0.0) -> None:
         arrays = np.broadcast_arrays(*(np.atleast_1d(np.asarray(x, dtype=float))
                                        for x in (amplitude, omega, phase, offset)))
         if arrays[0].ndim != 1 or not all(np.all(np.isfinite(a)) for a in arrays):
@@ -31,7 +44,7 @@ class SineTrajectory:
                                                       self.offset, self._a_w,
                                                       self._minus_a_w2))))
 
-    def evaluate(self, t):
+    def evaluate(self, t: float) -> tuple[Vector, Vector, Vector]:
         """(q_d, dq_d, ddq_d) at time t [s]: (n,) each for a scalar t, (N, n) for an array t (N,).
 
         A scalar t (the control loop's case) is evaluated on Python floats, which for n = 3 is
@@ -54,12 +67,12 @@ class SineTrajectory:
         return np.array(q), np.array(dq), np.array(ddq)
 
 
-def paper_simulation():
+def paper_simulation() -> SineTrajectory:
     """Eq. 43: q_1d = 0.5 sin(t/2), q_2d = 0.3 sin t, q_3d = 0.2 sin t."""
     return SineTrajectory([0.5, 0.3, 0.2], [0.5, 1.0, 1.0])
 
 
-def paper_experiment():
+def paper_experiment() -> SineTrajectory:
     """Eq. 53: q_id = pi/6 sin(pi k / 1600) with k = 500 t, i.e. omega = 500 pi / 1600 rad/s."""
     return SineTrajectory(np.pi / 6, _EXPERIMENT_RATE * np.pi / 1600.0 * np.ones(3))
 
@@ -67,7 +80,7 @@ def paper_experiment():
 TRAJECTORY_PRESETS = {'paper_simulation': paper_simulation, 'paper_experiment': paper_experiment}
 
 
-def trajectory(name):
+def trajectory(name: str) -> SineTrajectory:
     """The named preset trajectory (a key of TRAJECTORY_PRESETS)."""
     if name not in TRAJECTORY_PRESETS:
         raise KeyError(f'unknown trajectory {name!r}; valid: {", ".join(TRAJECTORY_PRESETS)}')
