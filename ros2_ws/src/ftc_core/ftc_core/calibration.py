@@ -28,10 +28,11 @@ its index, so the same seed gives the same runs on every machine.
 """
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from ftc_core.scenario import load_scenario
+from ftc_core.scenario import ScenarioFile, load_scenario
 from ftc_core.trajectories import trajectory as make_trajectory
 
 __all__ = ['FACTOR', 'STEP', 'SEED', 'band', 'split', 'Split']
@@ -45,7 +46,7 @@ FRICTION_SPREAD = 0.25  # relative, on friction_scale
 START_SPREAD = 0.01   # rad
 
 
-def band(maximum):
+def band(maximum: float) -> float:
     """Half-width [N m] of the band for a fault-free maximum |torque estimate| [N m]."""
     if not (math.isfinite(maximum) and maximum >= 0.0):
         raise ValueError(f'maximum |torque estimate| must be finite and >= 0 N m, got {maximum}')
@@ -64,7 +65,8 @@ class Split:
     drawn: str
 
 
-def split(scenario, n_calibration=6, n_test=6, seed=SEED):
+def split(scenario: ScenarioFile, n_calibration: int = 6, n_test: int = 6,
+          seed: int = SEED) -> Split:
     """The held-apart calibration and test runs of `scenario` (a preset name, path or mapping)."""
     for name, value in (('n_calibration', n_calibration), ('n_test', n_test)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -72,7 +74,7 @@ def split(scenario, n_calibration=6, n_test=6, seed=SEED):
     sc = load_scenario(scenario)
     base = {k: v for k, v in sc.raw.items() if k != 'variants'}
     rng = np.random.default_rng(seed)
-    copies = []
+    copies: list[dict[str, Any]] = []
     if sc.model_error.is_nominal:
         drawn = f'start offset in +-{START_SPREAD:g} rad per joint, exact model'
         q0 = (make_trajectory(sc.trajectory).evaluate(0.0)[0] if sc.initial_q is None
@@ -87,14 +89,15 @@ def split(scenario, n_calibration=6, n_test=6, seed=SEED):
                  f'{me.friction_scale:g} x (1 +- {FRICTION_SPREAD:g})')
         for _ in range(n_calibration + n_test):
             payload, mass, friction = rng.uniform(-1.0, 1.0, 3)
-            error = {
+            error: dict[str, Any] = {
                 'payload_mass': float(max(0.0, me.payload_mass + PAYLOAD_SPREAD * payload)),
                 'mass_scale': float(me.mass_scale * (1.0 + MASS_SPREAD * mass)),
                 'friction_scale': float(me.friction_scale * (1.0 + FRICTION_SPREAD * friction))}
             if me.payload_com is not None:
                 error['payload_com'] = [float(x) for x in me.payload_com]
             copies.append({'model_error': error})
-    cal, test = [], []
+    cal: list[dict[str, Any]] = []
+    test: list[dict[str, Any]] = []
     for i, change in enumerate(copies):
         calibrating = i < n_calibration
         mapping = {**base, **change,

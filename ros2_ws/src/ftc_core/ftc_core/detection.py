@@ -10,6 +10,7 @@ on a tie), -1 while none is.
 """
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 DEFAULT_PERSISTENCE = 5
 
@@ -17,7 +18,8 @@ DEFAULT_PERSISTENCE = 5
 class FaultDetector:
     """Per-joint band detector on a torque-equivalent estimate [N m]."""
 
-    def __init__(self, lower, upper, persistence=DEFAULT_PERSISTENCE):
+    def __init__(self, lower: ArrayLike, upper: ArrayLike,
+                 persistence: int = DEFAULT_PERSISTENCE) -> None:
         self.lower = np.asarray(lower, dtype=float)
         self.upper = np.broadcast_to(np.asarray(upper, dtype=float), self.lower.shape).copy()
         if self.lower.ndim != 1 or np.any(~(self.lower < self.upper)):
@@ -28,7 +30,7 @@ class FaultDetector:
         self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         n = self.lower.size
         self._run = [0] * n
         self.detected = np.zeros(n, dtype=bool)
@@ -36,11 +38,12 @@ class FaultDetector:
         self.isolated = -1
 
     @property
-    def run(self):
+    def run(self) -> NDArray[np.int64]:
         """Per joint, the consecutive samples outside the band up to now (n,) int."""
         return np.array(self._run)
 
-    def update(self, t, estimate, persistence=None):
+    def update(self, t: float, estimate: ArrayLike,
+               persistence: int | None = None) -> NDArray[np.bool_]:
         """Feed the estimate of the sample at time t [s]; return the latched flags (n,) bool.
         persistence: the run that detects at this sample (default: self.persistence)."""
         persistence = self.persistence if persistence is None else persistence
@@ -57,7 +60,7 @@ class FaultDetector:
                     self.isolated = new[0]
         return self.detected.copy()
 
-    def hold(self):
+    def hold(self) -> NDArray[np.bool_]:
         """A sample that must not count (detection suspended): the runs restart
         and no joint is newly detected; return the latched flags (n,) bool."""
         self._run = [0] * self.lower.size

@@ -17,11 +17,14 @@ inverse of A is needed and singular A (integrators) is fine.
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ftc_core.model_protocol import Matrix
 
 _PADE6 = (1.0, 1 / 2, 5 / 44, 1 / 66, 1 / 792, 1 / 15840, 1 / 665280)
 
 
-def expm(a):
+def expm(a: ArrayLike) -> Matrix:
     """Matrix exponential e^a of a square array (scaling and squaring, Pade(6,6))."""
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1]:
@@ -43,7 +46,7 @@ def expm(a):
     return e
 
 
-def _check(a, b, dt):
+def _check(a: ArrayLike, b: ArrayLike, dt: float) -> tuple[Matrix, Matrix]:
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.asarray(b, dtype=float)
     b = b.reshape(a.shape[0], -1)
@@ -54,7 +57,7 @@ def _check(a, b, dt):
     return a, b
 
 
-def zoh(a, b, dt):
+def zoh(a: ArrayLike, b: ArrayLike, dt: float) -> tuple[Matrix, Matrix]:
     """Zero-order-hold discretisation: returns (Ad, Bd) = (e^{A dt}, int_0^dt e^{A s} ds B)."""
     a, b = _check(a, b, dt)
     n, m = b.shape
@@ -65,7 +68,7 @@ def zoh(a, b, dt):
     return e[:n, :n], e[:n, n:]
 
 
-def foh(a, b, dt):
+def foh(a: ArrayLike, b: ArrayLike, dt: float) -> tuple[Matrix, Matrix, Matrix]:
     """First-order-hold discretisation: returns (Ad, B0, B1) for u linear over [t_k, t_k+1].
 
     With the augmented system z = (x, u, du/dt), du/dt constant over the sample, the block

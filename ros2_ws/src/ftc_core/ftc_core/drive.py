@@ -23,10 +23,16 @@ for its summary; it never feeds back into the arithmetic.
 """
 import math
 from array import array
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
+from ftc_core.dynamics import RobotDynamics
+from ftc_core.encoder import Encoder
+from ftc_core.faults import FaultSet
+from ftc_core.model_protocol import Vector
 from ftc_core.plant import Plant
 
 
@@ -53,7 +59,8 @@ class SimulatedDrive:
     for ideal actuators (no torque saturation, no end stops: `lower`, `upper` are -inf, +inf).
     """
 
-    def __init__(self, dynamics, faults, encoder, dt, substeps=1, actuator_limits=True):
+    def __init__(self, dynamics: RobotDynamics, faults: FaultSet, encoder: Encoder,
+                 dt: float, substeps: int = 1, actuator_limits: bool = True) -> None:
         self.plant = Plant(dynamics, faults, dt, substeps, torque_limits=actuator_limits)
         self.encoder = encoder
         self.dt = float(dt)
@@ -68,55 +75,55 @@ class SimulatedDrive:
         self._no_joint.setflags(write=False)
         self.reset(np.zeros(dynamics.n))
 
-    def reset(self, q0, dq0=None):
+    def reset(self, q0: ArrayLike, dq0: ArrayLike | None = None) -> None:
         """Start at rest (or dq0) at q0, t = 0, encoders homed at q0."""
         self.plant.reset(q0, dq0)
         self.encoder.reset(self.plant.q)
         self.step_index = 0
         n = self.plant.q.size
-        self.effort = np.zeros(n)
-        self.tau_applied = np.zeros(n)
+        self.effort: Vector = np.zeros(n)
+        self.tau_applied: Vector = np.zeros(n)
         self.position_limit_hit = np.zeros(n, dtype=bool)   # latched since reset
         self.saturated = np.zeros(n, dtype=bool)            # last period: command clipped
         self.at_limit = np.zeros(n, dtype=bool)             # last period: end stop acted
         self._measured = self.encoder.measure(self.plant.q, self.plant.dq)
 
     @property
-    def t(self):
+    def t(self) -> float:
         return self.plant.t
 
     @property
-    def faults(self):
+    def faults(self) -> FaultSet:
         """The FaultSet the plant applies."""
         return self.plant.faults
 
     @faults.setter
-    def faults(self, faults):
+    def faults(self, faults: FaultSet) -> None:
         """Replace the FaultSet (between periods: the plant reads it throughout `apply`)."""
         if faults.n != self.plant.q.size:
             raise ValueError(f'fault set for {faults.n} joints, the drive has {self.plant.q.size}')
         self.plant.faults = faults
 
     @property
-    def saturation_count(self):
+    def saturation_count(self) -> NDArray[np.int64]:
         """Per joint, periods since reset with the command clipped to the torque limit (n,)."""
         return self.plant.saturation_count.copy()
 
     @property
-    def brakes(self):
+    def brakes(self) -> bool:
         return self.plant.brakes
 
     @brakes.setter
-    def brakes(self, engaged):
+    def brakes(self, engaged: bool) -> None:
         self.plant.brakes = bool(engaged)
 
-    def sample(self):
+    def sample(self) -> JointSample:
         """The drive's report for the current step k (the encoder is read once per step)."""
         q_meas, dq_meas = self._measured
         return JointSample(self.step_index, self.plant.t, q_meas, dq_meas, self.effort.copy(),
                            self.plant.q.copy(), self.plant.dq.copy(), self.tau_applied.copy())
 
-    def apply(self, tau_cmd):
+    def apply(self, tau_cmd: ArrayLike) -> None:
         """Integrate the current period with tau_cmd held; then sample the encoders at t_{k+1}."""
         self.tau_applied = self.plant.step(tau_cmd)
         # effort = clip(tau_cmd, -limit, limit), fresh; NaN for a braked period: the holding
@@ -128,7 +135,7 @@ class SimulatedDrive:
         self.step_index += 1
         self._measured = self.encoder.measure(self.plant.q, self.plant.dq)
 
-    def _end_stops(self):
+    def _end_stops(self) -> None:
         q, dq = self.plant.q, self.plant.dq
         if all([lo <= x <= hi for x, lo, hi in zip(q.tolist(), self._lower, self._upper)]):
             self.at_limit = self._no_joint   # the common case, on Python floats (NaN falls through)
@@ -142,7 +149,8 @@ class SimulatedDrive:
             self.position_limit_hit |= below | above
 
 
-def check_command(tau, n, step=None, current_step=None):
+def check_command(tau: np.ndarray, n: int, step: int | None = None,
+                  current_step: int | None = None) -> str | None:
     """None if tau is a valid torque command for n joints, else the reason it is rejected.
 
     With `current_step` given, the command must also answer the state of that step: `step` is the
@@ -164,7 +172,8 @@ def check_command(tau, n, step=None, current_step=None):
     return None
 
 
-def command_order(names, joint_names):
+def command_order(names: Sequence[str],
+                  joint_names: Sequence[str]) -> tuple[list[int] | None, str | None]:
     """(order, reason) for a command naming its efforts `names`, for a drive with `joint_names`.
 
     order: None if the efforts are already in the drive's order (names equal joint_names, or no
@@ -186,19 +195,19 @@ def command_order(names, joint_names):
 class CommandWatchdog:
     """Counts cycles without a valid command; brakes engage after `limit` of them in a row."""
 
-    def __init__(self, limit):
+    def __init__(self, limit: int) -> None:
         if int(limit) != limit or limit < 1:
             raise ValueError(f'watchdog limit must be an integer >= 1 cycles, got {limit}')
         self.limit = int(limit)
         self.missed_in_a_row = 0
 
-    def cycle(self, got_valid_command):
+    def cycle(self, got_valid_command: bool) -> bool:
         """Record one cycle; returns True while the brakes must be engaged."""
         self.missed_in_a_row = 0 if got_valid_command else self.missed_in_a_row + 1
         return self.missed_in_a_row >= self.limit
 
 
-def _percentile(values, q):
+def _percentile(values: array, q: float) -> float:
     return float(np.percentile(np.frombuffer(values, dtype=float), q)) if values else math.nan
 
 
@@ -210,23 +219,23 @@ class LoopTiming:
     Values are kept in compact float arrays (8 bytes each, 14 MB per hour at 500 Hz).
     """
 
-    def __init__(self, dt):
+    def __init__(self, dt: float) -> None:
         self.dt = float(dt)
         self.ticks = 0
         self.in_time = 0
         self._periods = array('d')
         self._latencies = array('d')
 
-    def tick(self, period, in_time):
+    def tick(self, period: float, in_time: bool) -> None:
         self.ticks += 1
         self.in_time += bool(in_time)
         if period is not None:
             self._periods.append(period)
 
-    def latency(self, seconds):
+    def latency(self, seconds: float) -> None:
         self._latencies.append(seconds)
 
-    def summary(self):
+    def summary(self) -> dict[str, float]:
         """Dict: ticks, in_time_share, period p50/p99/max, jitter p99 (|period - dt|), latency
         p50/p99/max [s]; NaN where nothing was recorded."""
         periods = np.frombuffer(self._periods, dtype=float) if self._periods else np.array([])

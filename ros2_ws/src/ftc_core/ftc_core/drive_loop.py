@@ -43,11 +43,15 @@ waited for), when to count the commanders again (`recount_due`), the realtime de
 (`next_deadline`), the DriverStatus fields, the diagnostics' values and levels, the run summary.
 """
 from collections import deque
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ftc_core.drive import CommandWatchdog, check_command
+from ftc_core.drive import CommandWatchdog, SimulatedDrive, check_command
+from ftc_core.model_protocol import Vector
 
 OK, WARN, ERROR = b'\x00', b'\x01', b'\x02'   # diagnostic_msgs/DiagnosticStatus levels (byte)
 CLOCK_MODES = ('realtime', 'lockstep')
@@ -77,12 +81,12 @@ class Period:
     max_command_age: int = 0   # the loop's admission window
 
     @property
-    def command_age(self):
+    def command_age(self) -> int:
         """Periods between the state the command answers and this period (0: in time)."""
         return self.step - self.command_step if self.command_step >= 0 else -1
 
     @property
-    def held(self):
+    def held(self) -> bool:
         """No answer within the admission window came: an older command was held (a loop
         fault: the controller did not answer for more than max_command_age + 1 periods)."""
         return self.command_age > self.max_command_age
@@ -90,14 +94,14 @@ class Period:
 class RecentAnswers:
     """The first answer taken for each of the last ANSWERS_KEPT steps (step -> torque)."""
 
-    def __init__(self):
-        self._by_step = {}
-        self._order = deque()
+    def __init__(self) -> None:
+        self._by_step: dict[int, Vector] = {}
+        self._order: deque[int] = deque()
 
-    def get(self, step):
+    def get(self, step: int) -> Vector | None:
         return self._by_step.get(step)
 
-    def add(self, step, tau):
+    def add(self, step: int, tau: Vector) -> None:
         if step not in self._by_step:
             self._order.append(step)
         self._by_step[step] = tau
@@ -115,8 +119,9 @@ class DriveLoop:
     final_step: the step at which the run is finished (None: never).
     """
 
-    def __init__(self, drive, mode, watchdog_cycles=25, lockstep_timeout_ns=1_000_000_000,
-                 max_command_age=2, final_step=None):
+    def __init__(self, drive: SimulatedDrive, mode: str, watchdog_cycles: int = 25,
+                 lockstep_timeout_ns: int = 1_000_000_000, max_command_age: int = 2,
+                 final_step: int | None = None) -> None:
         if mode not in CLOCK_MODES:
             raise ValueError(f'clock mode must be one of {", ".join(CLOCK_MODES)}, got {mode!r}')
         if int(max_command_age) != max_command_age or max_command_age < 0:
@@ -132,9 +137,10 @@ class DriveLoop:
         self.final_step = final_step
         n = drive.plant.q.size
         self.n = n
-        self.held = np.zeros(n)          # the command applied (held) over the next period
+        self.held: Vector = np.zeros(n)   # the command applied (held) over the next period
         self.applied_step = -1           # the state the held command answers
-        self.pending = None              # realtime: (tau, step answered) for the next tick
+        # realtime: (tau, step answered) for the next tick
+        self.pending: tuple[Vector, int] | None = None
         self.started = False             # a valid command answered step 0
         self.finished = False            # the run reached final_step; no more periods
         self.late = self.missed = self.rejected = 0
@@ -142,26 +148,29 @@ class DriveLoop:
         self.last_rejection = ''
         self.answers = RecentAnswers()   # the answer accepted for each recent step
         self.commanders = 1              # publishers on the command topic (the node's count)
-        self.commanders_checked_ns = None   # when the node last counted them
+        self.commanders_checked_ns: int | None = None   # when the node last counted them
         self._limit_reported = np.zeros(n, dtype=bool)   # end stops reported (newly_at_limit)
         self.contests = 0                # contests begun (a second commander answered)
-        self.contested_since_step = None   # the step of the latest second answer, contested
+        # the step of the latest second answer, contested
+        self.contested_since_step: int | None = None
         self._contest_seen = RecentAnswers()   # contested: the first answer seen per step
-        self.waiting_since_ns = None     # lockstep: the wait for state k's answer began then
-        self.holding_since_ns = None     # lockstep, braked: holding state k for a controller
-                                         # that answers again, since then
+        # lockstep: the wait for state k's answer began then
+        self.waiting_since_ns: int | None = None
+        # lockstep, braked: holding state k for a controller that answers again, since then
+        self.holding_since_ns: int | None = None
 
     @property
-    def step(self):
+    def step(self) -> int:
         return self.drive.step_index
 
     @property
-    def brakes(self):
+    def brakes(self) -> bool:
         return self.drive.brakes
 
     # -- admission -------------------------------------------------------------------------------
 
-    def offer(self, tau, step, now_ns=0):
+    def offer(self, tau: ArrayLike, step: int | None,
+              now_ns: int = 0) -> tuple[str, str | None]:
         """Admit a command answering state `step` (None: stamp off the grid); returns
         (APPLY | PENDING | REPEAT | REJECTED, reason or None)."""
         if self.finished:
@@ -169,8 +178,9 @@ class DriveLoop:
         tau = np.asarray(tau, dtype=float)
         current = self.step
         reason = check_command(tau, self.n)
-        if reason is None and step is None:
-            reason = 'stamp is not on the control grid'
+        if step is None:
+            return self.reject(reason if reason is not None
+                               else 'stamp is not on the control grid')
         if reason is None and step > current:
             reason = f'stamp from the future: step {step}, the current step is {current}'
         if reason is None:
@@ -214,26 +224,26 @@ class DriveLoop:
         self._accept(tau, step)
         return PENDING, None
 
-    def reject(self, reason):
+    def reject(self, reason: str) -> tuple[str, str]:
         """Count a command rejected for `reason` (also one the node could not read);
         returns (REJECTED, reason)."""
         self.rejected += 1
         self.last_rejection = reason
         return REJECTED, reason
 
-    def _answer_to(self, step):
+    def _answer_to(self, step: int) -> Vector | None:
         """The command already accepted for `step`, or None."""
         if self.pending is not None and self.pending[1] == step:
             return self.pending[0]
         return self.answers.get(step)
 
-    def _accept(self, tau, step):
+    def _accept(self, tau: Vector, step: int) -> None:
         self.answers.add(step, tau)
 
     # -- a contested command topic ------------------------------------------------------------------
 
     @property
-    def contested(self):
+    def contested(self) -> bool:
         """Two commanders answer the same steps: no command is applied (see the module)."""
         if self.contested_since_step is None:
             return False
@@ -243,17 +253,17 @@ class DriveLoop:
             return False
         return True
 
-    def _contest(self):
+    def _contest(self) -> None:
         if not self.contested:
             self.contests += 1
         self.contested_since_step = self.step
         self.pending = None                 # it may be the other commander's
 
-    def count_commanders(self, count, now_ns):
+    def count_commanders(self, count: int, now_ns: int) -> None:
         """The node counted `count` publishers on the command topic at `now_ns`."""
         self.commanders, self.commanders_checked_ns = count, now_ns
 
-    def recount_due(self, reason, now_ns):
+    def recount_due(self, reason: str | None, now_ns: int) -> bool:
         """After a rejection for `reason`: should the node count the commanders now? On a
         second, different answer while it knows of one only (the second may be new), at most
         every RECOUNT_NS (a flood of second answers must not flood the ROS graph queries)."""
@@ -261,13 +271,13 @@ class DriveLoop:
                 and (self.commanders_checked_ns is None
                      or now_ns - self.commanders_checked_ns > RECOUNT_NS))
 
-    def contest_reason(self):
+    def contest_reason(self) -> str:
         return (f'contested: {self.commanders} publishers answer the same steps on the command '
                 'topic; no command is applied until one remains')
 
     # -- periods ---------------------------------------------------------------------------------
 
-    def tick(self):
+    def tick(self) -> Period:
         """Realtime: the deadline of period k; lockstep: a braked period (the timeout passed).
         Integrate [t_k, t_{k+1}) with the newest command; returns the Period."""
         pending, self.pending = self.pending, None
@@ -279,7 +289,7 @@ class DriveLoop:
         # contested, the command held may be the other commander's: brake at once
         return self._integrate(brakes or self.contested)
 
-    def advance(self, tau, now_ns=0):
+    def advance(self, tau: Vector, now_ns: int = 0) -> Period:
         """Lockstep: apply the command answering state k (offer gave APPLY) and integrate."""
         self.held, self.applied_step = np.asarray(tau, dtype=float), self.step
         self.started = True
@@ -288,7 +298,7 @@ class DriveLoop:
         self.waiting_since_ns = now_ns
         return period
 
-    def _integrate(self, brakes):
+    def _integrate(self, brakes: bool) -> Period:
         k = self.step
         released = self.brakes and not brakes
         if brakes and not self.brakes:
@@ -305,7 +315,7 @@ class DriveLoop:
         return Period(k, self.applied_step, late, brakes, released, self.drive.saturated.copy(),
                       self.max_command_age)
 
-    def drive_status(self, failed=None, armed=True):
+    def drive_status(self, failed: str | None = None, armed: bool = True) -> tuple[bytes, str]:
         """(OK | WARN | ERROR, message) of the drive: the plant (failed: why it stopped), the
         brakes, the end stops, saturation and the run's phase; the loop's own health is
         LoopHealth's."""
@@ -331,7 +341,8 @@ class DriveLoop:
                         'holding step 0 until ~/start')
         return OK, f'running ({self.mode})'
 
-    def status_values(self, done=None, latency=float('nan'), period=0.0):
+    def status_values(self, done: Period | None = None, latency: float = float('nan'),
+                      period: float = 0.0) -> dict[str, Any]:
         """The fields of ftc_interfaces/DriverStatus (but its stamp and clock mode) after the
         Period `done` (None: the start), with its command latency and wall period [s]."""
         drive = self.drive
@@ -345,7 +356,7 @@ class DriveLoop:
                     brakes_engaged=bool(drive.brakes), started=self.started,
                     finished=self.finished)
 
-    def newly_at_limit(self):
+    def newly_at_limit(self) -> list[str]:
         """The joints that reached an end stop for the first time since the last call (each is
         reported once per run)."""
         hit = self.drive.position_limit_hit
@@ -353,7 +364,8 @@ class DriveLoop:
         self._limit_reported = self._limit_reported | hit
         return [self.drive.plant.dynamics.joint_names[j] for j in np.flatnonzero(newly)]
 
-    def loop_status(self, health, failed=None, rogue=''):
+    def loop_status(self, health: tuple[bytes, str], failed: str | None = None,
+                    rogue: str = '') -> tuple[bytes, str]:
         """(level, message) of the loop diagnostic: LoopHealth's `health` (level, message),
         overruled by a failed plant or a contest (ERROR) and raised to WARN by `rogue`, the
         unexpected publishers of the driver's inputs (unexpected_publishers)."""
@@ -366,7 +378,7 @@ class DriveLoop:
             return max(level, WARN), f'{message}; {rogue}'
         return level, message
 
-    def drive_values(self, overruns=0, faults_refused=0):
+    def drive_values(self, overruns: int = 0, faults_refused: int = 0) -> dict[str, Any]:
         """The key values of the drive diagnostic: counters (with the node's realtime overruns
         and refused active-faults messages), brakes, faults, and per joint the saturated periods
         and whether an end stop was hit."""
@@ -381,7 +393,8 @@ class DriveLoop:
             values[f'position_limit_hit.{name}'] = bool(drive.position_limit_hit[j])
         return values
 
-    def summary(self, timing, overruns=0, failed=None):
+    def summary(self, timing: Mapping[str, float], overruns: int = 0,
+                failed: str | None = None) -> str:
         """One line of run statistics, with `timing` the LoopTiming.summary() of the run."""
         s = timing
         text = (f'run summary ({self.mode}): {self.step} steps, late {self.late}, missed '
@@ -397,7 +410,7 @@ class DriveLoop:
                      f'{s["jitter_p99"] * 1e6:.0f} us, overruns {overruns}')
         return text
 
-    def watchdog_wait_ns(self, now_ns):
+    def watchdog_wait_ns(self, now_ns: int) -> int | None:
         """Lockstep: ns until a braked period is due (0: now), None while there is no watchdog
         (not started, or finished). Due: no answer to state k within the timeout; braked, every
         period; braked and holding state k for a controller that answers again, when the
@@ -412,7 +425,7 @@ class DriveLoop:
             return None
         return max(0, self.waiting_since_ns + self.lockstep_timeout_ns - now_ns)
 
-    def watchdog_due(self, now_ns):
+    def watchdog_due(self, now_ns: int) -> bool:
         """Lockstep: True when a braked period must be taken now (watchdog_wait_ns is 0); a
         hold that timed out ends."""
         if self.watchdog_wait_ns(now_ns) != 0:
@@ -429,7 +442,7 @@ class LoopHealth:
     WARN when any period of the window was braked or more than `warn_share` was late; else OK.
     """
 
-    def __init__(self, window, warn_share=0.01, error_share=0.10):
+    def __init__(self, window: int, warn_share: float = 0.01, error_share: float = 0.10) -> None:
         if int(window) != window or window < 1:
             raise ValueError(f'window must be an integer >= 1 periods, got {window}')
         if not 0.0 <= warn_share <= error_share <= 1.0:
@@ -442,7 +455,7 @@ class LoopHealth:
         self._i = self.periods = self.late_in_window = self.braked_in_window = 0
         self.brakes = False
 
-    def record(self, period, latency=float('nan')):
+    def record(self, period: Period, latency: float = float('nan')) -> None:
         """Count one Period with its command latency [s] (NaN if none arrived in time)."""
         i = self._i
         self.late_in_window += period.late - self._late[i]
@@ -453,7 +466,7 @@ class LoopHealth:
         self.periods += 1
         self.brakes = period.braked
 
-    def values(self):
+    def values(self) -> dict[str, Any]:
         """Key figures of the window, for diagnostics."""
         n = min(self.periods, self.window)
         lat = self._latency[np.isfinite(self._latency)] if n else self._latency[:0]
@@ -462,7 +475,7 @@ class LoopHealth:
                     braked_share=self.braked_in_window / n if n else 0.0,
                     latency_p99=float(np.percentile(lat, 99)) if lat.size else float('nan'))
 
-    def level(self):
+    def level(self) -> tuple[bytes, str]:
         """(OK | WARN | ERROR, message)."""
         n = min(self.periods, self.window)
         if not n:
@@ -481,7 +494,8 @@ class LoopHealth:
 INJECTOR = 'ftc_fault_injector'   # the one node whose active faults the driver takes
 
 
-def foreign_fault_publishers(fault_publishers, injector=INJECTOR):
+def foreign_fault_publishers(fault_publishers: Iterable[str],
+                             injector: str = INJECTOR) -> list[str]:
     """The publishers of the active faults (node names, with namespace) other than the injector.
     While there is one, the driver takes no active-faults message: it cannot tell whose it is."""
     return [x for x in fault_publishers if x.rsplit('/', 1)[-1] != injector]
@@ -492,7 +506,8 @@ UNNAMED = '_NODE_NAME_UNKNOWN_'   # the ROS graph's node name of an endpoint not
 TAKE, WAIT, REFUSE = 'take', 'wait', 'refuse'
 
 
-def active_faults_verdict(fault_publishers, injector=INJECTOR):
+def active_faults_verdict(fault_publishers: Sequence[str],
+                          injector: str = INJECTOR) -> tuple[str, list[str]]:
     """(TAKE | WAIT | REFUSE, the other publishers) for an active-faults message: taken while
     the injector alone publishes them, refused while a named other node does, and decided later
     while a publisher is not yet named (the injector itself, just discovered, is one)."""
@@ -518,14 +533,15 @@ class ActiveFaultsGate:
     injector is alone again (`resubscribe`), then takes the injector's latest (latched) list.
     """
 
-    def __init__(self, injector=INJECTOR):
+    def __init__(self, injector: str = INJECTOR) -> None:
         self.injector = injector
         self.message = None      # the newest message, not decided yet
         self.waiting_since_ns = None
         self.refused = 0         # messages refused
         self.stale = False       # one was refused: take the injector's again once it is alone
 
-    def decide(self, publishers, now_ns, message=None):
+    def decide(self, publishers: Sequence[str], now_ns: int,
+               message: Any = None) -> tuple[str | None, Any, list[str]]:
         """(TAKE | WAIT | REFUSE | None, the message decided or None, the other publishers) for
         the newest message (`message` replaces the one kept); None: nothing to decide."""
         if message is not None:
@@ -545,7 +561,7 @@ class ActiveFaultsGate:
             self.stale = True
         return verdict, decided, others
 
-    def resubscribe(self, publishers):
+    def resubscribe(self, publishers: Sequence[str]) -> bool:
         """True once, when the injector publishes alone again after a refusal: the driver then
         subscribes anew to be given the injector's latest list."""
         if self.stale and not foreign_fault_publishers(publishers, self.injector):
@@ -554,7 +570,8 @@ class ActiveFaultsGate:
         return False
 
 
-def unexpected_publishers(commanders, fault_publishers, injector=INJECTOR):
+def unexpected_publishers(commanders: Sequence[str], fault_publishers: Sequence[str],
+                          injector: str = INJECTOR) -> str:
     """A description of who should not publish the driver's inputs, or '': more than one node
     on the torque command topic, or a node other than the injector on the active faults."""
     others = foreign_fault_publishers(fault_publishers, injector)
@@ -566,7 +583,7 @@ def unexpected_publishers(commanders, fault_publishers, injector=INJECTOR):
     return '; '.join(parts)
 
 
-def next_deadline(deadline_ns, now_ns, dt_ns):
+def next_deadline(deadline_ns: int, now_ns: int, dt_ns: int) -> tuple[int, int, int]:
     """Realtime: (the deadline after `deadline_ns`, periods skipped, ns behind it) at `now_ns`.
     A loop more than a whole period behind skips to the next grid point (an overrun) rather than
     run the lost periods back to back."""
@@ -576,7 +593,8 @@ def next_deadline(deadline_ns, now_ns, dt_ns):
     return deadline_ns + skipped * dt_ns, skipped, behind
 
 
-def start_refusal(topics, wanted, matched):
+def start_refusal(topics: Sequence[str], wanted: Sequence[int],
+                  matched: Mapping[str, int]) -> str:
     """Why a run cannot begin yet (ftc_interfaces/StartRun), or '' when it can.
 
     `topics` and `wanted` are the request's parallel arrays: each topic must have at least that

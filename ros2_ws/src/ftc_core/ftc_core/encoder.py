@@ -24,6 +24,9 @@ numpy calls on 3-element arrays, and the simulator samples the encoder at every 
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ftc_core.model_protocol import Vector
 
 
 class Encoder:
@@ -34,7 +37,8 @@ class Encoder:
     ideal: pass the true (q, dq) through unchanged.
     """
 
-    def __init__(self, lines, gear_ratios, dt, cutoff_hz=0.0, quadrature=4, ideal=False):
+    def __init__(self, lines: ArrayLike, gear_ratios: ArrayLike, dt: float, cutoff_hz: float = 0.0,
+                 quadrature: int = 4, ideal: bool = False) -> None:
         lines = np.asarray(lines, dtype=float)
         ratios = np.asarray(gear_ratios, dtype=float)
         if lines.ndim != 1 or lines.shape != ratios.shape:
@@ -62,7 +66,7 @@ class Encoder:
         self._b = ((1.0 - self.a) * self.resolution / self.dt).tolist()
         self.reset(np.zeros(self.n))
 
-    def reset(self, q_home):
+    def reset(self, q_home: ArrayLike) -> None:
         """Home the encoders at the pose `q_home` (n,): counts and filtered velocity become 0."""
         q_home = np.asarray(q_home, dtype=float)
         if q_home.shape != (self.n,) or not np.all(np.isfinite(q_home)):
@@ -72,11 +76,11 @@ class Encoder:
         self._vel = [0.0] * self.n
 
     @property
-    def counts(self):
+    def counts(self) -> NDArray[np.int64]:
         """Integer counts since the last reset, (n,) int64."""
         return np.array(self._counts, dtype=np.int64)
 
-    def measure(self, q, dq):
+    def measure(self, q: Vector, dq: Vector) -> tuple[Vector, Vector]:
         """Sample the true joint state (q, dq), (n,) each; returns (q_meas, dq_meas), (n,) each.
 
         `dq` is used only in ideal mode; otherwise the velocity comes from the counts.

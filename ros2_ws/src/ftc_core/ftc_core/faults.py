@@ -19,14 +19,20 @@ effectiveness multiplies, (1 - rho_total) = prod_j (1 - rho_j); `total_failure` 
 `lock_in_place` is only reported (the plant holds the joint). Full definitions:
 docs/core_models.md, "faults".
 """
+from __future__ import annotations
+
 import dataclasses
 import math
 import pathlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 import yaml
+
+from ftc_core.model_protocol import Vector
 
 KINDS = ('bias', 'loss_of_effectiveness', 'lock_in_place', 'total_failure')
 PROFILED_KINDS = ('bias', 'loss_of_effectiveness')
@@ -100,7 +106,7 @@ class FaultSpec:
     phase: float = 0.0
     rise_time: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise FaultSpecError(f'unknown fault kind {self.kind!r}; '
                                  f'valid kinds: {", ".join(KINDS)}')
@@ -131,7 +137,7 @@ class FaultSpec:
                 raise FaultSpecError(f'{self.kind} takes no profile parameters, got '
                                      f'{", ".join(given)}')
 
-    def _check_profile(self):
+    def _check_profile(self) -> None:
         if self.profile is None:
             raise FaultSpecError(f'{self.kind} needs a profile; valid profiles: '
                                  f'{", ".join(PROFILES)}')
@@ -155,17 +161,17 @@ class FaultSpec:
                                      f'{self.profile!r} ranges over [{low:g}, {high:g}]')
 
     @property
-    def end(self):
+    def end(self) -> float:
         """End of the window, start + duration (exclusive)."""
         return self.start + self.duration
 
-    def state(self, t):
+    def state(self, t: float) -> str:
         """'scheduled' before the window, 'active' inside [start, end), 'over' after it."""
         if t < self.start:
             return 'scheduled'
         return 'active' if t < self.end else 'over'
 
-    def starting_from(self, now):
+    def starting_from(self, now: float) -> FaultSpec:
         """This fault with its window opened no earlier than `now` [s].
 
         A start before `now` becomes `now` and the duration is kept, so a fault requested in the
@@ -174,7 +180,7 @@ class FaultSpec:
         now = float(now)
         return self if self.start >= now else dataclasses.replace(self, start=now)
 
-    def describe(self, joint_names=None):
+    def describe(self, joint_names: Sequence[str] | None = None) -> str:
         """One-line summary with units, e.g. 'bias on joint_2: sine A=60 N m, B=0 N m,
         F=0.25 Hz, P=0 rad; from 5 s until cleared'."""
         joint = joint_names[self.joint] if joint_names is not None else f'joint {self.joint + 1}'
@@ -189,7 +195,7 @@ class FaultSpec:
             return f'{text}; from {self.start:g} s until cleared'
         return f'{text}; from {self.start:g} s for {self.duration:g} s (until {self.end:g} s)'
 
-    def value_range(self):
+    def value_range(self) -> tuple[float, float]:
         """(min, max) the profile can take inside the window (the sine's full range B -+ |A|)."""
         a, b = self.amplitude, self.offset
         if self.profile == 'sine':
@@ -199,7 +205,7 @@ class FaultSpec:
         return min(b, b + a), max(b, b + a)
 
     @classmethod
-    def from_dict(cls, d, joint_names):
+    def from_dict(cls, d: Mapping[str, Any], joint_names: Sequence[str]) -> FaultSpec:
         """Build a spec from a scenario-file / service mapping.
 
         `joint` is a joint name from `joint_names` ('joint_2') or its 1-based number (2).
@@ -227,7 +233,7 @@ class FaultSpec:
         fields = {k: v for k, v in d.items() if k != 'joint'}
         return cls(joint=index, **fields)
 
-    def to_dict(self, joint_names=None):
+    def to_dict(self, joint_names: Sequence[str] | None = None) -> dict[str, Any]:
         """Inverse of `from_dict`: joint by name if `joint_names` is given, else 1-based number;
         defaulted fields are left out (no duration = permanent)."""
         d = {'kind': self.kind,
@@ -242,7 +248,8 @@ class FaultSpec:
         return d
 
 
-def check_fault_bounds(spec, torque_limit, dt, joint_names=None, now=0.0):
+def check_fault_bounds(spec: FaultSpec, torque_limit: Sequence[float] | Vector, dt: float,
+                      joint_names: Sequence[str] | None = None, now: float = 0.0) -> FaultSpec:
     """Refuse a `FaultSpec` that is well-formed but physically absurd; returns `spec`.
 
     The bounds (docs/core_models.md, "Physical bounds"), for actuators of peak torques
@@ -281,7 +288,7 @@ def check_fault_bounds(spec, torque_limit, dt, joint_names=None, now=0.0):
     return spec
 
 
-def _profile_function(spec):
+def _profile_function(spec: FaultSpec) -> Callable[[float], float]:
     """The value of `spec`'s profile as a function of absolute time t inside the window."""
     a, b, start = spec.amplitude, spec.offset, spec.start
     if spec.profile == 'constant':
@@ -307,28 +314,30 @@ class FaultSet:
     Python floats, which is faster than numpy calls on 3-element arrays.
     """
 
-    def __init__(self, joint_names):
+    def __init__(self, joint_names: Sequence[str]) -> None:
         self.joint_names = tuple(joint_names)
         self.n = len(self.joint_names)
-        self._specs = {}
+        self._specs: dict[int, FaultSpec] = {}
         self._next_id = 1  # ids start at 1: 0 means "no id" in ftc_interfaces/InjectFault
         self._nominal = ([1.0] * self.n, [0.0] * self.n, [False] * self.n)
         self._compile()
 
-    def _compile(self):
-        self._table = tuple((s.start, s.end, s.joint, _MODE[s.kind],
+    def _compile(self) -> None:
+        # (start, end, joint, mode, profile function: Any, as it is None for the kinds that
+        # have no profile and called only for those that do)
+        self._table: tuple[tuple[float, float, int, int, Any], ...] = tuple((s.start, s.end, s.joint, _MODE[s.kind],
                              _profile_function(s) if s.profile else None)
                             for s in self._specs.values())
         self._cache = (math.nan, self._table, self._nominal)
         self._has_locks = any(s.kind == 'lock_in_place' for s in self._specs.values())
 
     @property
-    def has_lock_faults(self):
+    def has_lock_faults(self) -> bool:
         """True if some fault of the set (active or not) is a lock_in_place (the plant's fast
         path for unlocked periods relies on this)."""
         return self._has_locks
 
-    def add(self, spec):
+    def add(self, spec: FaultSpec) -> int:
         """Add a validated `FaultSpec`; returns its integer id (1, 2, ...; never reused).
         A refused spec (unknown joint, MAX_FAULTS held already) changes nothing."""
         if not isinstance(spec, FaultSpec):
@@ -345,33 +354,33 @@ class FaultSet:
         self._compile()
         return fault_id
 
-    def remove(self, fault_id):
+    def remove(self, fault_id: int) -> None:
         """Remove the fault with id `fault_id` (KeyError if there is none)."""
         if fault_id not in self._specs:
             raise KeyError(f'no fault with id {fault_id}; ids: {sorted(self._specs)}')
         del self._specs[fault_id]
         self._compile()
 
-    def clear(self):
+    def clear(self) -> None:
         """Remove all faults (ids are not reused)."""
         self._specs = {}
         self._compile()
 
     @property
-    def specs(self):
+    def specs(self) -> dict[int, FaultSpec]:
         """{id: FaultSpec} of all faults, active or not."""
         return dict(self._specs)
 
-    def active(self, t):
+    def active(self, t: float) -> dict[int, FaultSpec]:
         """{id: FaultSpec} of the faults whose window contains t."""
         return {i: s for i, s in self._specs.items() if s.start <= t < s.end}
 
     @property
-    def onset(self):
+    def onset(self) -> float | None:
         """Start of the earliest fault [s], or None without faults."""
         return min((s.start for s in self._specs.values()), default=None)
 
-    def _gain_bias_locked(self, t):
+    def _gain_bias_locked(self, t: float) -> tuple[list[float], list[float], list[bool]]:
         """(1 - rho_total, f, locked) at t as lists; cached, never handed out."""
         cached_t, table, result = self._cache
         if cached_t == t and table is self._table:
@@ -394,16 +403,16 @@ class FaultSet:
         self._cache = (t, table, result)
         return result
 
-    def evaluate(self, t):
+    def evaluate(self, t: float) -> tuple[Vector, Vector, NDArray[np.bool_]]:
         """(rho, f, locked) at time t: rho_total (n,), bias f (n,) [N m], locked (n,) bool."""
         gain, bias, locked = self._gain_bias_locked(t)
         return np.array([1.0 - g for g in gain]), np.array(bias), np.array(locked)
 
-    def apply(self, tau, t):
+    def apply(self, tau: ArrayLike, t: float) -> Vector:
         """Eq. 6: the torque (I - rho(t)) tau + f(t) the actuators give for the command tau (n,)."""
         return np.array(self.apply_list(np.asarray(tau, dtype=float).tolist(), t))
 
-    def apply_list(self, tau, t):
+    def apply_list(self, tau: list[float], t: float) -> list[float]:
         """`apply` on a list of Python floats, returning a list (the plant's RK4 stages are list
         arithmetic); without an active fault that is `tau` itself, so do not modify the result."""
         gain, bias, _ = self._gain_bias_locked(t)
@@ -421,21 +430,21 @@ _EXP_START = 5000 / _SAMPLE_RATE
 _EXP_F = _SAMPLE_RATE / 4800.0
 
 
-def _rho2_sim():
+def _rho2_sim() -> FaultSpec:
     return FaultSpec('loss_of_effectiveness', 1, _SIM_START, profile='sine', amplitude=0.4,
                      frequency=0.5)
 
 
-def _f2_sim():
+def _f2_sim() -> FaultSpec:
     return FaultSpec('bias', 1, _SIM_START, profile='sine', amplitude=60.0, frequency=0.25)
 
 
-def _eq51(rho):
+def _eq51(rho: float) -> list[FaultSpec]:
     return [_f2_sim(), FaultSpec('loss_of_effectiveness', 1, _SIM_START, profile='constant',
                                  amplitude=rho)]
 
 
-def _eq55():
+def _eq55() -> list[FaultSpec]:
     return [FaultSpec('loss_of_effectiveness', 1, _EXP_START, profile='sine', amplitude=0.4,
                       frequency=_EXP_F),
             FaultSpec('bias', 1, _EXP_START, profile='sine', amplitude=-60.0, frequency=_EXP_F)]
@@ -460,14 +469,15 @@ _PRESETS = {
 PAPER_FAULT_PRESETS = tuple(_PRESETS)
 
 
-def paper_faults(name):
+def paper_faults(name: str) -> list[FaultSpec]:
     """The paper's fault schedule `name` (one of PAPER_FAULT_PRESETS) as a list of FaultSpec."""
     if name not in _PRESETS:
         raise KeyError(f'unknown fault preset {name!r}; valid: {", ".join(PAPER_FAULT_PRESETS)}')
     return _PRESETS[name]()
 
 
-def load_fault_schedule(source, joint_names):
+def load_fault_schedule(source: str | pathlib.PurePath,
+                        joint_names: Sequence[str]) -> list[FaultSpec]:
     """The faults of a schedule as a list of FaultSpec: '' (none), a name of
     PAPER_FAULT_PRESETS, or the path of a YAML file holding a list of fault mappings in the
     `FaultSpec.from_dict` form (joint by name or 1-based number).

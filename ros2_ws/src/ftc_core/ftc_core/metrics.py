@@ -36,9 +36,14 @@ after t_f: e_rms_after_healthy and e_rms_after_faulty, the RMS of e over those j
 [rad] (None when there are no such joints); reconfigured_joints, the joints excluded at the end.
 RMS is over samples (uniform dt). Every value is a plain float, bool, str or None.
 """
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
 from ftc_core.classification import CLASSES, EXPECTED_CLASS, NONE
+from ftc_core.faults import FaultSpec
+from ftc_core.run_record import RunRecord
 
 DEFAULT_SETTLE = 1.0  # s; longer than the ESO peaking of the paper's gains and before any onset
 
@@ -63,7 +68,7 @@ _ROWS = (
 ROWS = _ROWS
 
 
-def _column_stats(x, mask):
+def _column_stats(x: np.ndarray, mask: np.ndarray | None) -> tuple[list[Any], list[Any]]:
     """Per-column (RMS, max |x|) of the rows in `mask`, as lists; Nones when `mask` is empty."""
     if mask is None or not mask.any():
         return [None] * x.shape[1], [None] * x.shape[1]
@@ -71,7 +76,7 @@ def _column_stats(x, mask):
     return (np.sqrt(np.mean(rows ** 2, axis=0)).tolist(), np.max(np.abs(rows), axis=0).tolist())
 
 
-def compute(record, settle=DEFAULT_SETTLE):
+def compute(record: RunRecord, settle: float = DEFAULT_SETTLE) -> dict[str, Any]:
     """Metrics of `record` as a JSON-able dict: run data plus {'joints': {name: {key: value}}}."""
     t, onset = record.t, record.fault_onset
     kept = t >= settle
@@ -97,9 +102,10 @@ def compute(record, settle=DEFAULT_SETTLE):
     values['tau_rms'], values['tau_peak'] = _column_stats(
         record.tau_cmd, kept & np.isfinite(record.tau_cmd).all(axis=1))
     values['false_alarm'] = np.any(record.detected & before[:, None], axis=0).tolist()
-    delays = []
+    delays: list[float | None] = []
     for j in range(len(record.joint_names)):
-        hits = [] if onset is None else np.flatnonzero(record.detected[:, j] & (t >= onset))
+        hits: list[int] | np.ndarray = ([] if onset is None else
+                                        np.flatnonzero(record.detected[:, j] & (t >= onset)))
         delays.append(float(t[hits[0]] - onset) if len(hits) else None)
     values['detection_delay'] = delays
     detected = [(d, j) for j, d in enumerate(delays) if d is not None]
@@ -107,7 +113,7 @@ def compute(record, settle=DEFAULT_SETTLE):
     faulty = sorted({f.joint for f in record.faults})
     healthy = [j for j in range(len(names)) if j not in faulty]
 
-    def rms_over(joints):
+    def rms_over(joints: list[int]) -> float | None:
         if after is None or not after.any() or not joints:
             return None
         return float(np.sqrt(np.mean(e[after][:, joints] ** 2)))
@@ -129,25 +135,26 @@ def compute(record, settle=DEFAULT_SETTLE):
     }
 
 
-def _first_at_or_after(t, flags, onset):
+def _first_at_or_after(t: np.ndarray, flags: np.ndarray, onset: float) -> float | None:
     """t of the first True of `flags` at t >= onset, minus onset; None if none."""
     hits = np.flatnonzero(flags & (t >= onset))
     return float(t[hits[0]] - onset) if hits.size else None
 
 
-def _fault_metrics(record, spec):
+def _fault_metrics(record: RunRecord, spec: FaultSpec) -> dict[str, Any]:
     """The per-fault metrics of the module docstring for one injected FaultSpec."""
     t, j, onset = record.t, spec.joint, spec.start
     det = record.detected
     # when each joint's flag rose at or after the onset (None if it was set just before it)
     k0 = int(np.searchsorted(t, onset))
-    rose = []
+    rose: list[float | None] = []
     for i in range(det.shape[1]):
         hits = np.flatnonzero(det[k0:, i])
         already = k0 > 0 and det[k0 - 1, i]
         rose.append(None if already or not hits.size else float(t[k0 + hits[0]]))
     rises = [(r, i) for i, r in enumerate(rose) if r is not None]
-    delay = None if rose[j] is None else float(rose[j] - onset)
+    rose_j = rose[j]
+    delay = None if rose_j is None else float(rose_j - onset)
     expected = EXPECTED_CLASS[spec.kind]
     out = {'kind': spec.kind, 'joint': record.joint_names[j], 'onset': float(onset),
            'detection_delay': delay,
@@ -164,7 +171,7 @@ def _fault_metrics(record, spec):
     return out
 
 
-def format_value(value):
+def format_value(value: object) -> str:
     """A metric value as table text: '-' when absent, yes/no, else 4 significant digits."""
     if value is None:
         return '-'
@@ -173,7 +180,7 @@ def format_value(value):
     return f'{value:.4g}'
 
 
-def format_table(metrics):
+def format_table(metrics: Mapping[str, Any]) -> str:
     """The metrics of `compute` as a plain-text table, one column per joint."""
     names = list(metrics['joints'])
     onset = metrics['fault_onset']

@@ -17,9 +17,17 @@ Readability rules, the same in every figure:
   includes the detection bands; a panel whose curves leave that range says so in its corner
   ('off-scale: ... clipped'), with the extreme value and its time.
 """
-from typing import NamedTuple
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover - typing only: matplotlib is imported on first use
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 # display names and line styles of the control laws (ftc_core.control_laws.LAWS)
 LAW_NAMES = {'pftc_smc': 'PFTC-SMC', 'aftc_smc': 'AFTC-SMC', 'aftc_ssmc': 'AFTC-SSMC'}
@@ -37,22 +45,22 @@ class Curve(NamedTuple):
     t: np.ndarray
     values: np.ndarray
     label: str
-    style: dict
+    style: dict[str, Any]
 
 
-def _pyplot():
+def _pyplot() -> Any:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     return plt
 
 
-def law_name(law):
+def law_name(law: str | None) -> str:
     """'aftc_ssmc' -> 'AFTC-SSMC' (a switch 'a->b' is named part by part; unknown names kept)."""
     return '->'.join(LAW_NAMES.get(part, part) for part in str(law).split('->')) if law else ''
 
 
-def axes(title, joints=3):
+def axes(title: str, joints: int = 3) -> tuple[Figure, np.ndarray]:
     """A figure of `joints` panels stacked over a shared time axis."""
     plt = _pyplot()
     fig, panels = plt.subplots(joints, 1, figsize=SIZE, sharex=True, squeeze=False)
@@ -61,7 +69,7 @@ def axes(title, joints=3):
     return fig, panels
 
 
-def overlay_styles(curves):
+def overlay_styles(curves: Sequence[Curve]) -> list[dict[str, Any]]:
     """The styles of `curves` drawn over one another: curve i of n is widened by
     OVERLAY_WIDENING * (n - 1 - i) / (n - 1) of its width and drawn below the later ones."""
     n = len(curves)
@@ -75,7 +83,7 @@ def overlay_styles(curves):
     return styles
 
 
-def decorate(fig, panels, ylabel, onset):
+def decorate(fig: Figure, panels: np.ndarray, ylabel: str, onset: float | None) -> None:
     """Onset line, panel titles, labels, and one legend below the panels."""
     for j, ax in enumerate(panels):
         if onset is not None:
@@ -96,7 +104,7 @@ def decorate(fig, panels, ylabel, onset):
     fig.tight_layout(rect=(0, 0.012 + 0.024 * rows, 1, 1))
 
 
-def save(fig, path):
+def save(fig: Figure, path: pathlib.Path) -> str:
     """Write `fig` to `path` in the format of its suffix (FORMATS); returns its file name."""
     fmt = path.suffix.lstrip('.')
     if fmt not in FORMATS:
@@ -106,7 +114,8 @@ def save(fig, path):
     return path.name
 
 
-def limits(ax, shown, drawn, bands=(), unit='', pad=1.2):
+def limits(ax: Axes, shown: Iterable[np.ndarray], drawn: Iterable[tuple[np.ndarray, np.ndarray]],
+           bands: Iterable[float] = (), unit: str = '', pad: float = 1.2) -> None:
     """y-limits that show the signals `shown` after the start-up transient (robust percentiles,
     so a peak may go off-scale) and always every value of `bands`; if a curve of `drawn`
     ((t, values) pairs) leaves the range, the panel says so with its extreme value and time."""
@@ -136,13 +145,18 @@ def limits(ax, shown, drawn, bands=(), unit='', pad=1.2):
                 bbox=dict(facecolor='white', edgecolor='0.7', alpha=0.85, pad=1.5))
 
 
-def estimation_axes(title, estimates, truths=(), onset=None, thresholds=None, settle=0.0):
+def estimation_axes(title: str, estimates: Sequence[Curve], truths: Sequence[Curve] = (),
+                    onset: float | None = None,
+                    thresholds: tuple[Sequence[float], Sequence[float]] | None = None,
+                    settle: float = 0.0) -> Figure:
     """The figure of `estimation_figure`, not yet written (a matplotlib Figure)."""
     joints = (estimates or truths)[0].values.shape[1]
     fig, panels = axes(title, joints)
     styles = overlay_styles(estimates)
     for j, ax in enumerate(panels):
-        shown, drawn, bands = [], [], ()
+        shown: list[np.ndarray] = []
+        drawn: list[tuple[np.ndarray, np.ndarray]] = []
+        bands: tuple[float, ...] = ()
         for c, style in zip(estimates, styles):
             ax.plot(c.t, c.values[:, j], label=c.label, **style)
             shown.append(c.values[c.t >= settle, j])
@@ -161,8 +175,10 @@ def estimation_axes(title, estimates, truths=(), onset=None, thresholds=None, se
     return fig
 
 
-def estimation_figure(path, title, estimates, truths=(), onset=None, thresholds=None,
-                      settle=0.0):
+def estimation_figure(path: pathlib.Path, title: str, estimates: Sequence[Curve],
+                      truths: Sequence[Curve] = (), onset: float | None = None,
+                      thresholds: tuple[Sequence[float], Sequence[float]] | None = None,
+                      settle: float = 0.0) -> str:
     """Fault estimation (Figs. 2, 3, 5, 7, 10, 13): estimated torques (Curves, N m), the true
     fault torques (Curves, drawn after them) and optional thresholds (lower, upper) per joint.
     The y-limits follow the estimates from t >= settle and the truths, and include the
@@ -170,7 +186,8 @@ def estimation_figure(path, title, estimates, truths=(), onset=None, thresholds=
     return save(estimation_axes(title, estimates, truths, onset, thresholds, settle), path)
 
 
-def lines_axes(title, curves, onset=None, ylabel='error [rad]', settle=0.0):
+def lines_axes(title: str, curves: Sequence[Curve], onset: float | None = None,
+               ylabel: str = 'error [rad]', settle: float = 0.0) -> Figure:
     """The figure of `lines_figure`, not yet written (a matplotlib Figure)."""
     unit = f' {ylabel[ylabel.find("[") + 1:ylabel.find("]")]}' if '[' in ylabel else ''
     fig, panels = axes(title, curves[0].values.shape[1])
@@ -186,7 +203,8 @@ def lines_axes(title, curves, onset=None, ylabel='error [rad]', settle=0.0):
     return fig
 
 
-def lines_figure(path, title, curves, onset=None, ylabel='error [rad]', settle=0.0):
+def lines_figure(path: pathlib.Path, title: str, curves: Sequence[Curve], onset: float | None = None,
+                 ylabel: str = 'error [rad]', settle: float = 0.0) -> str:
     """One curve per run on each joint's panel (tracking errors as Figs. 4, 6, 8, 11, 14,
     synchronisation errors as Figs. 12, 15, torques); y-limits from t >= settle. Writes
     `path`; returns its file name."""

@@ -40,7 +40,8 @@ class Progress:
         if isinstance(line_count, bool) or not isinstance(line_count, int) or line_count < 1:
             raise ValueError(f'Progress: line_count must be an integer >= 1, got {line_count!r}')
         self.stream = stream if stream is not None else sys.stderr
-        self.total, self.n, self.note = total, 0, ''
+        self.n: float = 0          # an int while every update is (the display shows it so)
+        self.total, self.note = total, ''
         self._format = dict(prefix=desc, unit=unit, bar_format=bar_format)
         tty = enabled and hasattr(self.stream, 'isatty') and self.stream.isatty()
         self.lines = enabled and not tty

@@ -23,6 +23,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 import pinocchio as pin
 import yaml
 
@@ -85,8 +86,8 @@ class ModelError:
         return self.payload_mass == 0.0 and self.mass_scale == 1.0 and self.friction_scale == 1.0
 
 
-def _frozen(values, dtype=float) -> np.ndarray:
-    a = np.array(values, dtype=dtype)
+def _frozen(values: ArrayLike, dtype: type = float) -> np.ndarray:
+    a: np.ndarray = np.array(values, dtype=dtype)
     a.setflags(write=False)
     return a
 
@@ -155,7 +156,7 @@ def _default_drive_train_file() -> pathlib.Path:
 def _gear_ratios(urdf: pathlib.Path, joint_names: tuple[str, ...]) -> np.ndarray:
     """Gear ratio per joint from the URDF ``<transmission>`` elements (one SimpleTransmission
     per actuated joint)."""
-    ratios: dict[str, float] = {}
+    ratios: dict[str | None, float] = {}
     for tr in ET.parse(urdf).getroot().iter('transmission'):
         name = tr.get('name', '?')
         kind = (tr.findtext('type') or '').strip()
@@ -167,7 +168,10 @@ def _gear_ratios(urdf: pathlib.Path, joint_names: tuple[str, ...]) -> np.ndarray
         joint = joints[0].get('name')
         if joint in ratios:
             raise ValueError(f'{urdf}: joint {joint!r} has more than one transmission')
-        ratios[joint] = float(reductions[0].text)
+        reduction = reductions[0].text
+        if reduction is None:
+            raise ValueError(f'{urdf}: transmission {name!r}: <mechanicalReduction> is empty')
+        ratios[joint] = float(reduction)
     missing = [j for j in joint_names if j not in ratios]
     extra = [j for j in ratios if j not in joint_names]
     if missing or extra:
@@ -212,17 +216,21 @@ def joint_names(urdf: pathlib.Path | str | None = None) -> tuple[str, ...]:
     caller that needs only the names (a fault schedule, a message layout)."""
     urdf = pathlib.Path(urdf) if urdf is not None else _default_urdf()
     root = ET.parse(urdf).getroot()
-    below: dict[str, list[tuple[str, str, str]]] = {}   # parent link -> (joint, type, child)
+    # parent link -> (joint, type, child)
+    below: dict[str | None, list[tuple[str, str | None, str | None]]] = {}
     for joint in root.findall('joint'):                 # not those inside <transmission>
         parent, child = joint.find('parent'), joint.find('child')
         if parent is None or child is None:
             raise ValueError(f'{urdf}: joint {joint.get("name")!r} needs a <parent> and a <child>')
+        name = joint.get('name')
+        if name is None:
+            raise ValueError(f'{urdf}: a <joint> has no name')
         below.setdefault(parent.get('link'), []).append(
-            (joint.get('name'), joint.get('type'), child.get('link')))
+            (name, joint.get('type'), child.get('link')))
     children = {child for entries in below.values() for _, _, child in entries}
     names: list[str] = []
 
-    def walk(link: str) -> None:
+    def walk(link: str | None) -> None:
         for name, kind, child in below.get(link, ()):
             if kind != 'fixed':
                 names.append(name)

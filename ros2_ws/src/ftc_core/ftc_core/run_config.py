@@ -58,7 +58,7 @@ class EncoderSettings:
         return f'2048-line x4 incremental, velocity {cut}'
 
 
-def _finite(name: str, value, low: float, low_open: bool, unit: str) -> None:
+def _finite(name: str, value: object, low: float, low_open: bool, unit: str) -> None:
     ok = (not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
           and (value > low if low_open else value >= low))
     if not ok:
@@ -66,7 +66,7 @@ def _finite(name: str, value, low: float, low_open: bool, unit: str) -> None:
                              f'{unit}, got {value}')
 
 
-def _at_least(name: str, value, low: int, unit: str = '') -> None:
+def _at_least(name: str, value: object, low: int, unit: str = '') -> None:
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
         raise RunConfigError(f'{name}: must be >= {low}{unit}, got {value}')
 
@@ -80,8 +80,8 @@ class RunConfig:
     encoder: EncoderSettings = EncoderSettings(ideal=False)
     actuator_limits: bool = True       # False: ideal actuators, no saturation, no end stops
     plant_substeps: int = 1            # RK4 steps per period, >= 1
-    initial_positions: tuple = (0.0, 0.0, 0.0)   # rad, inside the position limits
-    initial_velocities: tuple | None = None      # rad/s; None: at rest
+    initial_positions: tuple[float, ...] = (0.0, 0.0, 0.0)   # rad, inside the position limits
+    initial_velocities: tuple[float, ...] | None = None      # rad/s; None: at rest
     gains: str = 'paper_experiment'    # a preset of the presets file
     presets_file: str = str(PRESETS_FILE)
     eso_overrides: Mapping = field(default_factory=dict)         # alpha, eps, v

@@ -16,6 +16,9 @@ of its law at step k (reconfiguration); faults, the injected faults (FaultSpec) 
 """
 import dataclasses
 import json
+import os
+from collections.abc import Sequence
+from typing import Any, Self
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -51,7 +54,7 @@ class RunRecord:
     torque_estimate: np.ndarray
     true_fault_torque: np.ndarray
     detected: np.ndarray
-    joint_names: tuple
+    joint_names: tuple[str, ...]
     dt: float
     controller: str = ''
     fault_onset: float | None = None
@@ -59,7 +62,7 @@ class RunRecord:
     excluded: np.ndarray | None = None
     faults: tuple = ()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.joint_names = tuple(self.joint_names)
         self.t = np.asarray(self.t, dtype=float)
         if self.t.ndim != 1:
@@ -86,15 +89,16 @@ class RunRecord:
         self.fault_onset = None if self.fault_onset is None else float(self.fault_onset)
 
     @classmethod
-    def empty(cls, steps, joint_names, dt, controller='', fault_onset=None):
+    def empty(cls, steps: int, joint_names: Sequence[str], dt: float, controller: str = '',
+              fault_onset: float | None = None) -> Self:
         """A zero-filled record of `steps` rows with t = k dt, to be filled in place."""
         n = len(joint_names)
-        arrays = {name: np.zeros((steps, n)) for name in JOINT_FIELDS}
+        arrays: dict[str, Any] = {name: np.zeros((steps, n)) for name in JOINT_FIELDS}
         return cls(t=dt * np.arange(steps), detected=np.zeros((steps, n), dtype=bool),
-                   joint_names=joint_names, dt=dt, controller=controller,
+                   joint_names=tuple(joint_names), dt=dt, controller=controller,
                    fault_onset=fault_onset, **arrays)
 
-    def save(self, path):
+    def save(self, path: str | os.PathLike[str]) -> None:
         """Write a compressed .npz (arrays plus a JSON 'meta' entry; no pickles)."""
         meta = {'joint_names': list(self.joint_names), 'dt': self.dt,
                 'controller': self.controller, 'fault_onset': self.fault_onset,
@@ -104,7 +108,7 @@ class RunRecord:
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), **arrays)
 
     @classmethod
-    def load(cls, path):
+    def load(cls, path: str | os.PathLike[str]) -> Self:
         """Read a record written by `save`."""
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data['meta']))

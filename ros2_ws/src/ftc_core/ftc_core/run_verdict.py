@@ -16,6 +16,7 @@ Runners exit EXIT_RUN_FAILED (ftc_ros_common.exit_codes) for a failed verdict; R
 codes".
 """
 from dataclasses import dataclass
+from typing import Any
 
 LATE_SHARE_LIMIT = 0.01     # share of the periods that may be late in a run that passes
 
@@ -31,7 +32,7 @@ class Verdict:
     missed_cycles: int
     finished: bool
 
-    def line(self):
+    def line(self) -> str:
         """One line for the user, e.g. 'verdict: ok (20000 periods, 0 late, 0 missed)'."""
         counts = (f'{self.steps} periods, {self.late_cycles} late, '
                   f'{self.missed_cycles} missed (braked)')
@@ -40,7 +41,8 @@ class Verdict:
         return f'verdict: RUN FAILED: {"; ".join(self.reasons)} ({counts})'
 
 
-def run_verdict(steps, late_cycles, missed_cycles, finished, planned_duration, dt):
+def run_verdict(steps: int, late_cycles: int, missed_cycles: int, finished: bool,
+                planned_duration: float, dt: float) -> Verdict:
     """The Verdict of a run whose driver reached step `steps` with these counters.
 
     planned_duration [s]: the driver's `duration` (0 or None: open-ended, never "early");
@@ -58,7 +60,7 @@ def run_verdict(steps, late_cycles, missed_cycles, finished, planned_duration, d
     return Verdict(bool(reasons), tuple(reasons), steps, late, missed, bool(finished))
 
 
-def status_verdict(status, planned_duration, dt):
+def status_verdict(status: Any, planned_duration: float, dt: float) -> Verdict:
     """The Verdict from a DriverStatus message (or anything with its fields)."""
     return run_verdict(status.step, status.late_cycles, status.missed_cycles, status.finished,
                        planned_duration, dt)

@@ -52,22 +52,30 @@ import functools
 import pathlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any, Union
 
 import numpy as np
 
 from ftc_core.control_laws import LAWS
 from ftc_core.faults import (MAX_FAULT_TIME, PAPER_FAULT_PRESETS, FaultSpec, FaultSpecError,
                              check_fault_bounds, paper_faults)
-from ftc_core.gains import GainError, load_preset, with_overrides
+from ftc_core.dynamics import RobotDynamics
+from ftc_core.gains import GainError, GainPreset, load_preset, with_overrides
 from ftc_core.robot_model import ModelError, load_robot
 from ftc_core.run_config import DEFAULT_DT, EncoderSettings, RunConfig
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory as make_trajectory
 from ftc_core.validation import Checks, InputError, preset_names, read_yaml_input
 
-__all__ = ['Scenario', 'ScenarioError', 'EncoderSettings', 'Variant', 'load_scenario',
+__all__ = ['Scenario', 'ScenarioError', 'ScenarioFile', 'ScenarioSource', 'EncoderSettings',
+           'Variant', 'load_scenario',
            'scenario_names', 'SCENARIO_DIR', 'DEFAULT_DT', 'DEFAULT_DIVERGENCE_BOUND']
 
 SCENARIO_DIR = pathlib.Path(__file__).parent / 'scenarios'
+
+ScenarioFile = Union[str, pathlib.PurePath, Mapping[str, Any]]
+"""What load_scenario reads: a preset name, a path to a YAML file or a mapping."""
+ScenarioSource = Union['Scenario', ScenarioFile]
+"""A Scenario or what load_scenario reads."""
 DEFAULT_DIVERGENCE_BOUND = 1.0  # rad; the trajectories move +-0.5 rad at most
 MAX_DURATION = MAX_FAULT_TIME   # s: the longest run, one day of graph time
 
@@ -123,19 +131,19 @@ class Scenario:
     raw: Mapping = field(default_factory=dict, repr=False, compare=False)
 
     @property
-    def steps(self):
+    def steps(self) -> int:
         """Number of control steps, round(duration / dt)."""
         return int(round(self.duration / self.dt))
 
     @property
-    def variant_labels(self):
+    def variant_labels(self) -> tuple[str, ...]:
         return tuple(v.label for v in self.variants)
 
     @property
-    def fault_onset(self):
+    def fault_onset(self) -> float | None:
         return min((f.start for f in self.faults), default=None)
 
-    def run_config(self):
+    def run_config(self) -> RunConfig:
         """The run of this scenario (ftc_core.run_config): the drive's settings, the start state
         (default: the trajectory's q_d(0), at rest) and the gains with the ESO overrides."""
         q0 = self.initial_q
@@ -143,14 +151,16 @@ class Scenario:
             q0 = make_trajectory(self.trajectory).evaluate(0.0)[0]
         return RunConfig(dt=self.dt, model_error=self.model_error, encoder=self.encoder,
                          actuator_limits=self.actuator_limits, plant_substeps=self.substeps,
-                         initial_positions=tuple(q0), initial_velocities=self.initial_dq,
+                         initial_positions=tuple(q0),
+                         initial_velocities=(None if self.initial_dq is None
+                                             else tuple(self.initial_dq)),
                          gains=self.gains, eso_overrides=self.eso_overrides)
 
-    def gain_preset(self):
+    def gain_preset(self) -> GainPreset:
         """The gain preset with this scenario's ESO overrides applied (validated)."""
         return _gain_preset(self.gains, self.eso_overrides, self.source)
 
-    def resolve(self, variant=None):
+    def resolve(self, variant: str | int | None = None) -> Scenario:
         """The scenario of variant `variant` (its label or 0-based index); None: the base."""
         if variant is None:
             return self
@@ -176,18 +186,18 @@ class Scenario:
         resolved = _parse(merged, self.source, where=f'variants[{chosen.label!r}].')
         return replace(resolved, variant=chosen.label)
 
-    def runs(self):
+    def runs(self) -> list[tuple[str, str | None]]:
         """Every (controller, variant label or None) pair this scenario compares."""
         labels = self.variant_labels or (None,)
         return [(c, v) for v in labels for c in self.controllers]
 
 
-def scenario_names():
+def scenario_names() -> list[str]:
     """The names of the preset scenario files in ftc_core/scenarios/."""
     return preset_names(SCENARIO_DIR)
 
 
-def load_scenario(source):
+def load_scenario(source: ScenarioFile) -> Scenario:
     """Load and validate a scenario: a preset name, a path to a YAML file or a mapping."""
     if isinstance(source, Mapping):
         return _parse(dict(source), '<mapping>')
@@ -196,7 +206,8 @@ def load_scenario(source):
 
 
 # -- parsing ---------------------------------------------------------------------------------
-def _gain_preset(name, eso_overrides, source):
+def _gain_preset(name: str, eso_overrides: Mapping[str, Any] | None,
+                 source: str) -> GainPreset:
     try:
         preset = load_preset(name)
     except GainError as err:
@@ -207,7 +218,7 @@ def _gain_preset(name, eso_overrides, source):
         raise ScenarioError(str(err)) from None
 
 
-def _parse(data, source, where=''):
+def _parse(data: object, source: str, where: str = '') -> Scenario:
     ck = Checks(ScenarioError, source)
     if not isinstance(data, Mapping):
         raise ScenarioError(f'{source}: a scenario must be a YAML mapping, got '
@@ -296,13 +307,13 @@ def _parse(data, source, where=''):
             else ck.vector(init[key], k(f'eso_initial_error.{key}'), n)
             for key in ('x1', 'x2')])
 
-    substeps = ck.number(data.get('substeps', 1), k('substeps'), 1, integer=True)
+    substeps = int(ck.number(data.get('substeps', 1), k('substeps'), 1, integer=True))
     bound = ck.number(data.get('divergence_bound', DEFAULT_DIVERGENCE_BOUND),
                       k('divergence_bound'), 0.0, low_open=True)
 
     reconfiguration = ck.flag(data.get('reconfiguration', True), k('reconfiguration'))
 
-    variants = []
+    variants: list[Variant] = []
     raw_variants = data.get('variants') or []
     if not isinstance(raw_variants, list):
         ck.fail('variants', f'must be a list of mappings, got {raw_variants!r}')
@@ -331,18 +342,19 @@ def _parse(data, source, where=''):
 
 
 @functools.lru_cache(maxsize=1)
-def _robot():
+def _robot() -> RobotDynamics:
     return load_robot()
 
 
-def _within(values, low, high, ck, key, unit, what):
+def _within(values: np.ndarray, low: np.ndarray, high: np.ndarray, ck: Checks, key: str, unit: str,
+            what: str) -> None:
     for i, (value, lo, hi) in enumerate(zip(values, low, high)):
         if not lo <= value <= hi:
             ck.fail(f'{key}[{i}]', f'{value:g} {unit} is outside the {what} '
                                    f'[{lo:g}, {hi:g}] {unit} of {_robot().joint_names[i]}')
 
 
-def _faults(value, ck, key, dt):
+def _faults(value: object, ck: Checks, key: str, dt: float) -> tuple[list[FaultSpec], str]:
     """The scenario's faults, each within the physical bounds of check_fault_bounds."""
     robot = _robot()
     joint_names = robot.joint_names

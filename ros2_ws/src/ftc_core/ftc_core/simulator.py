@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -55,7 +55,7 @@ from ftc_core.faults import FaultSet
 from ftc_core.robot_model import load_robot
 from ftc_core.run_record import JOINT_FIELDS, RunRecord
 from ftc_core.run_config import build_drive
-from ftc_core.scenario import Scenario, ScenarioError, load_scenario
+from ftc_core.scenario import Scenario, ScenarioError, ScenarioSource, load_scenario
 from ftc_core.trajectories import trajectory as make_trajectory
 
 __all__ = ['simulate', 'build_components', 'Components', 'SimulationRecord']
@@ -87,7 +87,8 @@ class Components(NamedTuple):
     law: str
 
 
-def build_components(scenario, controller=None, variant=None):
+def build_components(scenario: ScenarioSource, controller: str | None = None,
+                     variant: str | int | None = None) -> Components:
     """Build the drive, controller and observer of `scenario` (a Scenario, a preset name, a path
     or a mapping) for law `controller` (default: the scenario's first) and `variant`."""
     if not isinstance(scenario, Scenario):
@@ -111,7 +112,8 @@ def build_components(scenario, controller=None, variant=None):
     return Components(drive, ctrl, observer, faults, sc, law)
 
 
-def simulate(scenario, controller=None, variant=None):
+def simulate(scenario: ScenarioSource, controller: str | None = None,
+             variant: str | int | None = None) -> SimulationRecord:
     """Run `scenario` with law `controller` (default: its first) and `variant` (label or index;
     None = the base scenario). Returns a SimulationRecord; a diverged run is reported in it."""
     comp = build_components(scenario, controller, variant)
@@ -123,7 +125,7 @@ def simulate(scenario, controller=None, variant=None):
     # sat(tau_cmd) (the drive's effort), in one array operation.
     fields = tuple(name for name in JOINT_FIELDS if name != 'true_fault_torque') + (
         'detected', 'effort', 'fault_class', 'excluded')
-    rows = {name: [] for name in fields}
+    rows: dict[str, list[Any]] = {name: [] for name in fields}
     q_r, dq_r, qm_r, qd_r, dqd_r, tc_r, ta_r, ph_r, pf_r, te_r, det_r, ef_r, fc_r, ex_r = (
         rows[name].append for name in fields)
     estimate_prev, class_prev = np.zeros(n), None
@@ -171,8 +173,9 @@ def simulate(scenario, controller=None, variant=None):
             ta_r(np.full(n, np.nan))
             ef_r(np.full(n, np.nan))
     types = {'detected': bool, 'excluded': bool, 'fault_class': int}
-    arrays = {name: np.array(rows[name], dtype=types.get(name, float)).reshape(done, n)
-              for name in rows}
+    arrays: dict[str, np.ndarray] = {
+        name: np.array(rows[name], dtype=types.get(name, float)).reshape(done, n)
+        for name in rows}
     arrays['true_fault_torque'] = arrays.pop('effort') - arrays['tau_applied']
     return SimulationRecord(
         t=dt * np.arange(done),

@@ -20,6 +20,8 @@ So one forged message can cost at most `stale_limit` states (or one `new_run_sil
 never freeze the loop or reset it while the real driver runs. The first state a node sees is its
 reference, whatever its step (a node that joins a running graph).
 """
+from typing import Any
+
 NEXT, REPEAT, STALE, NEW_RUN, JUMP, REANCHOR = (
     'next', 'repeat', 'stale', 'new_run', 'jump', 'reanchor')
 
@@ -31,8 +33,8 @@ DEFAULT_NEW_RUN_SILENCE = 200_000_000   # ns (0.2 s) without states of the run b
 class StepGate:
     """The step protocol of a node that answers (or follows) the driver's states."""
 
-    def __init__(self, window=DEFAULT_WINDOW, stale_limit=DEFAULT_STALE_LIMIT,
-                 new_run_silence_ns=DEFAULT_NEW_RUN_SILENCE):
+    def __init__(self, window: int = DEFAULT_WINDOW, stale_limit: int = DEFAULT_STALE_LIMIT,
+                 new_run_silence_ns: int = DEFAULT_NEW_RUN_SILENCE) -> None:
         if window < 1 or stale_limit < 1 or new_run_silence_ns < 0:
             raise ValueError(f'need window >= 1, stale_limit >= 1, new_run_silence_ns >= 0; got '
                              f'{window}, {stale_limit}, {new_run_silence_ns}')
@@ -40,14 +42,14 @@ class StepGate:
         self.new_run_silence_ns = int(new_run_silence_ns)
         self.reset()
 
-    def reset(self):
-        self.last = None             # the reference: the step last acted on
-        self.last_ns = None          # when a state of the reference's run last arrived
+    def reset(self) -> None:
+        self.last: int | None = None     # the reference: the step last acted on
+        self.last_ns: int | None = None  # when a state of the reference's run last arrived
         self.gap = 0                 # states skipped before the last NEXT or REANCHOR
-        self._stale = []             # steps of the consecutive older states
+        self._stale: list[int] = []  # steps of the consecutive older states
         self.jumps = self.stale = self.reanchored = 0   # counters since reset
 
-    def admit(self, k, now_ns):
+    def admit(self, k: int, now_ns: int) -> str:
         """What to do with the state of step k arriving at now_ns (monotonic ns)."""
         last = self.last
         self.gap = 0
@@ -63,6 +65,7 @@ class StepGate:
         if k > last:
             self.jumps += 1
             return JUMP
+        assert self.last_ns is not None          # set with last, by _take
         if k == 0 and now_ns - self.last_ns >= self.new_run_silence_ns:
             return self._take(k, now_ns, NEW_RUN)
         stale = self._stale
@@ -76,7 +79,7 @@ class StepGate:
             return self._take(k, now_ns, REANCHOR)
         return STALE
 
-    def describe(self, verdict, k):
+    def describe(self, verdict: str, k: int) -> str | None:
         """One line for a state of step k the node does not simply act on (STALE, JUMP,
         REANCHOR), else None."""
         if verdict == STALE:
@@ -89,7 +92,7 @@ class StepGate:
                     f"row; the reference was not the driver's; following step {k} again")
         return None
 
-    def _take(self, k, now_ns, verdict):
+    def _take(self, k: int, now_ns: int, verdict: str) -> str:
         self.last, self.last_ns = k, now_ns
         self._stale.clear()
         return verdict
@@ -109,22 +112,23 @@ class EstimateBuffer:
     `max_age` steps old. `choose` returns the estimate's payload, or None (run uncompensated).
     """
 
-    def __init__(self, wait, max_age, kept=ESTIMATES_KEPT):
+    def __init__(self, wait: bool, max_age: int, kept: int = ESTIMATES_KEPT) -> None:
         if int(max_age) != max_age or max_age < 1:
             raise ValueError(f'max_age must be an integer >= 1 steps, got {max_age}')
         self.wait, self.max_age, self.kept = bool(wait), int(max_age), int(kept)
         self.reset()
 
-    def reset(self):
-        self._steps, self._payloads = [], []
+    def reset(self) -> None:
+        self._steps: list[int] = []
+        self._payloads: list[Any] = []
         self.available = True       # False while the controller runs without an estimate
 
     @property
-    def newest(self):
+    def newest(self) -> int | None:
         """Step of the newest estimate kept, or None."""
         return self._steps[-1] if self._steps else None
 
-    def add(self, step, payload):
+    def add(self, step: int, payload: Any) -> bool:
         """Keep the estimate of `step`; returns False for a copy of the newest (a resend).
         An older step than the newest means the observer started over: the rest is dropped."""
         if self._steps:
@@ -139,7 +143,7 @@ class EstimateBuffer:
             del self._steps[0], self._payloads[0]
         return True
 
-    def choose(self, k):
+    def choose(self, k: int) -> Any:
         """The payload to use at step k >= 1, None (uncompensated), or WAIT."""
         best = None
         for step, payload in zip(reversed(self._steps), reversed(self._payloads)):

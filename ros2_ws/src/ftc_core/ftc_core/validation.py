@@ -17,9 +17,10 @@ import math
 import pathlib
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
+from numpy.typing import ArrayLike
 import yaml
 
 __all__ = ['InputError', 'Checks', 'read_yaml_input', 'preset_names', 'per_joint',
@@ -42,7 +43,7 @@ class Checks:
     def fail(self, key: str, message: str) -> NoReturn:
         raise self.error(f'{self.source}: {key}: {message}')
 
-    def number(self, value, key: str, low: float | None = None, low_open: bool = False,
+    def number(self, value: Any, key: str, low: float | None = None, low_open: bool = False,
                integer: bool = False) -> float | int:
         """A finite number (a bool is not one), >= low (> low with low_open); an int if
         `integer`, else a float."""
@@ -56,24 +57,24 @@ class Checks:
             self.fail(key, f'must be {">" if low_open else ">="} {low}, got {value!r}')
         return value if integer else float(value)
 
-    def text(self, value, key: str) -> str:
+    def text(self, value: Any, key: str) -> str:
         """A non-empty string, stripped."""
         if not isinstance(value, str) or not value.strip():
             self.fail(key, f'must be a non-empty string, got {value!r}')
         return value.strip()
 
-    def word(self, value, key: str) -> str:
+    def word(self, value: Any, key: str) -> str:
         """A name: one or more letters, digits, _ and -."""
         if not isinstance(value, str) or not _WORD.match(value):
             self.fail(key, f'must be a word of letters, digits, _ and -, got {value!r}')
         return value
 
-    def flag(self, value, key: str) -> bool:
+    def flag(self, value: Any, key: str) -> bool:
         if not isinstance(value, bool):
             self.fail(key, f'must be true or false, got {value!r}')
         return value
 
-    def mapping(self, value, key: str, allowed: Sequence[str]) -> dict:
+    def mapping(self, value: Any, key: str, allowed: Sequence[str]) -> dict:
         """A mapping whose keys are all in `allowed`, as a dict."""
         if not isinstance(value, Mapping):
             self.fail(key, f'must be a mapping with keys from {", ".join(allowed)}, '
@@ -86,7 +87,7 @@ class Checks:
         if unknown:
             self.fail(key, f'unknown key(s) {", ".join(unknown)}; valid: {", ".join(allowed)}')
 
-    def vector(self, value, key: str, n: int = 3) -> np.ndarray:
+    def vector(self, value: Any, key: str, n: int = 3) -> np.ndarray:
         """A list of exactly n finite numbers (one per joint)."""
         if not isinstance(value, (list, tuple)) or len(value) != n:
             self.fail(key, f'must be a list of {n} numbers (one per joint), got {value!r}')
@@ -126,7 +127,7 @@ def read_yaml_input(source: str | pathlib.PurePath, folder: pathlib.Path, what: 
         raise error(f'{path}: not valid YAML: {err}') from None
 
 
-def per_joint(value, n: int, where: str, error: type[InputError]) -> tuple[float, ...]:
+def per_joint(value: ArrayLike, n: int, where: str, error: type[InputError]) -> tuple[float, ...]:
     """A scalar (the same for every joint) or n finite numbers, as a tuple of n floats."""
     try:
         arr = np.asarray(value, dtype=float)

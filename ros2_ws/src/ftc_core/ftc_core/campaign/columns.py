@@ -7,6 +7,8 @@ same names the simulator's run records and the graph's messages carry.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from ftc_core import metrics
 from ftc_core.robot_model import load_robot
 
@@ -17,8 +19,8 @@ JOINTS: tuple[str, ...] = load_robot().joint_names
 NO_FAULT = 'none'      # the fault_kind of a case without a campaign fault (a baseline)
 
 
-def _metric_columns(joints):
-    cols = []
+def _metric_columns(joints: Sequence[str]) -> list[tuple[str, str]]:
+    cols: list[tuple[str, str]] = []
     for key, _label, _unit in metrics.ROWS:
         kind = 'INTEGER' if key == 'false_alarm' else 'REAL'
         cols += [(f'{key}_{joint}', kind) for joint in joints]

@@ -2,7 +2,10 @@
 AFTC-SMC ratio and the stability boundary; the reconfiguration's effect (docs/campaigns.md)."""
 from __future__ import annotations
 
+import os
 import pathlib
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -14,7 +17,7 @@ from ftc_core.plots import LAW_STYLE, _pyplot, law_name
 __all__ = ['make_figures', 'reconfiguration_figure']
 
 
-def reconfiguration_figure(rows, path):
+def reconfiguration_figure(rows: Sequence[Mapping[str, Any]], path: pathlib.Path) -> bool:
     """A PNG at `path`: per fault kind, the healthy joints' RMS error after the onset of every
     case (x: faulted joint and onset), one bar per law with reconfiguration off and on ('x':
     diverged); returns False (and writes nothing) unless the rows hold both values."""
@@ -62,7 +65,8 @@ _MARKERS = (dict(marker='o', ms=9, mfc='none'), dict(marker='s', ms=6, mfc='none
             dict(marker='^', ms=4))
 
 
-def make_figures(rows, out_dir, key='e_rms_after_all'):
+def make_figures(rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike[str],
+                 key: str = 'e_rms_after_all') -> list[str]:
     """PNG figures of the campaign's rows in out_dir; returns their file names.
 
     Per fault kind: `<kind>_rms.png` (one heat map per controller, joint x magnitude, median of
@@ -84,19 +88,19 @@ def make_figures(rows, out_dir, key='e_rms_after_all'):
         mags = sorted({r['fault_magnitude'] for r in sel if r['fault_magnitude'] is not None})
         if len(mags) > 12:                       # random campaigns: bin the magnitudes
             edges = np.quantile(mags, np.linspace(0, 1, 9))
-            def column(m, edges=edges):          # noqa: E306
-                return int(min(np.searchsorted(edges, m, side='right') - 1, len(edges) - 2))
+            def column(m: Any, bins: Any = edges) -> int:   # noqa: E306
+                return int(min(np.searchsorted(bins, m, side='right') - 1, len(bins) - 2))
             labels = [f'{edges[i]:.3g}-{edges[i + 1]:.3g}' for i in range(len(edges) - 1)]
         else:
-            def column(m, mags=mags):            # noqa: E306
-                return 0 if m is None else mags.index(m)
+            def column(m: Any, bins: Any = mags) -> int:    # noqa: E306
+                return 0 if m is None else bins.index(m)
             labels = [f'{m:g}' for m in mags] or ['-']
         ncol = len(labels)
         magnitude_label = 'magnitude' + {'bias': ' [N m]', 'loss_of_effectiveness': ' [rho]'}.get(
             kind, ' (none)')
 
-        def cells(subset):
-            grid = [[[] for _ in range(ncol)] for _ in joints]
+        def cells(subset: Iterable[Mapping[str, Any]]) -> list[list[list[Any]]]:
+            grid: list[list[list[Any]]] = [[[] for _ in range(ncol)] for _ in joints]
             for r in subset:
                 grid[joints.index(r['fault_joint'])][column(r['fault_magnitude'])].append(r)
             return grid
@@ -139,7 +143,7 @@ def make_figures(rows, out_dir, key='e_rms_after_all'):
         pairs = [(a, b) for a, b in ratio_pairs(sel, key=key)]
         if pairs:
             data = np.full((len(joints), ncol), np.nan)
-            lists = [[[] for _ in range(ncol)] for _ in joints]
+            lists: list[list[list[float]]] = [[[] for _ in range(ncol)] for _ in joints]
             lost = np.zeros((len(joints), ncol), dtype=int)
             for a, b in pairs:
                 i, j = joints.index(a['fault_joint']), column(a['fault_magnitude'])
@@ -182,10 +186,10 @@ def make_figures(rows, out_dir, key='e_rms_after_all'):
                                  squeeze=False, sharey=True, layout='constrained')
         for ax, joint in zip(axes[0], joints):
             for law in laws:
-                grid = cells([r for r in sel if r['controller'] == law and
-                              r['fault_joint'] == joint])[joints.index(joint)]
+                by_mag = cells([r for r in sel if r['controller'] == law and
+                                r['fault_joint'] == joint])[joints.index(joint)]
                 share = [sum(r['status'] == 'diverged' for r in c) / len(c) if c else np.nan
-                         for c in grid]
+                         for c in by_mag]
                 style = dict(LAW_STYLE.get(law, {}))   # markers of decreasing size: the
                 style.update(_MARKERS[laws.index(law) % len(_MARKERS)])   # curves often overlap
                 ax.plot(range(ncol), share, label=law_name(law), **style)

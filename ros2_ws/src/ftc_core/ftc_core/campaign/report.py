@@ -3,37 +3,49 @@ error quantiles, divergence and error counts, the AFTC-SSMC / AFTC-SMC ratio ove
 the stability boundary, the reconfiguration's effect and the errors (docs/campaigns.md)."""
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from ftc_core.campaign.columns import INPUT_COLUMNS, JOINTS
 from ftc_core.plots import law_name
 
+if TYPE_CHECKING:  # pragma: no cover - typing only, the runner imports the package
+    from ftc_core.campaign.runner import RunSummary
+    from ftc_core.campaign.spec import Campaign
+
 __all__ = ['summary_markdown', 'ratio_pairs']
 
 
-def _quantiles(values, qs=(0.1, 0.5, 0.9)):
+def _quantiles(values: Sequence[float],
+               qs: Sequence[float] = (0.1, 0.5, 0.9)) -> Sequence[float | None]:
     if not values:
         return [None] * (len(qs) + 1)
     return [float(np.quantile(values, q)) for q in qs] + [float(max(values))]
 
 
-def _fmt(value, spec='.3g'):
+def _fmt(value: float | None, spec: str = '.3g') -> str:
     return '-' if value is None else format(value, spec)
 
 
-def ratio_pairs(rows, num='aftc_ssmc', den='aftc_smc', key='e_rms_after_all'):
-    """{inputs without controller: (numerator row, denominator row)} of matched cases."""
-    def inputs(r):
+def ratio_pairs(rows: Iterable[Mapping[str, Any]], num: str = 'aftc_ssmc',
+                den: str = 'aftc_smc', key: str = 'e_rms_after_all',
+                ) -> list[tuple[Mapping[str, Any], Mapping[str, Any]]]:
+    """[(numerator row, denominator row)] of the cases matched on their inputs but the
+    controller."""
+    def inputs(r: Mapping[str, Any]) -> tuple[tuple[str, Any], ...]:
         skip = ('case_id', 'case_index', 'controller', 'scenario')
         return tuple((n, r[n]) for n, _ in INPUT_COLUMNS if n not in skip)
-    by = {}
+    by: dict[tuple[tuple[str, Any], ...], dict[str, Mapping[str, Any]]] = {}
     for r in rows:
         if r['controller'] in (num, den):
             by.setdefault(inputs(r), {})[r['controller']] = r
     return [(p[num], p[den]) for p in by.values() if num in p and den in p]
 
 
-def summary_markdown(campaign, rows, run=None):
+def summary_markdown(campaign: Campaign, rows: Sequence[Mapping[str, Any]],
+                     run: RunSummary | None = None) -> str:
     """The markdown summary: per fault kind and controller, post-fault RMS error quantiles over
     the cases that did not diverge, divergence and error counts; the AFTC-SSMC / AFTC-SMC ratio;
     the smallest magnitude that diverged."""
@@ -85,18 +97,18 @@ def summary_markdown(campaign, rows, run=None):
                   '(faulted joint) | only SMC diverged | only SSMC diverged |',
                   '|---|---|---|---|---|---|---|']
         for kind in kinds:
-            sel = [(a, b) for a, b in pairs if a['fault_kind'] == kind]
-            both = [(a, b) for a, b in sel if a['status'] == b['status'] == 'ok'
+            prs = [(a, b) for a, b in pairs if a['fault_kind'] == kind]
+            both = [(a, b) for a, b in prs if a['status'] == b['status'] == 'ok'
                     and a['e_rms_after_all'] and b['e_rms_after_all']]
             ratios = [a['e_rms_after_all'] / b['e_rms_after_all'] for a, b in both]
             fr = [a['e_rms_after_faulted'] / b['e_rms_after_faulted'] for a, b in both
                   if a['e_rms_after_faulted'] and b['e_rms_after_faulted']]
             lines.append(
-                f'| {kind} | {len(sel)} | {_fmt(float(np.median(ratios)) if ratios else None)} | '
+                f'| {kind} | {len(prs)} | {_fmt(float(np.median(ratios)) if ratios else None)} | '
                 f'{sum(x < 1 for x in ratios)}/{len(ratios)} | '
                 f'{_fmt(float(np.median(fr)) if fr else None)} | '
-                f'{sum(b["status"] == "diverged" and a["status"] != "diverged" for a, b in sel)} | '
-                f'{sum(a["status"] == "diverged" and b["status"] != "diverged" for a, b in sel)} |')
+                f'{sum(b["status"] == "diverged" and a["status"] != "diverged" for a, b in prs)} | '
+                f'{sum(a["status"] == "diverged" and b["status"] != "diverged" for a, b in prs)} |')
     mags = [r for r in rows if r['fault_magnitude'] is not None]
     if mags:
         joints = [j for j in JOINTS if any(r['fault_joint'] == j for r in mags)]
@@ -113,7 +125,7 @@ def summary_markdown(campaign, rows, run=None):
                     continue
                 cells = []
                 for joint in joints:
-                    by = {}
+                    by: dict[float, list[Any]] = {}
                     for r in sel:
                         if r['fault_joint'] == joint:
                             by.setdefault(abs(r['fault_magnitude']), []).append(
@@ -133,12 +145,13 @@ def summary_markdown(campaign, rows, run=None):
     return '\n'.join(lines) + '\n'
 
 
-def _median(values):
-    values = [v for v in values if v is not None]
-    return float(np.median(values)) if values else None
+def _median(values: Iterable[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return float(np.median(known)) if known else None
 
 
-def _reconfiguration_section(rows, kinds, laws):
+def _reconfiguration_section(rows: Sequence[Mapping[str, Any]], kinds: Sequence[str],
+                             laws: Sequence[str]) -> list[str]:
     """Markdown lines: per fault kind and law, the healthy joints' RMS error with
     reconfiguration off and on (cases that did not diverge), the classification and the time to
     reconfigure; [] unless the rows hold both values."""

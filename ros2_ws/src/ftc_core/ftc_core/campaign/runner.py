@@ -16,7 +16,9 @@ import signal
 import socket
 import time
 import traceback
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, TextIO
 
 from ftc_core import metrics
 from ftc_core.campaign.columns import COLUMN_NAMES
@@ -24,23 +26,26 @@ from ftc_core.campaign.spec import Campaign, load_campaign
 from ftc_core.campaign.table import ResultTable
 from ftc_core.progress import Progress
 
+if TYPE_CHECKING:  # pragma: no cover - typing only: the simulator is imported by the workers
+    from ftc_core.simulator import SimulationRecord
+
 __all__ = ['run_case', 'run_campaign', 'RunSummary']
 
 # the progress bar: "<campaign>: 38%|###  | 3/8 cases [00:05<00:07, 0 diverged, 0 errors]"
 _BAR_FORMAT = '{l_bar}{bar}| {n_fmt}/{total_fmt} cases [{elapsed}<{remaining}{postfix}]'
 
 
-def _simulate(scenario):
+def _simulate(scenario: Mapping[str, Any]) -> SimulationRecord:
     """The offline simulator on one resolved scenario: the one call `run_case` makes that a
     test can replace (tests/core/test_campaign.py interrupts a run there)."""
     from ftc_core.simulator import simulate
     return simulate(scenario)
 
 
-def run_case(payload):
+def run_case(payload: Mapping[str, Any]) -> dict[str, Any]:
     """Run one case (`Case.payload()`): returns its table row (a dict of COLUMN_NAMES). Never
     raises for the case itself: a diverged run and an exception are rows as well."""
-    row = {name: None for name in COLUMN_NAMES}
+    row: dict[str, Any] = {name: None for name in COLUMN_NAMES}
     row.update(payload['inputs'])
     row['worker'] = f'{socket.gethostname()}:{os.getpid()}'
     start = time.perf_counter()
@@ -84,11 +89,11 @@ def run_case(payload):
     return row
 
 
-def _flag(value):
+def _flag(value: bool | None) -> int | None:
     return None if value is None else int(value)
 
 
-def _error_text(err):
+def _error_text(err: BaseException) -> str:
     frames = traceback.extract_tb(err.__traceback__)
     where = f' (at {pathlib.Path(frames[-1].filename).name}:{frames[-1].lineno})' if frames else ''
     text = ' '.join(str(err).split())
@@ -105,14 +110,14 @@ class RunSummary:
     interrupted: bool
     wall_time: float          # s
     table: ResultTable | None = None
-    rows: list = field(default_factory=list)   # the campaign's rows, in case order
+    rows: list[dict[str, Any]] = field(default_factory=list)   # the campaign's rows, in case order
 
 
-def _ignore_sigint():
+def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_local(payloads, jobs, record):
+def _run_local(payloads: Sequence[dict[str, Any]], jobs: int, record: Callable[[dict[str, Any]], None]) -> None:
     if jobs <= 1:
         for p in payloads:
             record(run_case(p))
@@ -130,7 +135,7 @@ def _run_local(payloads, jobs, record):
         pool.join()
 
 
-def _run_dask(payloads, scheduler, record):
+def _run_dask(payloads: Sequence[dict[str, Any]], scheduler: Any, record: Callable[[dict[str, Any]], None]) -> None:
     from distributed import Client, as_completed
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     futures = []
@@ -157,8 +162,10 @@ def _run_dask(payloads, scheduler, record):
             client.close()
 
 
-def run_campaign(campaign, out_dir, jobs=None, scheduler=None, progress=True, limit=None,
-                 retry_errors=False, stream=None):
+def run_campaign(campaign: Campaign | str | pathlib.PurePath | Mapping[str, Any],
+                 out_dir: str | os.PathLike[str], jobs: int | None = None, scheduler: Any = None,
+                 progress: bool = True, limit: int | None = None, retry_errors: bool = False,
+                 stream: TextIO | None = None) -> RunSummary:
     """Run the cases of `campaign` (a Campaign or what load_campaign takes) that are not yet in
     the table of `out_dir`; returns a RunSummary (``interrupted`` after a KeyboardInterrupt,
     which is caught: the rows that finished are kept and a new call resumes).
@@ -184,7 +191,7 @@ def run_campaign(campaign, out_dir, jobs=None, scheduler=None, progress=True, li
                    bar_format=_BAR_FORMAT, line_count=20, line_period=30.0)
     ran, statuses = 0, {'diverged': 0, 'error': 0}
 
-    def record(row):
+    def record(row: dict[str, Any]) -> None:
         nonlocal ran
         table.insert(row)
         ran += 1

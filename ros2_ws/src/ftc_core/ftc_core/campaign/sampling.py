@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Iterator, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +24,7 @@ __all__ = ['MODEL_AXES', 'grid_draws', 'random_draws']
 MODEL_AXES = ('payload_mass', 'mass_scale', 'friction_scale')
 
 
-def grid_draws(ax):
+def grid_draws(ax: Mapping[str, Any]) -> Iterator[dict[str, Any]]:
     """Every fault and plant combination (without gains and controller), in axis order."""
     for kind in ax['kind']:
         for joint in ([None] if kind == NO_FAULT else ax['joint']):
@@ -36,7 +38,7 @@ def grid_draws(ax):
                                onset=onset, payload_mass=pm, mass_scale=ms, friction_scale=fs)
 
 
-def _draw(rng, axis):
+def _draw(rng: np.random.Generator, axis: tuple[str, Any]) -> Any:
     """One value of an axis: a list entry, or uniform (log-uniform) in a range."""
     kind, values = axis
     if kind == 'list':
@@ -45,7 +47,7 @@ def _draw(rng, axis):
     return float(math.exp(rng.uniform(math.log(lo), math.log(hi))) if log else rng.uniform(lo, hi))
 
 
-def random_draws(ax, count, seed):
+def random_draws(ax: Mapping[str, Any], count: int, seed: int) -> Iterator[dict[str, Any]]:
     """`count` seeded draws (numpy.random.default_rng(seed)) of kind, joint, magnitude, profile,
     onset and the three model errors, in that order: the same seed and count give the same
     draws, a larger count extends them."""

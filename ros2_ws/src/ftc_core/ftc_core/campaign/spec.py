@@ -64,9 +64,11 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import pathlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import yaml
@@ -77,7 +79,7 @@ from ftc_core.campaign.sampling import MODEL_AXES, grid_draws, random_draws
 from ftc_core.control_laws import LAWS
 from ftc_core.faults import KINDS, PROFILED_KINDS, PROFILES, FaultSpec, FaultSpecError
 from ftc_core.gains import GainError, load_preset
-from ftc_core.scenario import ScenarioError, load_scenario
+from ftc_core.scenario import Scenario, ScenarioError, load_scenario
 from ftc_core.validation import Checks, InputError, preset_names, read_yaml_input
 
 __all__ = ['Campaign', 'CampaignError', 'Case', 'CAMPAIGN_DIR', 'load_campaign',
@@ -106,11 +108,11 @@ class Case:
 
     id: str
     index: int
-    inputs: dict          # the input columns
-    scenario: dict        # the resolved scenario mapping (load_scenario accepts it)
+    inputs: dict[str, Any]   # the input columns
+    scenario: dict[str, Any]   # the resolved scenario mapping (load_scenario accepts it)
     settle: float
 
-    def payload(self):
+    def payload(self) -> dict[str, Any]:
         """What a worker needs (plain, picklable): see `run_case`."""
         return {'id': self.id, 'inputs': dict(self.inputs), 'scenario': self.scenario,
                 'settle': self.settle}
@@ -125,11 +127,11 @@ class Campaign:
     source: str
     base: str
     settle: float
-    cases: list = field(default_factory=list)
+    cases: list[Case] = field(default_factory=list)
     dropped_duplicates: int = 0
-    raw: dict = field(default_factory=dict, repr=False)
+    raw: dict[str, Any] = field(default_factory=dict, repr=False)
 
-    def case(self, case_id):
+    def case(self, case_id: str) -> Case:
         """The case of id `case_id` (or of a unique prefix of it)."""
         hits = [c for c in self.cases if c.id.startswith(case_id)] if case_id else []
         if len(hits) != 1:
@@ -138,12 +140,13 @@ class Campaign:
         return hits[0]
 
 
-def campaign_names():
+def campaign_names() -> list[str]:
     """The preset campaigns of ftc_core/campaigns/."""
     return preset_names(CAMPAIGN_DIR)
 
 
-def _values(spec, ck, key, mode, kind=float):
+def _values(spec: Any, ck: Checks, key: str, mode: str,
+            kind: type = float) -> tuple[str, Any]:
     """An axis: ('list', values) or ('range', (lo, hi, log)) for random draws."""
     if isinstance(spec, Mapping):
         unknown = sorted(set(map(str, spec)) - {'min', 'max', 'num', 'log'})
@@ -167,7 +170,7 @@ def _values(spec, ck, key, mode, kind=float):
     return 'list', list(spec)
 
 
-def _joint_name(value, ck, key):
+def _joint_name(value: Any, ck: Checks, key: str) -> str:
     if isinstance(value, str) and value in JOINTS:
         return value
     if isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= len(JOINTS):
@@ -175,7 +178,7 @@ def _joint_name(value, ck, key):
     ck.fail(key, f'unknown joint {value!r}; valid: 1..{len(JOINTS)} or {", ".join(JOINTS)}')
 
 
-def _canonical(value, key=None):
+def _canonical(value: Any, key: str | None = None) -> Any:
     """JSON-able value with every number a float (so 50 and 50.0 give the same id)."""
     if isinstance(value, Mapping):
         return {str(k): _canonical(v, k) for k, v in value.items()}
@@ -188,16 +191,17 @@ def _canonical(value, key=None):
     return str(value)
 
 
-def case_id(scenario, settle):
+def case_id(scenario: Mapping[str, Any], settle: float) -> str:
     """The stable id of a case: its resolved scenario (without its texts) and settle time."""
     core = {k: v for k, v in scenario.items() if k not in ('name', 'description', 'paper')}
     text = json.dumps({'scenario': _canonical(core), 'settle': float(settle)}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def load_campaign(source):
+def load_campaign(source: str | pathlib.PurePath | Mapping[str, Any]) -> Campaign:
     """Load and validate a campaign: a preset name, a path to a YAML file or a mapping."""
     folder = pathlib.Path.cwd()
+    data: object
     if isinstance(source, Mapping):
         data, where = dict(source), '<mapping>'
     else:
@@ -208,7 +212,8 @@ def load_campaign(source):
     return _parse(dict(data), where, folder)
 
 
-def _base_scenario(data, ck, folder):
+def _base_scenario(data: Mapping[str, Any], ck: Checks,
+                   folder: pathlib.Path) -> tuple[str, Scenario, dict[str, Any]]:
     base = data.get('base')
     if not isinstance(base, str) or not base.strip():
         ck.fail('base', f'must be a scenario preset name or file, got {base!r}')
@@ -244,7 +249,7 @@ def _base_scenario(data, ck, folder):
     return base, sc, raw
 
 
-def _parse(data, source, folder):
+def _parse(data: dict[str, Any], source: str, folder: pathlib.Path) -> Campaign:
     ck = Checks(CampaignError, source)
     unknown = sorted(set(map(str, data)) - set(_TOP_KEYS))
     if unknown:
@@ -354,7 +359,9 @@ def _parse(data, source, folder):
         draws = grid_draws(ax)
     else:
         draws = random_draws(ax, sample['count'], sample.get('seed', 0))
-    cases, seen, dropped = [], set(), 0
+    cases: list[Case] = []
+    seen: set[str] = set()
+    dropped = 0
     for draw in draws:
         for gains, reconf, law in itertools.product(ax['gains'], ax['reconfiguration'],
                                                     ax['controller']):
@@ -369,7 +376,7 @@ def _parse(data, source, folder):
                     settle=settle, cases=cases, dropped_duplicates=dropped, raw=data)
 
 
-def _make_case(draw, index, st):
+def _make_case(draw: Mapping[str, Any], index: int, st: Mapping[str, Any]) -> Case:
     ck, kind = st['ck'], draw['kind']
     faults = list(st['base_faults'])
     where = f'case #{index} ({kind}'
@@ -429,12 +436,12 @@ def _make_case(draw, index, st):
     return Case(id=cid, index=index, inputs=inputs, scenario=scenario, settle=st['settle'])
 
 
-def case_scenario(campaign, case_id_):
+def case_scenario(campaign: Campaign, case_id_: str) -> dict[str, Any]:
     """The resolved scenario mapping of one case (load_scenario and the graph accept it)."""
     return campaign.case(case_id_).scenario
 
 
-def export_case(campaign, case_id_, path):
+def export_case(campaign: Campaign, case_id_: str, path: str | os.PathLike[str]) -> Case:
     """Write the resolved scenario of one case as a scenario YAML file; returns the case."""
     case = campaign.case(case_id_)
     text = (f'# Case {case.id} of campaign {campaign.name} ({campaign.source}), written by\n'

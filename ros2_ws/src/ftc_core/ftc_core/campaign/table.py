@@ -6,8 +6,11 @@ campaign writes it (the workers return rows), each row as its case finishes.
 from __future__ import annotations
 
 import csv
+import os
 import pathlib
 import sqlite3
+from collections.abc import Collection, Iterable, Mapping
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -27,7 +30,7 @@ class ResultTable:
     SQLITE = 'results.sqlite'
     CSV = 'results.csv'
 
-    def __init__(self, out_dir, campaign_name=None):
+    def __init__(self, out_dir: str | os.PathLike[str], campaign_name: str | None = None) -> None:
         self.dir = pathlib.Path(out_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(self.dir / self.SQLITE)
@@ -48,21 +51,21 @@ class ResultTable:
             self.db.execute("INSERT OR REPLACE INTO meta VALUES ('campaign', ?)",
                             (campaign_name,))
         self.db.commit()
-        self._csv = None
+        self._csv: TextIO | None = None
 
-    def close(self):
+    def close(self) -> None:
         if self._csv is not None:
             self._csv.close()
             self._csv = None
         self.db.close()
 
-    def __enter__(self):
+    def __enter__(self) -> ResultTable:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def ids(self, statuses=None):
+    def ids(self, statuses: Collection[str] | None = None) -> set[str]:
         """The case ids in the table (of the given statuses)."""
         if statuses is None:
             return {r[0] for r in self.db.execute('SELECT case_id FROM cases')}
@@ -70,11 +73,11 @@ class ResultTable:
         return {r[0] for r in self.db.execute(
             f'SELECT case_id FROM cases WHERE status IN ({marks})', tuple(statuses))}
 
-    def delete(self, ids):
+    def delete(self, ids: Iterable[str]) -> None:
         self.db.executemany('DELETE FROM cases WHERE case_id = ?', [(i,) for i in ids])
         self.db.commit()
 
-    def insert(self, row):
+    def insert(self, row: Mapping[str, Any]) -> None:
         values = [_sql_value(row.get(name)) for name in COLUMN_NAMES]
         self.db.execute(f'INSERT OR REPLACE INTO cases VALUES ({",".join("?" * len(values))})',
                         values)
@@ -84,13 +87,13 @@ class ResultTable:
         csv.writer(self._csv).writerow(_csv_value(v) for v in values)
         self._csv.flush()
 
-    def rows(self, ids=None):
+    def rows(self, ids: Collection[str] | None = None) -> list[dict[str, Any]]:
         """Every row (dicts, in case order), or those of the ids given."""
         cur = self.db.execute('SELECT * FROM cases ORDER BY campaign, case_index, case_id')
         out = [dict(zip(COLUMN_NAMES, r)) for r in cur]
         return out if ids is None else [r for r in out if r['case_id'] in ids]
 
-    def write_csv(self, ids=None):
+    def write_csv(self, ids: Collection[str] | None = None) -> pathlib.Path:
         """(Re)write the CSV from the SQLite table, in case order; returns its path."""
         if self._csv is not None:
             self._csv.close()
@@ -104,7 +107,7 @@ class ResultTable:
         return path
 
 
-def _sql_value(value):
+def _sql_value(value: Any) -> Any:
     if isinstance(value, bool):
         return int(value)
     if isinstance(value, (np.integer,)):
@@ -114,7 +117,7 @@ def _sql_value(value):
     return value
 
 
-def _csv_value(value):
+def _csv_value(value: Any) -> Any:
     if value is None:
         return ''
     if isinstance(value, float):
@@ -122,13 +125,13 @@ def _csv_value(value):
     return value
 
 
-def read_csv(path):
+def read_csv(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """The CSV table back as dicts with the SQLite types (None for an empty cell)."""
     types = dict(COLUMNS)
-    out = []
+    out: list[dict[str, Any]] = []
     with open(path, newline='', encoding='utf-8') as fh:
         for rec in csv.DictReader(fh):
-            row = {}
+            row: dict[str, Any] = {}
             for name in COLUMN_NAMES:
                 text = rec[name]
                 if text == '':
