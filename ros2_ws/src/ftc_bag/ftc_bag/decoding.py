@@ -7,7 +7,9 @@ the type's field definitions, checked against rosbags' decoding of that message,
 numeric field is cut out of the stacked bytes with numpy. Other messages go through rosbags.
 The analysis (ftc_bag_tools.bag_reader) reads its columns through `decode`.
 """
+from collections.abc import Collection
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -25,36 +27,38 @@ class _Unsupported(Exception):
 class _Layout:
     """Byte layout of one CDR message: numeric fields and the bytes that fix the layout."""
 
-    def __init__(self, store, msgtype, raw):
+    def __init__(self, store: Any, msgtype: str, raw: bytes) -> None:
         from rosbags.typesys.base import Nodetype
         self._store, self._nodetype = store, Nodetype
         self.raw = raw
         self.order = '<' if raw[1] & 1 else '>'
-        self.leaves = {}        # path -> (offset, dtype, count or None for a scalar)
-        self.strings = {}       # path -> str or list of str
-        self.structure = []     # (start, stop): length prefixes and string bytes
+        # path -> (offset, dtype, count or None for a scalar)
+        self.leaves: dict[str, tuple[int, str, int | None]] = {}
+        self.strings: dict[str, Any] = {}   # path -> str or list of str
+        # (start, stop): length prefixes and string bytes
+        self.structure: list[tuple[int, int]] = []
         self.size = len(raw)
         self.end = self._walk(msgtype, 4, '')
         if self.end > self.size:
             raise _Unsupported('message shorter than its layout')
 
-    def _align(self, pos, size):
+    def _align(self, pos: int, size: int) -> int:
         return 4 + (pos - 4 + size - 1) // size * size
 
-    def _uint32(self, pos):
+    def _uint32(self, pos: int) -> int:
         if pos + 4 > self.size:
             raise _Unsupported('truncated')
         self.structure.append((pos, pos + 4))
         return int(np.frombuffer(self.raw, self.order + 'u4', 1, pos)[0])
 
-    def _string(self, pos):
+    def _string(self, pos: int) -> tuple[int, str]:
         pos = self._align(pos, 4)
         length = self._uint32(pos)
         self.structure.append((pos + 4, pos + 4 + length))
         text = bytes(self.raw[pos + 4:pos + 4 + max(0, length - 1)]).decode()
         return pos + 4 + length, text
 
-    def _walk(self, msgtype, pos, prefix):
+    def _walk(self, msgtype: str, pos: int, prefix: str) -> int:
         N = self._nodetype
         for name, (kind, detail) in self._store.fielddefs[msgtype][1]:
             path = prefix + name
@@ -93,7 +97,7 @@ class _Layout:
         return pos
 
 
-def _get(msg, path):
+def _get(msg: Any, path: str) -> Any:
     for part in path.split('.'):
         msg = getattr(msg, part)
     return msg
@@ -103,18 +107,19 @@ def _get(msg, path):
 class Group:
     """Rows of one topic decoded together: numeric fields (rows, ...) and their strings."""
     rows: np.ndarray
-    values: dict
-    strings: dict
+    values: dict[str, np.ndarray]
+    strings: dict[str, Any]
 
 
-def decode(store, msgtype, raws, paths, string_paths=()):
+def decode(store: Any, msgtype: str, raws: list[bytes], paths: Collection[str],
+           string_paths: Collection[str] = ()) -> list[Group]:
     """Decode the messages `raws` (list of CDR bytes) of `msgtype`: a list of Group covering
     every row, each with the numeric `paths` as arrays and the `string_paths` values."""
-    groups = []
+    groups: list[Group] = []
     if not raws:
         return groups
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=len(raws))
-    pending = []                        # rows for rosbags
+    pending: list[int] = []             # rows for rosbags
     for length in np.unique(lengths):
         rows = np.flatnonzero(lengths == length)
         try:
@@ -143,7 +148,7 @@ def decode(store, msgtype, raws, paths, string_paths=()):
             same = np.ones(rows.size, dtype=bool)
         pending.extend(rows[~same].tolist())
         rows, block = rows[same], block[same]
-        values = {}
+        values: dict[str, np.ndarray] = {}
         for path in paths:
             offset, dtype, count = layout.leaves[path]
             width = np.dtype(dtype).itemsize * (1 if count is None else count)

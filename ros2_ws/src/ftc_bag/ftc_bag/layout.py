@@ -32,13 +32,13 @@ class BagError(Exception):
     which path and why."""
 
 
-def first_line(err):
+def first_line(err: BaseException) -> str:
     """The first line of an exception's message, else its class name."""
     text = str(err).strip()
     return text.splitlines()[0] if text else type(err).__name__
 
 
-def package_version(name):
+def package_version(name: str) -> str:
     """The installed version of the distribution `name`, 'unknown' when it is not installed."""
     try:
         return version(name)

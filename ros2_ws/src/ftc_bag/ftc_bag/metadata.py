@@ -9,17 +9,24 @@
   recorder's own facts; MCAP metadata maps strings to strings, so values that are not strings
   are JSON.
 """
+from __future__ import annotations
+
 import json
 import os
 import socket
 import sys
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from ftc_bag.layout import METADATA_VERSION, ROS_DISTRO, RUN_RECORD, STORAGE_IDENTIFIER
 
-def run_metadata(user=None, **facts):
+if TYPE_CHECKING:  # pragma: no cover - typing only, ftc_bag.writing imports this module
+    from ftc_bag.writing import TopicInfo
+
+def run_metadata(user: str | Mapping[str, Any] | None = None, **facts: Any) -> dict[str, str]:
     """The `ftc_run` record: the launcher's metadata plus what the recorder knows.
 
     `user` is a JSON object (string or mapping: scenario, controller, gains, presets, clock mode,
@@ -41,9 +48,9 @@ def run_metadata(user=None, **facts):
     return {str(k): v if isinstance(v, str) else json.dumps(v, sort_keys=True)
             for k, v in merged.items()}
 
-def decode_run_metadata(record):
+def decode_run_metadata(record: Mapping[str, str]) -> dict[str, Any]:
     """Inverse of run_metadata for reading: JSON values decoded, plain strings kept."""
-    out = {}
+    out: dict[str, Any] = {}
     for key, value in record.items():
         try:
             out[key] = json.loads(value)
@@ -52,12 +59,12 @@ def decode_run_metadata(record):
     return out
 
 
-def read_run_record(directory):
+def read_run_record(directory: str | os.PathLike[str]) -> dict[str, Any]:
     """The decoded `ftc_run` record of the bag directory `directory`: the recorder's MCAP
     metadata record, else metadata.yaml's custom_data; {} when neither is readable (the record
     is optional)."""
     directory = Path(directory)
-    record = {}
+    record: dict[str, str] = {}
     try:
         from mcap.reader import make_reader
         for mcap_file in sorted(directory.glob('*.mcap')):
@@ -76,12 +83,13 @@ def read_run_record(directory):
     return decode_run_metadata(record)
 
 
-def host_facts():
+def host_facts() -> dict[str, str]:
     """What the recorder knows of where it runs (for the ftc_run record)."""
     return {'host': socket.gethostname(), 'python': sys.version.split()[0]}
 
 
-def bag_metadata(relative_file, topics, start_ns, end_ns, custom_data):
+def bag_metadata(relative_file: str, topics: Sequence[TopicInfo], start_ns: int, end_ns: int,
+                 custom_data: Mapping[str, str] | None) -> dict[str, Any]:
     """`rosbag2_bagfile_information` of a one-file bag: `topics` are the writer's TopicInfo
     (name, type, serialization_format, offered_qos_profiles, type_hash, count), times in ns."""
     count = sum(t.count for t in topics)
@@ -112,20 +120,20 @@ def bag_metadata(relative_file, topics, start_ns, end_ns, custom_data):
     }
 
 
-def _write_text_atomic(path, text):
+def _write_text_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + '.tmp')
     tmp.write_text(text, encoding='utf-8')
     os.replace(tmp, path)
 
 
-def write_metadata_yaml(directory, info):
+def write_metadata_yaml(directory: str | os.PathLike[str], info: Mapping[str, Any]) -> None:
     """Write `info` (bag_metadata) as the directory's metadata.yaml, atomically."""
     text = yaml.safe_dump({'rosbag2_bagfile_information': info}, default_flow_style=False,
                           sort_keys=False)
     _write_text_atomic(Path(directory) / 'metadata.yaml', text)
 
 
-def claimed_count(directory):
+def claimed_count(directory: str | os.PathLike[str]) -> int | None:
     """message_count of the bag's metadata.yaml, None when it cannot be read."""
     try:
         info = yaml.safe_load((Path(directory) / 'metadata.yaml').read_text())

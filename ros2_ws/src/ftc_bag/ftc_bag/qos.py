@@ -5,6 +5,9 @@ publishers offered (metadata version 9: policies as lower-case names, durations 
 The recorder subscribes, and the replay publishes, with the QoS those profiles call for
 (`subscription_qos`, `publisher_qos`); ftc_ros_common.qos turns the names into rclpy profiles.
 """
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 import yaml
 
 from ftc_bag.layout import NS_PER_S
@@ -12,14 +15,15 @@ from ftc_bag.layout import NS_PER_S
 INFINITE_NS = 0x7FFFFFFFFFFFFFFF
 
 
-def _time_dict(ns):
+def _time_dict(ns: int) -> dict[str, int]:
     sec, nsec = divmod(int(ns), NS_PER_S)
     return {'sec': sec, 'nsec': nsec}
 
 
-def qos_dict(history, depth, reliability, durability, liveliness='automatic',
-             deadline_ns=INFINITE_NS, lifespan_ns=INFINITE_NS,
-             liveliness_lease_duration_ns=INFINITE_NS, avoid_ros_namespace_conventions=False):
+def qos_dict(history: str, depth: int, reliability: str, durability: str,
+             liveliness: str = 'automatic', deadline_ns: int = INFINITE_NS,
+             lifespan_ns: int = INFINITE_NS, liveliness_lease_duration_ns: int = INFINITE_NS,
+             avoid_ros_namespace_conventions: bool = False) -> dict[str, Any]:
     """One offered QoS profile as rosbag2 (metadata version 9) writes it; policies as lower-case
     names (keep_last, reliable, transient_local, automatic, ...), durations in ns."""
     return {
@@ -35,14 +39,14 @@ def qos_dict(history, depth, reliability, durability, liveliness='automatic',
     }
 
 
-def qos_yaml(profiles):
+def qos_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
     """The `offered_qos_profiles` channel metadata string (a YAML list, '' when empty)."""
     if not profiles:
         return ''
     return yaml.safe_dump(list(profiles), default_flow_style=False, sort_keys=False).strip()
 
 
-def subscription_qos(offered):
+def subscription_qos(offered: Sequence[Mapping[str, Any]]) -> tuple[str, str]:
     """(reliability, durability) for a recording subscription, from the offered profiles.
 
     Reliable when every publisher offers reliable (a best-effort subscription would then lose
@@ -61,7 +65,7 @@ def subscription_qos(offered):
 
 
 
-def offered_profiles(text):
+def offered_profiles(text: str | None) -> list[Any]:
     """The `offered_qos_profiles` metadata string -> list of profile dicts ([] when empty);
     yaml.YAMLError for text that is not YAML."""
     if not text:
@@ -70,7 +74,7 @@ def offered_profiles(text):
     return list(profiles) if isinstance(profiles, list) else []
 
 
-def publisher_qos(offered, queue_depth):
+def publisher_qos(offered: Sequence[Mapping[str, Any]], queue_depth: int) -> tuple[str, str, int]:
     """(reliability, durability, depth) of the replay publisher of a topic recorded with the
     `offered` profiles: `subscription_qos`'s rule; a transient-local topic keeps the recorded
     keep-last depth (1 when the bag says 0 or nothing), a volatile one `queue_depth`."""

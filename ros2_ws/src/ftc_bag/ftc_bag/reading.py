@@ -12,8 +12,11 @@
 
 Every failure is a `BagError` of one line naming the path.
 """
+import os
+from collections.abc import Callable, Collection, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -23,7 +26,7 @@ from ftc_bag.qos import offered_profiles
 from ftc_bag.type_registry import typestore
 
 
-def describe_read_error(err):
+def describe_read_error(err: BaseException) -> str:
     """What is wrong with an MCAP file, in words, from the exception its reader raised (rosbags'
     and mcap's messages name a Python detail: `ord() expected a character`, a bare `'nsec'`, an
     EndOfFile). Used by read_raw, Bag and the replay's playback."""
@@ -48,7 +51,10 @@ def describe_read_error(err):
     return f'{text}; {RECOVER_HINT}'
 
 
-def read_raw(path, topics, rename=None):
+def read_raw(path: str | os.PathLike[str], topics: Collection[str],
+             rename: Callable[[list[str]], Mapping[str, str | None]] | None = None,
+             ) -> tuple[Path, Any, dict[str, Any], dict[str, list[bytes]], dict[str, Any],
+                        dict[str, int]]:
     """(bag directory, typestore, connections by topic, {topic: [raw CDR, ...]} of the wanted
     `topics` in file order, decoded ftc_run record, {topic: message count}) of the bag at `path`
     (its directory or .mcap file); BagError for a path that is not a readable bag.
@@ -80,12 +86,13 @@ def read_raw(path, topics, rename=None):
             read_as = rename(in_bag) if rename else {t: t for t in in_bag}
         except ValueError as err:
             raise BagError(f'{files}: {err}') from None
-        connections = {}
+        connections: dict[str, Any] = {}
         for con in reader.connections:
-            if read_as.get(con.topic) is not None:
-                connections.setdefault(read_as[con.topic], con)
+            name = read_as.get(con.topic)
+            if name is not None:
+                connections.setdefault(name, con)
         wanted = [c for t, c in connections.items() if t in topics]
-        raws = {t: [] for t in topics if t in connections}
+        raws: dict[str, list[bytes]] = {t: [] for t in topics if t in connections}
         name_of = {c.id: t for t, c in connections.items()}
         for con, _timestamp, raw in reader.messages(connections=wanted):
             raws[name_of[con.id]].append(raw)
@@ -107,7 +114,8 @@ class BagTopic:
     name: str
     type: str                       # pkg/msg/Type
     serialization_format: str
-    offered_qos_profiles: list      # dicts as in metadata.yaml (reliability, durability, ...)
+    # dicts as in metadata.yaml (reliability, durability, ...)
+    offered_qos_profiles: list[dict[str, Any]]
     message_count: int = 0
 
 
@@ -116,15 +124,16 @@ class Bag:
     and `messages(topics, start_ns, end_ns)` in log-time order. Raises BagError (one line)
     for a missing, unreadable or incomplete bag."""
 
-    def __init__(self, path):
+    def __init__(self, path: str | os.PathLike[str]) -> None:
         from mcap.exceptions import McapError
         from mcap.reader import make_reader
         self.path = Path(path)
         if not self.path.exists():
             raise BagError(f'{self.path}: no such bag (a rosbag2 directory or .mcap file)')
         self.files = self._files()
-        self.topics = {}
-        starts, ends = [], []
+        self.topics: dict[str, BagTopic] = {}
+        starts: list[int] = []
+        ends: list[int] = []
         for file in self.files:
             try:
                 with open(file, 'rb') as stream:
@@ -165,7 +174,7 @@ class Bag:
         self.start_ns, self.end_ns = min(starts), max(ends)
         self.message_count = sum(t.message_count for t in self.topics.values())
 
-    def _files(self):
+    def _files(self) -> list[Path]:
         if self.path.is_file():
             return [self.path]
         meta = self.path / 'metadata.yaml'
@@ -191,10 +200,11 @@ class Bag:
         return files
 
     @property
-    def duration_ns(self):
+    def duration_ns(self) -> int:
         return self.end_ns - self.start_ns
 
-    def messages(self, topics, start_ns=None, end_ns=None):
+    def messages(self, topics: Iterable[str], start_ns: int | None = None,
+                 end_ns: int | None = None) -> Iterator[tuple[int, str, bytes]]:
         """(log_time ns, topic, CDR bytes) of `topics` with start_ns <= log_time < end_ns, in
         log-time order (ties in file order), file after file. McapError etc. propagate."""
         from mcap.reader import make_reader
@@ -205,9 +215,9 @@ class Bag:
                         topics=list(topics), starting_at=start_ns, ending_before=end_ns):
                     yield message.log_time, channel.topic, message.data
 
-    def latest_before(self, topics, t_ns):
+    def latest_before(self, topics: Collection[str], t_ns: int) -> dict[str, tuple[int, bytes]]:
         """{topic: (log_time, bytes)} of the last message of each topic logged before t_ns."""
-        latest = {}
+        latest: dict[str, tuple[int, bytes]] = {}
         if topics:
             for log_time, topic, data in self.messages(topics, None, t_ns):
                 latest[topic] = (log_time, data)

@@ -12,8 +12,10 @@ import os
 import shutil
 import struct
 import zlib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -27,7 +29,7 @@ from ftc_bag.qos import qos_dict
 from ftc_bag.writing import BagWriter
 
 
-def _records(data):
+def _records(data: bytes) -> Iterator[tuple[int, int, bytes]]:
     """(offset, opcode, body) of every complete record after the magic, stopping at the first
     record that does not fit in the data (a file cut short by a kill)."""
     pos = len(MCAP_MAGIC)
@@ -42,17 +44,17 @@ def _records(data):
             return
 
 
-def _parse(body, cls):
+def _parse(body: bytes, cls: Any) -> Any:
     stream = ReadDataStream(io.BytesIO(body))
     return cls.read(stream, len(body)) if cls is Message else cls.read(stream)
 
 
-def _has_footer(data):
+def _has_footer(data: bytes) -> bool:
     return len(data) >= 8 + 9 + 20 + 8 and data.endswith(MCAP_MAGIC) \
         and data[-(8 + 29):-(8 + 20)][:1] == bytes([Opcode.FOOTER])
 
 
-def _summary_intact(data):
+def _summary_intact(data: bytes) -> bool:
     """True if the footer's summary CRC matches the summary section (a complete file)."""
     footer = Footer.read(ReadDataStream(io.BytesIO(data[-(8 + 20):-8])))
     if footer.summary_start == 0:
@@ -74,7 +76,7 @@ class Damage:
     reason: str               # why it failed (checksum mismatch, cannot be parsed)
     messages: int             # messages it held, from its message indexes (0 when unknown)
 
-    def describe(self):
+    def describe(self) -> str:
         lost = f', {self.messages} messages lost' if self.messages else ''
         return f'{self.what} at byte {self.offset} ({self.length} bytes): {self.reason}{lost}'
 
@@ -87,27 +89,28 @@ class RecoveryReport:
     messages: int             # messages in the bag now (counted from the records kept)
     chunks: int               # chunks kept (their CRC verified)
     dropped_bytes: int        # bytes after the last complete record (an unfinished chunk: lost)
-    topics: dict              # topic -> message count
-    damaged: list = field(default_factory=list)   # Damage of every record skipped
+    topics: dict[str, int]    # topic -> message count
+    damaged: list[Damage] = field(default_factory=list)   # Damage of every record skipped
     claimed: int | None = None    # message_count metadata.yaml held before, None if unreadable
     orphaned: int = 0         # messages dropped: their channel or schema was in a damaged record
 
     @property
-    def lost(self):
+    def lost(self) -> bool:
         """True if anything of the recording was lost: a damaged record, messages without
         their channel, or an unfinished end."""
         return bool(self.damaged) or self.orphaned > 0 or self.dropped_bytes > 0
 
 
-_RECORD_KINDS = {Opcode.HEADER: ('header', Header), Opcode.CHUNK: ('chunk', Chunk),
-                 Opcode.SCHEMA: ('schema', Schema), Opcode.CHANNEL: ('channel', Channel),
-                 Opcode.MESSAGE: ('message', Message), Opcode.METADATA: ('metadata', Metadata),
-                 Opcode.MESSAGE_INDEX: ('message index', MessageIndex)}
+_RECORD_KINDS: dict[int, tuple[str, Any]] = {
+    Opcode.HEADER: ('header', Header), Opcode.CHUNK: ('chunk', Chunk),
+    Opcode.SCHEMA: ('schema', Schema), Opcode.CHANNEL: ('channel', Channel),
+    Opcode.MESSAGE: ('message', Message), Opcode.METADATA: ('metadata', Metadata),
+    Opcode.MESSAGE_INDEX: ('message index', MessageIndex)}
 # Records of the data section that carry nothing to keep (rebuilt on rewrite).
 _SKIPPED = (Opcode.ATTACHMENT, Opcode.MESSAGE_INDEX)
 
 
-def recover(path, storage_preset=None):
+def recover(path: str | os.PathLike[str], storage_preset: str | None = None) -> RecoveryReport:
     """Verify a bag and make it readable again; returns a RecoveryReport.
 
     `path` is the bag directory (or its .mcap file); `storage_preset` of a rewritten file
@@ -138,14 +141,17 @@ def recover(path, storage_preset=None):
     claimed = claimed_count(directory)
     complete = _has_footer(data)
 
-    schemas, channels, metadata, messages = {}, {}, [], []
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    metadata: list[Metadata] = []
+    messages: list[Message] = []
     library = 'ftc_recorder (recovered)'
     valid_end = len(MCAP_MAGIC)
     chunks = 0
     compressed = False
-    damaged = []
+    damaged: list[Damage] = []
 
-    def take(record):
+    def take(record: object) -> None:
         if isinstance(record, Schema):
             schemas[record.id] = record
         elif isinstance(record, Channel):

@@ -6,8 +6,11 @@ creates the publishers and publishes what `ReplayPlan.events()` yields at the wa
 generated /clock is here, without rclpy.
 """
 import math
+import os
 import re
+from collections.abc import Collection, Iterable, Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 from ftc_bag.layout import NS_PER_S, BagError
 from ftc_bag.qos import publisher_qos
@@ -23,7 +26,8 @@ class ReplayError(BagError):
 
 
 
-def select_topics(bag_topics, topics=(), regex=''):
+def select_topics(bag_topics: Collection[str], topics: Iterable[str] = (),
+                  regex: str = '') -> list[str]:
     """Bag topics to replay: the union of `topics` and those `regex` matches in full; all when
     both are empty. ReplayError for a listed topic the bag lacks or a regex that selects none."""
     names = [absolute(t) for t in topics if t]
@@ -47,10 +51,10 @@ def select_topics(bag_topics, topics=(), regex=''):
     return sorted(selected)
 
 
-def parse_remaps(items, bag_topics):
+def parse_remaps(items: Iterable[str], bag_topics: Collection[str]) -> dict[str, str]:
     """['OLD:=NEW', ...] -> {OLD: NEW}; ReplayError for a malformed rule or an OLD not in the
     bag."""
-    remap = {}
+    remap: dict[str, str] = {}
     for item in items:
         old, sep, new = item.partition(':=')
         old, new = old.strip(), new.strip()
@@ -64,9 +68,9 @@ def parse_remaps(items, bag_topics):
     return remap
 
 
-def parse_counts(items, topics):
+def parse_counts(items: Iterable[str], topics: Collection[str]) -> dict[str, int]:
     """['TOPIC:=N', ...] -> {TOPIC: N} for the output topics `topics`; ReplayError if not."""
-    counts = {}
+    counts: dict[str, int] = {}
     for item in items:
         topic, sep, number = item.partition(':=')
         topic = absolute(topic.strip())
@@ -86,16 +90,17 @@ class ReplayPlan:
     at which to publish it."""
 
     bag: Bag
-    topics: list                    # bag topics replayed (after dropping a recorded /clock)
-    remap: dict = field(default_factory=dict)
+    topics: list[str]               # bag topics replayed (after dropping a recorded /clock)
+    remap: dict[str, str] = field(default_factory=dict)
     rate: float = 1.0
     loop: bool = False
     start_offset: float = 0.0       # s of bag time
     clock: bool = False
     clock_rate: float = 100.0       # Hz of bag time, in gaps between messages
-    dropped: list = field(default_factory=list)   # selected topics not replayed, with why
+    # selected topics not replayed, with why
+    dropped: list[tuple[str, str]] = field(default_factory=list)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (math.isfinite(self.rate) and self.rate > 0):
             raise ReplayError(f'rate: must be a finite speed factor > 0, got {self.rate}')
         if not (math.isfinite(self.start_offset) and self.start_offset >= 0):
@@ -119,19 +124,19 @@ class ReplayPlan:
         self.pass_ns = max(self.bag.end_ns - self.origin_ns, 1_000_000)
         self._clock_period_ns = max(1, round(NS_PER_S / self.clock_rate)) if self.clock else 0
 
-    def output(self, topic):
+    def output(self, topic: str) -> str:
         """The topic name a bag topic is published on."""
         return self.remap.get(topic, topic)
 
-    def latched(self):
+    def latched(self) -> list[str]:
         return [t for t in self.topics
                 if publisher_qos(self.bag.topics[t].offered_qos_profiles, 1)[1]
                 == 'transient_local']
 
-    def wall_offset(self, pass_index, t_ns):
+    def wall_offset(self, pass_index: int, t_ns: int) -> float:
         return (pass_index * self.pass_ns + (t_ns - self.origin_ns)) / self.rate / NS_PER_S
 
-    def events(self):
+    def events(self) -> Iterator[tuple[int, int, str | None, bytes | None]]:
         pass_index = 0
         while True:
             yield from self._pass(pass_index)
@@ -139,7 +144,7 @@ class ReplayPlan:
             if not self.loop:
                 return
 
-    def _pass(self, i):
+    def _pass(self, i: int) -> Iterator[tuple[int, int, str | None, bytes | None]]:
         origin, period = self.origin_ns, self._clock_period_ns
         last_clock = None
         if self.clock:
@@ -163,7 +168,8 @@ class ReplayPlan:
                 next_tick += period
 
 
-def open_plan(bag, topics=(), topic_regex='', remap=(), **options):
+def open_plan(bag: Bag | str | os.PathLike[str], topics: Iterable[str] = (),
+              topic_regex: str = '', remap: Iterable[str] = (), **options: Any) -> ReplayPlan:
     """Bag + selection + options -> ReplayPlan (ReplayError naming the option on a bad one)."""
     bag = bag if isinstance(bag, Bag) else Bag(bag)
     selected = select_topics(bag.topics, topics, topic_regex)

@@ -7,12 +7,12 @@ import re
 from dataclasses import dataclass, field
 
 
-def absolute(topic):
+def absolute(topic: str) -> str:
     """`topic` with a leading '/' (a bag names every topic absolutely)."""
     return topic if topic.startswith('/') else '/' + topic
 
 
-def is_hidden(topic):
+def is_hidden(topic: str) -> bool:
     """True when a part of the name starts with '_' (ROS's hidden topics)."""
     return any(part.startswith('_') for part in topic.split('/') if part)
 
@@ -25,23 +25,23 @@ class TopicFilter:
     `exclude` (a regex matched in full) removes topics; hidden topics (a name part starting with
     '_') are recorded only when listed by name or `include_hidden` is true.
     """
-    topics: tuple = ()
+    topics: tuple[str, ...] = ()
     regex: str = ''
     exclude: str = ''
     include_hidden: bool = False
-    _regex: re.Pattern = field(init=False, repr=False, default=None)
-    _exclude: re.Pattern = field(init=False, repr=False, default=None)
+    _regex: re.Pattern[str] | None = field(init=False, repr=False, default=None)
+    _exclude: re.Pattern[str] | None = field(init=False, repr=False, default=None)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.topics = tuple(absolute(t) for t in self.topics if t)
         self._regex = re.compile(self.regex) if self.regex else None
         self._exclude = re.compile(self.exclude) if self.exclude else None
 
     @property
-    def record_all(self):
+    def record_all(self) -> bool:
         return not self.topics and self._regex is None
 
-    def wants(self, topic):
+    def wants(self, topic: str) -> bool:
         if self._exclude is not None and self._exclude.fullmatch(topic):
             return False
         if topic in self.topics:

@@ -14,7 +14,9 @@ import importlib
 import os
 import re
 import sys
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 
 class TypeCatalog:
@@ -27,17 +29,17 @@ class TypeCatalog:
     schemas of a service, as foxglove_bridge advertises them).
     """
 
-    def __init__(self, prefixes=None):
+    def __init__(self, prefixes: Iterable[str | os.PathLike[str]] | None = None) -> None:
         from rosbags.typesys import Stores, get_typestore
         self._store = get_typestore(Stores.ROS2_JAZZY)
         if prefixes is None:
             prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
             prefixes.append(sys.prefix)
         self._prefixes = [Path(p) for p in prefixes]
-        self._loaded_packages = set()
-        self._cache = {}
+        self._loaded_packages: set[str] = set()
+        self._cache: dict[str, tuple[str, str]] = {}
 
-    def _share_dir(self, package, kind='msg'):
+    def _share_dir(self, package: str, kind: str = 'msg') -> Path | None:
         for prefix in self._prefixes:
             folder = prefix / 'share' / package / kind
             if folder.is_dir():
@@ -45,11 +47,11 @@ class TypeCatalog:
         return None
 
     @property
-    def store(self):
+    def store(self) -> Any:
         """The rosbags typestore with every package registered so far."""
         return self._store
 
-    def load_package(self, package):
+    def load_package(self, package: str) -> bool:
         """Register every .msg of `package` found in a prefix; False if none was found."""
         from rosbags.typesys import get_types_from_msg
         if package in self._loaded_packages:
@@ -58,14 +60,16 @@ class TypeCatalog:
         folder = self._share_dir(package)
         if folder is None:
             return False
-        types = {}
+        types: dict[str, Any] = {}
         for path in sorted(folder.glob('*.msg')):
             types.update(get_types_from_msg(path.read_text(), f'{package}/msg/{path.stem}'))
         known = set(self._store.fielddefs)
         self._store.register({k: v for k, v in types.items() if k not in known})
         return True
 
-    def definition(self, type_name):
+    def definition(self, type_name: str) -> tuple[str, str]:
+        """(ros2msg text, RIHS01 hash) of `type_name`, loading the packages it needs from the
+        prefixes; KeyError naming what is missing."""
         from rosbags.typesys.base import TypesysError
         if type_name in self._cache:
             return self._cache[type_name]
@@ -86,7 +90,8 @@ class TypeCatalog:
         self._cache[type_name] = (text, digest)
         return text, digest
 
-    def service_definitions(self, service_type):
+    def service_definitions(self, service_type: str) -> tuple[str, ...]:
+        """(request, response) definitions of `service_type` (pkg/srv/Name) from its .srv file."""
         from rosbags.typesys import get_types_from_msg
         package, _kind, name = service_type.split('/')
         folder = self._share_dir(package, 'srv')
@@ -97,7 +102,7 @@ class TypeCatalog:
         parts = re.split(r'^---[ \t]*$', path.read_text(), maxsplit=1, flags=re.MULTILINE)
         if len(parts) != 2:
             raise KeyError(f'no service definition for {service_type}: {path} has no --- line')
-        texts = []
+        texts: list[str] = []
         for part, text in zip(('Request', 'Response'), parts):
             # Registered as a message of the package: rosbags resolves the field types of a
             # definition relative to its name's namespace (pkg/msg/).
@@ -108,14 +113,14 @@ class TypeCatalog:
         return tuple(texts)
 
 
-def typestore():
+def typestore() -> Any:
     """rosbags typestore: ROS 2 Jazzy plus every installed ftc_interfaces message."""
     catalog = TypeCatalog()
     catalog.load_package('ftc_interfaces')
     return catalog.store
 
 
-def message_class(type_name):
+def message_class(type_name: str) -> Any:
     """`pkg/msg/Type` (or `pkg/srv/Type`) -> the Python class pkg.msg.Type
     (ImportError/AttributeError if absent, ValueError if the name has not three parts)."""
     package, kind, name = type_name.split('/')

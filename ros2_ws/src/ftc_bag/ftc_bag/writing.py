@@ -39,8 +39,10 @@ import struct
 import time
 import zlib
 from collections import defaultdict
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, BinaryIO
 
 import yaml
 from mcap.data_stream import RecordBuilder
@@ -60,7 +62,7 @@ class TopicInfo:
     name: str
     type: str
     channel_id: int
-    offered_qos_profiles: list
+    offered_qos_profiles: list[dict[str, Any]]
     type_hash: str
     serialization_format: str = 'cdr'
     count: int = 0
@@ -69,7 +71,7 @@ class TopicInfo:
 _MESSAGE_HEADER = struct.Struct('<BQHIQQ')  # opcode, record length, channel, sequence, times
 
 
-def record_bytes(record):
+def record_bytes(record: Any) -> bytes:
     """The bytes of one mcap record (opcode, length, body)."""
     builder = RecordBuilder()
     record.write(builder)
@@ -87,7 +89,9 @@ class McapStream:
     `flush()` closes the open chunk (with its CRC and message indexes) and flushes the stream.
     """
 
-    def __init__(self, stream, chunk_size, compression, profile, library):
+    def __init__(self, stream: BinaryIO, chunk_size: int, compression: str, profile: str,
+                 library: str) -> None:
+        self._compress: Callable[[bytes], bytes] | None
         if compression == 'zstd':
             import zstandard
             self._compress = zstandard.ZstdCompressor(level=1).compress
@@ -98,28 +102,29 @@ class McapStream:
         self._out = stream
         self._chunk_size = chunk_size
         self._compression = compression
-        self._schemas = {}
-        self._channels = {}
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
         self._chunk = bytearray()
-        self._index = defaultdict(list)
-        self._chunk_start_time = None
+        self._index: defaultdict[int, list[tuple[int, int]]] = defaultdict(list)
+        self._chunk_start_time: int | None = None
         self._chunk_end_time = 0
-        self._chunk_indexes = []
-        self._metadata_indexes = []
-        self._counts = defaultdict(int)
-        self._start_time = None
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._counts: defaultdict[int, int] = defaultdict(int)
+        self._start_time: int | None = None
         self._end_time = 0
         self._metadata_count = 0
         self._out.write(MCAP_MAGIC)
         self._out.write(record_bytes(Header(profile=profile, library=library)))
 
-    def register_schema(self, name, encoding, data):
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
         self._schemas[schema.id] = schema
         self._chunk += record_bytes(schema)
         return schema.id
 
-    def register_channel(self, topic, message_encoding, schema_id, metadata):
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: Mapping[str, str]) -> int:
         channel = Channel(id=len(self._channels) + 1, topic=topic,
                           message_encoding=message_encoding, schema_id=schema_id,
                           metadata=dict(metadata))
@@ -127,7 +132,8 @@ class McapStream:
         self._chunk += record_bytes(channel)
         return channel.id
 
-    def add_message(self, channel_id, log_time, data, publish_time, sequence=0):
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
         chunk = self._chunk
         self._index[channel_id].append((log_time, len(chunk)))
         chunk += _MESSAGE_HEADER.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence,
@@ -141,14 +147,14 @@ class McapStream:
         if len(chunk) >= self._chunk_size:
             self.close_chunk()
 
-    def close_chunk(self):
+    def close_chunk(self) -> None:
         """Write the open chunk and its message indexes (nothing if it holds no message)."""
         if not self._index:
             return
         raw = bytes(self._chunk)
-        data = self._compress(raw) if self._compress else raw
+        data = self._compress(raw) if self._compress is not None else raw
         chunk = Chunk(compression=self._compression, data=data,
-                      message_start_time=self._chunk_start_time,
+                      message_start_time=self._chunk_start_time or 0,   # set: a message is in
                       message_end_time=self._chunk_end_time,
                       uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw))
         chunk_bytes = record_bytes(chunk)
@@ -175,44 +181,44 @@ class McapStream:
         self._index = defaultdict(list)
         self._chunk_start_time, self._chunk_end_time = None, 0
 
-    def flush(self):
+    def flush(self) -> None:
         self.close_chunk()
         self._out.flush()
 
     @property
-    def counts(self):
+    def counts(self) -> defaultdict[int, int]:
         """Messages written so far, by channel id."""
         return self._counts
 
     @property
-    def chunk_count(self):
+    def chunk_count(self) -> int:
         return len(self._chunk_indexes)
 
     @property
-    def time_range(self):
+    def time_range(self) -> tuple[int, int]:
         """(first, last) log_time of the messages so far in ns, (0, 0) when none."""
         starts = [t for t in (self._start_time, self._chunk_start_time) if t is not None]
         if not starts:
             return 0, 0
         return min(starts), max(self._end_time, self._chunk_end_time)
 
-    def add_metadata(self, name, mapping):
+    def add_metadata(self, name: str, mapping: Mapping[str, str]) -> None:
         offset = self._out.tell()
         data = record_bytes(Metadata(name=name, metadata=dict(mapping)))
         self._out.write(data)
         self._metadata_indexes.append(MetadataIndex(offset=offset, length=len(data), name=name))
         self._metadata_count += 1
 
-    def finish(self):
+    def finish(self) -> None:
         """Last chunk, data end, summary (schemas, channels, statistics, chunk and metadata
         indexes), summary offsets, footer and closing magic."""
         self.close_chunk()
         self._out.write(record_bytes(DataEnd(data_section_crc=0)))
         summary_start = self._out.tell()
         builder = RecordBuilder()
-        groups = []
+        groups: list[SummaryOffset] = []
 
-        def group(opcode, records):
+        def group(opcode: int, records: Iterable[Any]) -> None:
             start = builder.count
             for record in records:
                 record.write(builder)
@@ -259,8 +265,9 @@ class BagWriter:
     Not thread-safe: call it from one thread (the node's executor).
     """
 
-    def __init__(self, path, storage_preset='none', chunk_interval=1.0, catalog=None,
-                 clock=time.monotonic):
+    def __init__(self, path: str | os.PathLike[str], storage_preset: str = 'none',
+                 chunk_interval: float = 1.0, catalog: TypeCatalog | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.path = Path(path)
         if storage_preset not in PRESETS:
             raise ValueError(f"unknown storage preset {storage_preset!r} "
@@ -273,46 +280,46 @@ class BagWriter:
         self._catalog = catalog
         self._clock = clock
         self.relative_file = f'{self.path.name}_0.mcap'
-        self.topics = {}           # name -> TopicInfo
-        self._by_channel = {}      # channel id -> TopicInfo
-        self._schemas = {}         # type name -> schema id
-        self.custom_data = {}
+        self.topics: dict[str, TopicInfo] = {}         # name -> TopicInfo
+        self._by_channel: dict[int, TopicInfo] = {}    # channel id -> TopicInfo
+        self._schemas: dict[str, int] = {}             # type name -> schema id
+        self.custom_data: dict[str, str] = {}
         self.start_ns = 0
         self.end_ns = 0
         self._chunks_closed = 0
-        self._file = None
-        self._writer = None
+        self._file: BinaryIO | None = None
+        self._writer: McapStream | None = None
         self._last_close = 0.0
 
     # -- life cycle --------------------------------------------------------------------------
     @property
-    def mcap_path(self):
+    def mcap_path(self) -> Path:
         return self.path / self.relative_file
 
     @property
-    def is_open(self):
+    def is_open(self) -> bool:
         return self._writer is not None
 
-    def open(self, exist_ok=False, library=None):
+    def open(self, exist_ok: bool = False, library: str | None = None) -> None:
         if self.path.exists() and not exist_ok:
             raise BagError(f'{self.path} already exists; refusing to overwrite a bag '
                            '(choose another output or remove it)')
         try:
             self.path.mkdir(parents=True, exist_ok=exist_ok)
-            self._file = open(self.mcap_path, 'xb' if not exist_ok else 'wb')
+            self._file = file = open(self.mcap_path, 'xb' if not exist_ok else 'wb')
         except OSError as err:
             raise BagError(f'cannot create {self.mcap_path}: {err.strerror}') from None
         lib = library or (f'ftc_recorder-{package_version("ftc_recorder")} '
                           f'(mcap-python {package_version("mcap")} records)')
-        self._writer = McapStream(self._file, self._chunk_size, self._compression,
+        self._writer = McapStream(file, self._chunk_size, self._compression,
                                   profile='ros2', library=lib)
-        self._file.flush()
+        file.flush()
         self._last_close = self._clock()
         self.write_metadata_yaml()
 
-    def close(self):
+    def close(self) -> None:
         """Finalise: last chunk, `rosbag2` record, summary, footer, metadata.yaml."""
-        if self._writer is None:
+        if self._writer is None or self._file is None:
             return
         self._writer.close_chunk()
         info = self.bag_metadata()
@@ -328,14 +335,17 @@ class BagWriter:
         self.write_metadata_yaml()
 
     # -- content -----------------------------------------------------------------------------
-    def _schema_id(self, type_name, definition, encoding='ros2msg'):
+    def _schema_id(self, type_name: str, definition: str, encoding: str = 'ros2msg') -> int:
+        assert self._writer is not None, 'the bag is not open'
         if type_name not in self._schemas:
             self._schemas[type_name] = self._writer.register_schema(
                 name=type_name, encoding=encoding, data=definition.encode())
         return self._schemas[type_name]
 
-    def add_topic(self, topic, type_name, offered_qos_profiles=(), type_hash=None,
-                  definition=None, serialization_format='cdr'):
+    def add_topic(self, topic: str, type_name: str,
+                  offered_qos_profiles: Iterable[dict[str, Any]] = (),
+                  type_hash: str | None = None, definition: str | None = None,
+                  serialization_format: str = 'cdr') -> int:
         """Register a topic (channel) and its type (schema, once per type); returns the channel
         id. `definition`/`type_hash` default to the TypeCatalog's (KeyError if unknown)."""
         if topic in self.topics:
@@ -348,6 +358,7 @@ class BagWriter:
             type_hash = type_hash or digest
         profiles = list(offered_qos_profiles)
         schema_id = self._schema_id(type_name, definition)
+        assert self._writer is not None, 'the bag is not open'
         channel_id = self._writer.register_channel(
             topic=topic, message_encoding=serialization_format, schema_id=schema_id,
             metadata={'offered_qos_profiles': qos_yaml(profiles), 'topic_type_hash': type_hash})
@@ -356,57 +367,61 @@ class BagWriter:
         self._by_channel[channel_id] = info
         return channel_id
 
-    def write(self, channel_id, log_time, data, publish_time=None, sequence=0):
+    def write(self, channel_id: int, log_time: int, data: bytes, publish_time: int | None = None,
+              sequence: int = 0) -> None:
         """Add one serialized message (log_time, publish_time in ns; sequence as uint32)."""
+        assert self._writer is not None, 'the bag is not open'
         self._writer.add_message(channel_id, log_time, data,
                                  log_time if publish_time is None else publish_time,
                                  sequence & 0xFFFFFFFF)
         if self._clock() - self._last_close >= self.chunk_interval:
             self.flush()
 
-    def tick(self):
+    def tick(self) -> None:
         """Close the open chunk if it is older than chunk_interval (call from a timer)."""
         if self._writer is not None and self._clock() - self._last_close >= self.chunk_interval:
             self.flush()
 
-    def flush(self):
+    def flush(self) -> None:
         """Close the open chunk now and hand everything written so far to the OS."""
+        assert self._writer is not None, 'the bag is not open'
         self._writer.flush()
         self._last_close = self._clock()
 
     @property
-    def chunks_closed(self):
+    def chunks_closed(self) -> int:
         return self._writer.chunk_count if self._writer is not None else self._chunks_closed
 
-    def add_metadata(self, name, mapping):
+    def add_metadata(self, name: str, mapping: Mapping[Any, Any]) -> None:
         """An MCAP metadata record {str: str}, written at once (survives a kill)."""
+        assert self._writer is not None and self._file is not None, 'the bag is not open'
         self._writer.add_metadata(name, {str(k): str(v) for k, v in mapping.items()})
         self._file.flush()
 
     # -- metadata ----------------------------------------------------------------------------
     @property
-    def message_count(self):
+    def message_count(self) -> int:
         return sum(self._writer.counts.values()) if self._writer is not None else \
             sum(t.count for t in self.topics.values())
 
-    def topic_counts(self):
+    def topic_counts(self) -> dict[str, int]:
         """{topic: messages written so far}."""
         if self._writer is None:
             return {name: t.count for name, t in self.topics.items()}
         counts = self._writer.counts
         return {name: counts.get(t.channel_id, 0) for name, t in self.topics.items()}
 
-    def _update_counts(self):
+    def _update_counts(self) -> None:
         if self._writer is not None:
             for info in self.topics.values():
                 info.count = self._writer.counts.get(info.channel_id, 0)
             self.start_ns, self.end_ns = self._writer.time_range
 
-    def bag_metadata(self):
+    def bag_metadata(self) -> dict[str, Any]:
         self._update_counts()
         return bag_metadata(self.relative_file, list(self.topics.values()),
                              self.start_ns, self.end_ns, self.custom_data)
 
-    def write_metadata_yaml(self):
+    def write_metadata_yaml(self) -> None:
         write_metadata_yaml(self.path, self.bag_metadata())
 
