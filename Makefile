@@ -12,7 +12,7 @@ INTERFACE_FILES := $(wildcard ros2_ws/src/ftc_interfaces/msg/*.msg ros2_ws/src/f
                    ros2_ws/src/ftc_interfaces/CMakeLists.txt ros2_ws/src/ftc_interfaces/package.xml
 PACKAGE_FILES := $(foreach p,$(PY_PACKAGES),ros2_ws/src/$(p)/setup.py ros2_ws/src/$(p)/package.xml)
 
-.PHONY: setup demo test bench profile clean
+.PHONY: setup demo lint test bench profile clean
 
 setup: $(STAMPS)/packages
 
@@ -38,12 +38,19 @@ $(STAMPS)/packages: $(STAMPS)/interfaces $(PACKAGE_FILES) Makefile
 	  && echo 'make setup: .venv ready (rclpy, pinocchio, ftc_interfaces and the project packages import)'
 	@touch $@
 
-# What only the tests need (requirements-test.txt: colcon), installed by `make test` alone.
+# What only the tests need (requirements-test.txt: colcon, ruff, mypy), installed by `make test`
+# and `make lint` alone.
 $(STAMPS)/test-deps: requirements-test.txt constraints.txt $(STAMPS)/deps
 	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements-test.txt -c constraints.txt
 	@touch $@
 
-test: setup $(STAMPS)/test-deps
+# The linter and the type checker (configuration in pyproject.toml), in seconds; `make test`
+# runs them before pytest.
+lint: setup $(STAMPS)/test-deps
+	$(VENV)/bin/ruff check ros2_ws/src scripts tests
+	$(VPY) -m mypy
+
+test: lint
 	$(VPY) -m pytest tests
 
 demo: setup
