@@ -15,7 +15,10 @@ RUN = 0.5   # s of graph time: 250 steps
 
 
 def run_and_collect(start_graph, driver_params):
-    params = {'driver': dict(driver_params, duration=RUN)}
+    # A state the driver waits on longer than resend_period is published again, with its /clock
+    # and status, off the periods this test checks (seen on a loaded machine with the default
+    # 0.1 s); resends have their own tests, so here they come only after a 5 s stall.
+    params = {'driver': dict(driver_params, duration=RUN, resend_period=5.0)}
     graph = start_graph(clock_mode='lockstep', params=params, autostart=False)
     graph.wait_ready(timeout=60)
     # a deep reliable queue (the driver's /clock writer is reliable): the probe keeps every one
