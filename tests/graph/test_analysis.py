@@ -16,6 +16,7 @@ import pytest
 from ftc_bag_tools.analysis import analyze, compare
 from ftc_bag.layout import BagError
 from ftc_bag.recovery import recover
+from ftc_bag.writing import BagWriter
 from ftc_bag_tools.bag_reader import read_bag
 from ftc_core import metrics
 from ftc_core.run_record import JOINT_FIELDS, RunRecord
@@ -501,7 +502,6 @@ def test_a_bag_recorded_under_a_namespace_analyses_as_one_at_the_root(sims, bags
     assert {k: v for k, v in analyze(under).items() if k not in strip} == \
         {k: v for k, v in analyze(at_root).items() if k not in strip}
 
-    from ftc_recorder.bag_writer import BagWriter
     two = tmp_path / 'two'
     writer = BagWriter(two)
     writer.open()
