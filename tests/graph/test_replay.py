@@ -268,9 +268,12 @@ def test_clock_publishes_the_bag_time(replay, basic_bag):
 
 
 def test_transient_local_reaches_a_late_subscriber(replay, basic_bag):
-    graph, process = replay(basic_bag, '--topics', '/t/active_faults', '/t/joint_states')
+    # At a quarter of the bag's rate, 8 s of playing: the late subscriber has 7.5 s to match
+    # the replay's publisher (at full rate, 1.5 s was too short once on a loaded machine).
+    graph, process = replay(basic_bag, '--topics', '/t/active_faults', '/t/joint_states',
+                            '--rate', '0.25')
     process.wait_for_line(r'^ftc_replay: playing ', 20.0)   # its console line: it has begun
-    time.sleep(0.5)          # the latched message (t = 0 of the bag) is out; 1.5 s of bag left
+    time.sleep(0.5)          # the latched message (t = 0 of the bag) is out; 7.5 s left
     late = receive(graph, JointState, '/t/joint_states')
     got = graph.wait_for_message(ActiveFaults, '/t/active_faults', timeout=5.0,
                                  qos_profile=qos.LATCHED)
