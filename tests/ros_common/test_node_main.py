@@ -16,6 +16,7 @@ from ftc_ros_common.node_main import TEARDOWN_TIMEOUT
 # A node that says when it spins; its teardown is what each test varies.
 PROGRAM = '''
 import sys, time
+import rclpy
 import rclpy.node
 from ftc_ros_common.node_main import run
 
@@ -24,6 +25,8 @@ class Probe(rclpy.node.Node):
         print('constructing', flush=True)
         time.sleep(float(sys.argv[3]))     # a slow start-up when long
         super().__init__('node_main_probe')
+        # rclpy's shutdown runs the context's on_shutdown callbacks: a stalled one when long
+        self.context.on_shutdown(lambda: time.sleep(float(sys.argv[4])))
         self.create_timer(0.01, self._ready)
         self._said = False
 
@@ -45,10 +48,11 @@ def start():
     started = []
     reservation = reserve_domain()
 
-    def launch(destroy_seconds, exit_code, construct_seconds=0.0, until='spinning'):
+    def launch(destroy_seconds, exit_code, construct_seconds=0.0, until='spinning',
+               shutdown_seconds=0.0):
         proc = subprocess.Popen(
             [sys.executable, '-c', PROGRAM, str(destroy_seconds), str(exit_code),
-             str(construct_seconds)],
+             str(construct_seconds), str(shutdown_seconds)],
             env=graph_environment(reservation.id), stdout=subprocess.PIPE,
             stderr=subprocess.PIPE, text=True)
         started.append(proc)
@@ -89,3 +93,13 @@ def test_a_stalled_teardown_ends_the_process_with_the_stacks_on_stderr(start):
     assert 'Timeout' in err and 'destroy_node' in err, err
     assert took < 2 * TEARDOWN_TIMEOUT, f'{took:.1f} s from SIGINT to exit'
     print(f'\nstalled teardown: exit {code} {took:.2f} s after SIGINT')
+
+
+def test_the_process_leaves_without_waiting_for_rclpys_shutdown(start):
+    # rclpy.shutdown() runs the context's on_shutdown callbacks; node_main never calls it (its
+    # docstring: a stall of seconds there, under disk load)
+    code, err, took = _stop(start(destroy_seconds=0.0, exit_code=5, shutdown_seconds=30.0),
+                            timeout=20)
+    assert code == 5, err
+    assert took < 10, f'{took:.1f} s from SIGINT to exit'
+    print(f'\nwith a 30 s on_shutdown callback: exit {code} {took:.2f} s after SIGINT')

@@ -33,14 +33,19 @@ composed graph). Everything below holds for both.
   A callback that raises ends the process with its traceback (exit code 1). A stop during
   start-up (from `run_nodes` on; not during the imports before it) ends the process the same
   way once the nodes are created.
-- The process leaves from `run_nodes` itself, by `os._exit` once the nodes are destroyed, rclpy
-  is shut down (which also ends its logging) and stdout and stderr are flushed: the
-  interpreter's finalisation and the DDS library's exit handlers have nothing left to release
-  that the kernel does not, and are skipped. (A CI run on a loaded machine saw an observer not
-  end within 10 s of SIGINT, where it stalled was not recorded; exit handlers had stalled for
-  seconds before.) The destruction and rclpy's shutdown get TEARDOWN_TIMEOUT s; past it, every
-  thread's stack goes to stderr (faulthandler, which needs no GIL) and the process leaves with
-  exit code 1.
+- The process leaves from `run_nodes` itself, by `os._exit` once the nodes are destroyed and
+  stdout and stderr are flushed: neither `rclpy.shutdown()` nor the interpreter's finalisation
+  runs. Destroying the nodes is what the graph sees (their publishers, subscriptions and
+  services leave it, and each node's own teardown runs: the recorder finalises its bag); what
+  rclpy's shutdown would add is rcl's finalisation (its logging: the ROS log file may miss the
+  lines of its last few seconds, which the console and /rosout had) and the context's
+  on_shutdown callbacks (none in this graph), and the DDS participant leaves its peers by the
+  end of the process either way. Under heavy disk writes on this machine, rclpy's shutdown
+  stalled for 2-5 s in about one graph stop in ten, holding the GIL (in `rclpy_logging_fini`,
+  every other thread waiting on a lock), so that a launcher's 3 s grace ended in SIGKILL; 80
+  stops under the same load without it took at most 0.2 s. The destruction of the nodes gets
+  TEARDOWN_TIMEOUT s; past it, every thread's stack goes to stderr (faulthandler, which needs
+  no GIL) and the process leaves with exit code 1.
 """
 import faulthandler
 import gc
@@ -69,7 +74,7 @@ EXIT_CONFIGURATION = EXIT_USAGE        # ftc_ros_common.exit_codes: bad input, n
 EXIT_STUCK = EXIT_RUN_FAILED            # the executor did not come back after a stop request
 SPIN_TIMEOUT = 0.1  # s: the spin loop's checks of the stop flag and the context
 STOP_TIMEOUT = 2.0  # s the executor may take to finish its callback after SIGINT/SIGTERM
-TEARDOWN_TIMEOUT = 5.0  # s for destroying the nodes and shutting rclpy down (a few ms normally)
+TEARDOWN_TIMEOUT = 5.0  # s for destroying the nodes (a few ms normally)
 
 
 class ConfigurationError(Exception):
@@ -235,7 +240,6 @@ def run_nodes(nodes, args=None, prog=None, exit_code=None):
     for node in created:
         executor.remove_node(node)
         node.destroy_node()
-    rclpy.try_shutdown()
     faulthandler.cancel_dump_traceback_later()
     if failure:
         _leave(_failure_code(failure[0]))
