@@ -3,7 +3,9 @@
 A domain is reserved by an exclusive `flock` on `<tmp>/fara_ftc_domains/<id>.lock`, held for as
 long as the reservation lives; the kernel drops the lock with the process, so a crashed run frees
 its domain. Ids are drawn from 100-199, clear of the default 0 and of low ids users set by hand
-(Fast DDS accepts 0-232).
+(Fast DDS accepts 0-232). A reservation first removes the domain's stale Fast DDS shared-memory
+ports, which a killed process can leave and which hang the next node to take one
+(fara_bringup.shm_ports); `DomainReservation.stale_ports` lists those removed.
 
 Network exposure (docs/architecture.md, "Network exposure"): every socket of the graph is bound
 to loopback. The environment points Fast DDS at a profile written here
@@ -22,6 +24,8 @@ import os
 import random
 import tempfile
 from pathlib import Path
+
+from fara_bringup.shm_ports import remove_stale_ports
 
 DOMAIN_RANGE = range(100, 200)
 LOCK_DIR = Path(tempfile.gettempdir()) / 'fara_ftc_domains'
@@ -73,9 +77,10 @@ class DomainReservation:
     `share()` gives a second holder of the same reservation (two graphs in one domain, under two
     namespaces): the domain is free once every holder has released it."""
 
-    def __init__(self, domain_id, handle):
+    def __init__(self, domain_id, handle, stale_ports=()):
         self.id = domain_id
         self._handle = handle
+        self.stale_ports = list(stale_ports)   # removed at the reservation (shm_ports)
 
     def share(self):
         """Another holder of this reservation, released on its own. The flock belongs to the
@@ -116,13 +121,13 @@ def reserve_domain(domain_id=None):
         handle = _try_lock(domain_id)
         if handle is None:
             raise RuntimeError(f'ROS domain {domain_id} is in use by another graph on this machine')
-        return DomainReservation(domain_id, handle)
+        return DomainReservation(domain_id, handle, remove_stale_ports(domain_id))
     candidates = list(DOMAIN_RANGE)
     random.shuffle(candidates)
     for candidate in candidates:
         handle = _try_lock(candidate)
         if handle is not None:
-            return DomainReservation(candidate, handle)
+            return DomainReservation(candidate, handle, remove_stale_ports(candidate))
     raise RuntimeError(f'no free ROS domain in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}')
 
 

@@ -194,6 +194,10 @@ class Graph:
 
     def start(self):
         self.domain = self._shared_domain or reserve_domain(self.config.domain_id)
+        if self.domain.stale_ports:
+            forward_line(f'graph: removed the stale Fast DDS shared-memory ports '
+                         f'{", ".join(map(str, self.domain.stale_ports))} of domain '
+                         f'{self.domain.id} (left by a killed process)')
         self._env = graph_environment(self.domain.id, dict(os.environ, **self.config.env))
         # The probe is a participant of this process: on loopback as well (Fast DDS reads the
         # profile when this process creates its first participant).
