@@ -448,8 +448,9 @@ def test_a_recorded_lockstep_graph_run_reads_as_the_offline_simulation(start_gra
     # Rows 0..N-1 (the final state N is not a row); the controller publishes the desired state
     # of step 0 once, when it first answers the held state 0, which can be before the recorder
     # joined (a repeated state is answered with the cached torque only): then row 0 is missing.
-    # wait_recording sees the recorder's readers matched, not the controller's writers matched
-    # to them (discovery is per side): once in a fresh-clone run the rows began at step 3.
+    # (wait_recording now also waits until each per-step topic has reached the recorder once,
+    # i.e. its writer matched the recorder: before, the rows once began at step 3 and the first
+    # estimates of another run were missing.)
     # What is asserted is the equality of every recorded step with the simulator.
     steps = np.round(rec.t / sc.dt).astype(int)
     assert steps[-1] == sim.t.size - 1 and steps[0] <= 10, run.notes

@@ -407,8 +407,16 @@ class Graph:
         """Before a run: until the recorder records every topic of `topics` (names of the
         graph, resolved in its namespace) with its subscription matched to every publisher of
         the topic (at least one), so that it receives whatever is published from then on.
-        Returns the Recording; TimeoutError names the topics missing and why."""
+        Returns the Recording; TimeoutError names the topics missing and why.
+
+        Discovery is per side: the recorder's reader can match a publisher before that
+        publisher's writer matches the reader, and what is published in between never reaches
+        the recorder (a recorded lockstep run lost the observer's first estimates so, its
+        subscription created 34 ms before the start). So a topic of FINAL_STEP_TOPICS, which
+        flows while the driver holds or resends a state, must also have reached the recorder
+        once: its writer has matched the recorder's reader."""
         topics = [self.name(topic) for topic in topics]
+        flowing = {self.name(topic) for topic in names.FINAL_STEP_TOPICS}
         deadline = time.monotonic() + timeout
         while True:
             dead = self.dead()
@@ -425,6 +433,8 @@ class Graph:
                 wanted = max(1, len(self.probe.get_publishers_info_by_topic(topic)))
                 if matched < wanted:
                     missing.append(f'{topic} ({matched} of {wanted} publishers matched)')
+                elif topic in flowing and not recording.messages.get(topic):
+                    missing.append(f'{topic} (no message received yet)')
             if not missing:
                 return recording
             if time.monotonic() > deadline:
