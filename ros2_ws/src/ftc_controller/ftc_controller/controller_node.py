@@ -12,12 +12,12 @@ step order, 2):
 - The estimate: zeros at step 0 (the observer's state at reset). At k >= 1, with
   `wait_for_estimate` (lockstep) the estimate of step k-1 is waited for, up to `estimate_timeout`
   of wall time from the start of the wait (a newer state arriving meanwhile replaces the one
-  waiting, and the wait goes on); without it (realtime) the newest estimate of a step before k
-  is used if it is at most `max_estimate_age` steps old. Without a usable estimate the
-  controller runs uncompensated (the core's bumpless fallback, PFTC-SMC behaviour), says so
-  (warning log, WARN diagnostics) and stops waiting for estimates until one is back (a lockstep
-  run would otherwise crawl at one step per timeout); when estimates return, compensation
-  resumes, bumplessly.
+  waiting, and the wait goes on: ftc_core.estimate_wait); without it (realtime) the newest
+  estimate of a step before k is used if it is at most `max_estimate_age` steps old. Without a
+  usable estimate the controller runs uncompensated (the core's bumpless fallback, PFTC-SMC
+  behaviour), says so (warning log, WARN diagnostics) and stops waiting for estimates until one
+  is back (a lockstep run would otherwise crawl at one step per timeout); when estimates return,
+  compensation resumes, bumplessly.
 - Which state to act on is the core's step gate (ftc_core.step_gate): a repeated state (the
   driver resends the step it waits on) is answered with the cached command, never a second
   Controller.command call; a stale one is dropped; a far-future one is a loop fault, dropped,
@@ -51,9 +51,9 @@ from sensor_msgs.msg import JointState
 
 from ftc_core.control_laws import LAWS
 from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, POLICIES, Controller
+from ftc_core.estimate_wait import EstimateWait
 from ftc_core.gains import PRESETS_FILE, GainError, load_preset, with_overrides
-from ftc_core.step_gate import (JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, WAIT, EstimateBuffer,
-                               StepGate)
+from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, EstimateBuffer, StepGate
 from ftc_core.robot_model import load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
 from ftc_interfaces.msg import ControllerState, FaultEstimate
@@ -158,17 +158,18 @@ class ControllerNode(rclpy.node.Node):
         self._gate = StepGate()          # which states to act on (ftc_core.step_gate)
         self._last_step = None           # the step last answered
         self._cached = None              # (its torque command, serialized; its stamp)
-        self._pending = None             # (k, stamp, q, dq) waiting for the estimate of k-1
-        self._wait_since_ns = None       # steady time the wait began (a newer state keeps it)
         # the estimate each step uses (ftc_core.step_gate.EstimateBuffer): (phi, classes)
         self._estimates = EstimateBuffer(self.wait_for_estimate, self.max_estimate_age)
+        self._zero = np.zeros(self.n)
+        # when a state is answered: at once, or once its estimate of k-1 came or the wait timed
+        # out (ftc_core.estimate_wait); the state is (stamp, q, dq)
+        self._wait = EstimateWait(self._estimates, self.estimate_timeout, (self._zero, None))
         self._fallback_steps = 0         # steps answered without an estimate so far
         self._last_command = None
         self._switch_message = ''
         self._why = None                 # why the estimate is missing (for diagnostics)
         self._status_key = None          # what a change of triggers diagnostics
         self._joints = JointOrder(self.joint_names)
-        self._zero = np.zeros(self.n)
         zeros = [0.0] * self.n
         self._state_layout = Layout(codec(JointState), {
             'name': self.joint_names, 'position': zeros, 'velocity': zeros, 'effort': zeros})
@@ -195,9 +196,8 @@ class ControllerNode(rclpy.node.Node):
                             qos_profile=qos.SERVICES)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.wait_for_estimate:
-            # A steady timer checks the age of the wait, which a newer state does not restart: a
-            # timeout restarted by each state never ended while a braked driver stepped every dt
-            # (seen after the observer was killed).
+            # A steady timer checks the age of the wait, which a newer state does not restart
+            # (ftc_core.estimate_wait says why).
             self.create_timer(self.estimate_timeout / WAIT_CHECKS, self._on_wait_check,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
@@ -306,26 +306,14 @@ class ControllerNode(rclpy.node.Node):
             classes = None                  # no classification in this estimate
         elif index is not None:
             classes = [classes[i] for i in index]
-        k = msg['step']
-        if not self._estimates.add(k, (phi, classes)):
-            return                          # republished for a resent state
-        if self._pending is not None and k >= self._pending[0] - 1:
-            self._answer_pending(timed_out=False)
-
-    def _answer_pending(self, timed_out):
-        k, stamp, q, dq = self._pending
-        self._pending = None
-        estimate = self._estimates.choose(k)
-        if estimate is WAIT:                # timed out
-            estimate = None
-        self._answer(k, stamp, q, dq, estimate,
-                     why=f'no fault estimate of step {k - 1} within {self.estimate_timeout} s'
-                     if timed_out else None)
+        answer = self._wait.estimate(msg['step'], (phi, classes))
+        if answer is not None:
+            self._answer(answer)
 
     def _on_wait_check(self):
-        if (self._pending is not None
-                and time.monotonic_ns() - self._wait_since_ns >= self.estimate_timeout * 1e9):
-            self._answer_pending(timed_out=True)
+        answer = self._wait.check(time.monotonic_ns())
+        if answer is not None:
+            self._answer(answer)
 
     # -- one step ------------------------------------------------------------------------------
 
@@ -339,9 +327,8 @@ class ControllerNode(rclpy.node.Node):
             self._warn(f'joint state stamp {stamp[0]}.{stamp[1]:09d} is not on the {self.dt} s '
                        'grid; ignored')
             return
-        if self._pending is not None:
-            if k == self._pending[0]:
-                return                      # resent while we wait for its estimate
+        if self._wait.waits_on(k):
+            return                          # resent while we wait for its estimate
         verdict = self._gate.admit(k, time.monotonic_ns())
         if verdict == REPEAT:
             if self._cached is not None:
@@ -353,7 +340,7 @@ class ControllerNode(rclpy.node.Node):
         if verdict in (STALE, JUMP):
             self._warn(self._gate.describe(verdict, k))
             return
-        self._pending = None                # a newer (or new-run) state replaces it
+        self._wait.drop()                   # a newer (or new-run) state replaces it
         if verdict == NEW_RUN:
             self.get_logger().info('step 0: new run, controller reset')
             self.controller.reset()
@@ -365,25 +352,18 @@ class ControllerNode(rclpy.node.Node):
         arrays = self._joint_arrays(msg)
         if arrays is None:
             return
-        q, dq = arrays
-        if k == 0:
-            self._answer(k, stamp, q, dq, (self._zero, None))
-            return
-        estimate = self._estimates.choose(k)
-        if estimate is not WAIT:
-            self._answer(k, stamp, q, dq, estimate)
-        else:
-            self._pending = (k, stamp, q, dq)
-            if self._wait_since_ns is None:
-                self._wait_since_ns = time.monotonic_ns()
+        answer = self._wait.state(k, (stamp, *arrays), time.monotonic_ns())
+        if answer is not None:
+            self._answer(answer)
 
-    def _answer(self, k, stamp, q, dq, estimate, why=None):
+    def _answer(self, answer):
+        """Controller.command for an ftc_core.estimate_wait.Answer, and its publications."""
+        k, (stamp, q, dq), estimate, why = answer
         phi, classes = (None, None) if estimate is None else estimate
         cmd = self.controller.command(k, k * self.dt, q, dq, phi, classes)
         out = self._command_layout.pack(*stamp, cmd.tau.tolist())
         self.pub_torque.publish(out)        # first: the driver waits for it
         self._cached, self._last_step, self._last_command = (out, stamp), k, cmd
-        self._wait_since_ns = None
         self._publish_extras(k, stamp, cmd)
         available = estimate is not None
         if not available:
