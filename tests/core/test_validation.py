@@ -1,11 +1,12 @@
-"""One error hierarchy for bad input (ftc_core.validation): the scenario, campaign and gain
-errors are InputErrors, and the shared checks name the source, the key and the condition."""
+"""One error hierarchy for bad input (ftc_core.validation): the scenario, campaign, gain and
+fault-specification errors are InputErrors, and the shared checks name the source, the key and the condition."""
 import math
 
 import numpy as np
 import pytest
 
 from ftc_core.campaign import CampaignError, load_campaign
+from ftc_core.faults import FaultSpec, FaultSpecError
 from ftc_core.gains import EsoGains, GainError
 from ftc_core.scenario import ScenarioError, load_scenario
 from ftc_core.validation import Checks, InputError, per_joint, read_yaml_input, require_per_joint
@@ -16,12 +17,13 @@ class _Error(InputError):
 
 
 def test_every_input_error_is_an_input_error_and_a_value_error():
-    for error in (ScenarioError, CampaignError, GainError):
+    for error in (ScenarioError, CampaignError, GainError, FaultSpecError):
         assert issubclass(error, InputError) and issubclass(error, ValueError)
     # one except clause catches all of them, as raised by the real parsers
     for bad in (lambda: load_scenario({'name': 'x'}),
                 lambda: load_campaign({'name': 'x'}),
-                lambda: EsoGains.create(3, alpha=(1, 1, 5), eps=0.01, v=0.5)):
+                lambda: EsoGains.create(3, alpha=(1, 1, 5), eps=0.01, v=0.5),
+                lambda: FaultSpec.from_dict({'kind': 'bias'}, ['joint_1'])):
         with pytest.raises(InputError):
             bad()
 

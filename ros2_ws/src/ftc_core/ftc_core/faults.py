@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 import yaml
 
 from ftc_core.model_protocol import Vector
+from ftc_core.validation import InputError
 
 KINDS = ('bias', 'loss_of_effectiveness', 'lock_in_place', 'total_failure')
 PROFILED_KINDS = ('bias', 'loss_of_effectiveness')
@@ -83,7 +84,7 @@ MAX_FAULTS = 100           # faults a FaultSet holds at most (the plant evaluate
                            # every RK4 stage; the paper's schedules hold 2-4)
 
 
-class FaultSpecError(ValueError):
+class FaultSpecError(InputError):
     """A fault specification that cannot be accepted; the message says why."""
 
 

@@ -1,7 +1,8 @@
 """Checks of user input (scenario files, campaign files, gain presets) and their errors.
 
 One error hierarchy: :class:`InputError` is the base of every error raised for bad input by
-these checks; ``ScenarioError``, ``CampaignError`` and ``GainError`` derive from it, so a caller
+these checks; ``ScenarioError``, ``CampaignError``, ``GainError`` and ``FaultSpecError`` (a
+fault specification, ``ftc_core.faults``) derive from it, so a caller
 can catch all of them at once or each kind alone. Every message names where the input comes
 from, the key (or field) and the condition it violates.
 
