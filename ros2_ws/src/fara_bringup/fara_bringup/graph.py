@@ -412,11 +412,14 @@ class Graph:
         Discovery is per side: the recorder's reader can match a publisher before that
         publisher's writer matches the reader, and what is published in between never reaches
         the recorder (a recorded lockstep run lost the observer's first estimates so, its
-        subscription created 34 ms before the start). So a topic of FINAL_STEP_TOPICS, which
-        flows while the driver holds or resends a state, must also have reached the recorder
-        once: its writer has matched the recorder's reader."""
+        subscription created 34 ms before the start). So in a graph with the driver, which
+        resends the state it holds until the run starts and whose state every node answers, a
+        topic of FINAL_STEP_TOPICS must also have reached the recorder once: its writer has
+        matched the recorder's reader. (Without the driver, nothing flows before a run: an
+        observer fed by a replay.)"""
         topics = [self.name(topic) for topic in topics]
-        flowing = {self.name(topic) for topic in names.FINAL_STEP_TOPICS}
+        flowing = ({self.name(topic) for topic in names.FINAL_STEP_TOPICS}
+                   if 'driver' in self.config.nodes else set())
         deadline = time.monotonic() + timeout
         while True:
             dead = self.dead()
