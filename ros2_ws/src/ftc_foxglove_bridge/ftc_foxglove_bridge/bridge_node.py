@@ -50,6 +50,7 @@ from ftc_bag.type_registry import TypeCatalog, message_class
 from ftc_foxglove_bridge.schemas import BRIDGED_SERVICES, ENCODING, channel_schema, service_schema
 from ftc_ros_common import names, qos
 from ftc_ros_common.node_main import ConfigurationError, run
+from ftc_ros_common.rclpy_internals import clock_now, raw_taker
 
 NODE_NAME = 'ftc_foxglove_bridge'
 FORWARDER_NODE = f'{NODE_NAME}_forwarder'   # owns the forwarding subscriptions
@@ -119,7 +120,7 @@ class FoxgloveBridgeNode(Node):
         self._subscribers = _Subscribers()
         self._channels = {}        # topic -> foxglove Channel
         self._types = {}           # topic -> type name
-        self._forwarding = {}      # topic -> (raw Subscription, Channel), while a client watches
+        self._forwarding = {}      # topic -> (raw Subscription, taker, Channel.log) while watched
         # (not the process's --ros-args: the bridge's parameters and remappings are its own)
         self._forwarder = Node(FORWARDER_NODE, context=self.context, use_global_arguments=False,
                                start_parameter_services=False, enable_rosout=False)
@@ -143,7 +144,7 @@ class FoxgloveBridgeNode(Node):
                                      f'{err}') from None
         self.get_logger().info(f"foxglove: listening on ws://{p['address']}:{self._server.port}"
                                f' ({len(services)} services bridged)')
-        self._now = self.get_clock().handle.get_now
+        self._now = clock_now(self.get_clock())
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._forward_period = p['forward_period']
         self._forward_timer = None     # runs while a topic is forwarded
@@ -196,18 +197,15 @@ class FoxgloveBridgeNode(Node):
         # The callback never runs: no executor spins the forwarder; _forward_batch takes.
         subscription = self._forwarder.create_subscription(
             message_class(self._types[topic]), topic, lambda _data: None, profile, raw=True)
-        self._forwarding[topic] = (subscription, channel)
+        self._forwarding[topic] = (subscription, raw_taker(subscription), channel.log)
         self.get_logger().info(f'foxglove: forwarding {topic} [{self._types[topic]}]')
 
     def _forward_batch(self):
         """Every message waiting on each watched topic, to the server (serialized, as taken)."""
         log_time = self._now().nanoseconds
-        for subscription, channel in self._forwarding.values():
-            take, msg_type, log = subscription.handle.take_message, subscription.msg_type, \
-                channel.log
-            with subscription.handle:
-                while (taken := take(msg_type, True)) is not None:
-                    log(taken[0], log_time=log_time)
+        for _subscription, take, log in self._forwarding.values():
+            for data in take():
+                log(data, log_time=log_time)
 
     # -- services ----------------------------------------------------------------------------
     def _on_call(self, request):

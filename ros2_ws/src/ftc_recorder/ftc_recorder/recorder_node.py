@@ -60,6 +60,7 @@ from ftc_bag.writing import BagWriter
 from ftc_interfaces.srv import FlushRecording
 from ftc_ros_common import diagnostics, names, qos
 from ftc_ros_common.node_main import ConfigurationError, run
+from ftc_ros_common.rclpy_internals import clock_now
 
 NODE_NAME = 'ftc_recorder'
 
@@ -250,9 +251,7 @@ class RecorderNode(Node):
 
     def _callback(self, channel):
         write = self._writer.write
-        # The node's clock (graph time with use_sim_time) read through its rcl handle:
-        # Clock.now() builds a Time object per call, 5 us of the recorder's ~30 us per message.
-        now = self.get_clock().handle.get_now
+        now = clock_now(self.get_clock())     # graph time with use_sim_time, no Time object
         newest = self._newest
 
         def on_message(data):
