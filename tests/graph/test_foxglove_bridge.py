@@ -12,12 +12,16 @@ the protocol's subprotocol (foxglove-sdk 0.30 names it foxglove.sdk.v1), and:
   bridge is in the injector's list (asked directly over ROS and through the bridge, alike), a
   request that does not decode is a service-call failure saying so, and clear removes the fault;
   the controller's switch refuses an unknown law with its reason and switches to a known one;
+- under a namespace, with another graph in the same domain (/arm1 and /arm2), the bridge of /arm1
+  advertises /arm1's topics by their full names and nothing else (not /arm2's, not /rosout), and
+  its services are /arm1's;
 - one flag does it: `launch_graph.py --foxglove PORT` prints the address, and a client there
   receives the graph's joint states until Ctrl-C ends the launcher with exit code 0.
 """
 import re
 import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -33,6 +37,7 @@ from ftc_foxglove_bridge.bridge_node import FORWARDER_NODE
 from ftc_foxglove_bridge.ws_client import FoxgloveClient, ServiceCallError
 from ftc_interfaces.msg import ControllerState, FaultSpec
 from ftc_interfaces.srv import ClearFaults, InjectFault, ListFaults, SetController
+from ftc_ros_common import names
 from ftc_ros_common.exit_codes import EXIT_OK
 
 RUN = 1.0                 # s of graph time
@@ -135,6 +140,29 @@ def test_the_controller_switch_answers_through_a_foxglove_service_call(bridged_g
     wait_until(lambda: any(m.step >= 10 for m in states), 30, 'step 10 of the run')
     # step 0, held before the run began, was answered before the switch
     assert {m.law for m in states if m.step >= 1} == {'aftc_smc'}
+
+
+@pytest.mark.timeout(180)
+def test_a_bridge_under_a_namespace_advertises_the_topics_of_its_namespace_only(start_graph):
+    a = start_graph(clock_mode='lockstep', namespace='/arm1', autostart=False,
+                    nodes=GRAPH_NODES + ('foxglove',), params={'foxglove': {'port': 0}})
+    b = start_graph(clock_mode='lockstep', namespace='/arm2', autostart=False,
+                    share_domain_with=a)
+    a.wait_ready(timeout=90)
+    b.wait_ready(timeout=90)
+    mine = [a.name(topic) for topic in names.GRAPH_TOPICS]
+    theirs = [b.name(topic) for topic in names.GRAPH_TOPICS]
+    with FoxgloveClient(f'ws://127.0.0.1:{a.foxglove_port()}') as client:
+        client.wait_for_channels(mine, timeout=20)
+        wait_until(lambda: set(theirs) <= {t for t, _ in a.probe.get_topic_names_and_types()},
+                   20, "/arm2's topics in the domain")
+        time.sleep(1.0)      # five polls of the bridge (discovery_period 0.2 s) after that
+        advertised = sorted(client.channels)
+        reply = deserialize_message(client.call(a.name((names.INJECTOR, names.LIST_FAULTS)),
+                                                serialize_message(ListFaults.Request())),
+                                    ListFaults.Response)
+    assert advertised == sorted(mine), f'/arm1 bridge advertises {advertised}'
+    assert list(reply.faults) == []
 
 
 @pytest.mark.timeout(120)

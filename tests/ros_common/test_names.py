@@ -45,6 +45,14 @@ def test_at_root_and_from_root_are_inverse_inside_the_namespace():
         names.from_root('joint_states', '/arm1')
 
 
+def test_in_namespace_keeps_the_topics_of_the_graph_in_the_namespace_only():
+    domain = ['/arm1/joint_states', '/arm1/clock', '/arm1/sim/driver_status', '/arm2/joint_states',
+              '/arm10/joint_states', '/arm1', '/rosout', '/parameter_events', '/joint_states']
+    assert [t for t in domain if names.in_namespace(t, 'arm1/')] == \
+        ['/arm1/joint_states', '/arm1/clock', '/arm1/sim/driver_status']
+    assert [t for t in domain if names.in_namespace(t, '/')] == domain     # the root: all
+
+
 def test_graph_namespace_of_a_recording():
     root = [names.resolve(t) for t in names.GRAPH_TOPICS] + ['/rosout', '/parameter_events']
     assert names.graph_namespace(root) == '/'

@@ -8,7 +8,14 @@ Foxglove").
 - Topics: every `discovery_period` s the node polls the graph and advertises each new topic
   (every topic of the graph but hidden ones, as the recorder: ftc_bag's TopicFilter) as a
   channel of encoding `cdr` with its `ros2msg` schema (ftc_foxglove_bridge.schemas: the schema of
-  the recorded bags). It subscribes to a topic only while a client is subscribed to its channel
+  the recorded bags). Under a namespace (`launch_graph.py --namespace /arm1`) these are the
+  topics of that namespace only, as the recorder's (names.in_namespace: not another graph's of
+  the domain, nor the global /rosout), by their full names (/arm1/joint_states): a channel is
+  then the ROS topic itself, named as `ros2 topic list`, the bags recorded there and the bridged
+  services (/arm1/ftc_fault_injector/...) name it, and two arms' bridges of one domain never
+  show one name for different arms' topics. The layout (fara_bringup/config/
+  foxglove_layout.json) names the root's topics; under a namespace its panels are pointed at
+  the namespace's. It subscribes to a topic only while a client is subscribed to its channel
   (at the next poll), raw (`raw=True`: the serialized CDR, forwarded as it came, never
   re-encoded), with the QoS that matches every publisher (ftc_ros_common.qos.matching_profile,
   as the recorder's), so a graph that nobody watches pays the bridge nothing but its poll of the
@@ -116,6 +123,7 @@ class FoxgloveBridgeNode(Node):
 
         self._catalog = TypeCatalog()
         self._filter = TopicFilter((), '', '', False)    # every topic of the graph, not hidden
+        self._namespace = self.get_namespace()
         self._foxglove = foxglove.Context()
         self._subscribers = _Subscribers()
         self._channels = {}        # topic -> foxglove Channel
@@ -155,7 +163,8 @@ class FoxgloveBridgeNode(Node):
     # -- topics ------------------------------------------------------------------------------
     def _poll(self):
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._channels or topic in self._skipped or not self._filter.wants(topic):
+            if topic in self._channels or topic in self._skipped or not self._filter.wants(topic) \
+                    or not names.in_namespace(topic, self._namespace):
                 continue
             if len(types) != 1:
                 self._skip(topic, f'more than one type on the topic ({", ".join(types)})')

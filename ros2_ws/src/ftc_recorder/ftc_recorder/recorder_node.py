@@ -216,7 +216,7 @@ class RecorderNode(Node):
                 continue
             if not self._filter.wants(topic):
                 continue
-            if names.at_root(topic, self.get_namespace()) is None \
+            if not names.in_namespace(topic, self.get_namespace()) \
                     and topic not in self._filter.topics:
                 continue   # another graph's, or a global one: recorded only when listed
             if len(types) != 1:

@@ -11,7 +11,9 @@ A graph is one simulated arm with its own simulated time, so under a namespace t
 remaps the two globals into it (`remap_rules`: /arm1/clock, /arm1/diagnostics), as a launch file
 does for one simulator per robot: two graphs in one ROS domain then share no topic. `resolve`
 gives the name an interface has under a namespace, `at_root` the name it would have at the root
-(what the analysis reads, so that a bag recorded under /arm1 reads as one recorded at the root).
+(what the analysis reads, so that a bag recorded under /arm1 reads as one recorded at the root),
+`in_namespace` whether a topic is one of the namespace's (what the recorder records and the
+Foxglove bridge advertises).
 """
 import re
 
@@ -108,6 +110,13 @@ def at_root(topic, ns):
         return topic
     prefix = ns + '/'
     return '/' + topic[len(prefix):] if topic.startswith(prefix) else None
+
+
+def in_namespace(topic, ns):
+    """Whether `topic` (fully qualified) is one of the graph's in `ns`: any topic at the root;
+    under a namespace, those under it (not the global ones, e.g. /rosout, nor another graph's).
+    What the recorder records and the Foxglove bridge advertises unless told otherwise."""
+    return at_root(topic, ns) is not None
 
 
 def from_root(name, ns):
