@@ -8,7 +8,14 @@ Foxglove").
 - Topics: every `discovery_period` s the node polls the graph and advertises each new topic
   (every topic of the graph but hidden ones, as the recorder: ftc_bag's TopicFilter) as a
   channel of encoding `cdr` with its `ros2msg` schema (ftc_foxglove_bridge.schemas: the schema of
-  the recorded bags). It subscribes to a topic only while a client is subscribed to its channel
+  the recorded bags). Under a namespace (`launch_graph.py --namespace /arm1`) these are the
+  topics of that namespace only, as the recorder's (names.in_namespace: not another graph's of
+  the domain, nor the global /rosout), by their full names (/arm1/joint_states): a channel is
+  then the ROS topic itself, named as `ros2 topic list`, the bags recorded there and the bridged
+  services (/arm1/ftc_fault_injector/...) name it, and two arms' bridges of one domain never
+  show one name for different arms' topics. The layout (fara_bringup/config/
+  foxglove_layout.json) names the root's topics; under a namespace its panels are pointed at
+  the namespace's. It subscribes to a topic only while a client is subscribed to its channel
   (at the next poll), raw (`raw=True`: the serialized CDR, forwarded as it came, never
   re-encoded), with the QoS that matches every publisher (ftc_ros_common.qos.matching_profile,
   as the recorder's), so a graph that nobody watches pays the bridge nothing but its poll of the
@@ -50,6 +57,7 @@ from ftc_bag.type_registry import TypeCatalog, message_class
 from ftc_foxglove_bridge.schemas import BRIDGED_SERVICES, ENCODING, channel_schema, service_schema
 from ftc_ros_common import names, qos
 from ftc_ros_common.node_main import ConfigurationError, run
+from ftc_ros_common.rclpy_internals import clock_now, raw_taker
 
 NODE_NAME = 'ftc_foxglove_bridge'
 FORWARDER_NODE = f'{NODE_NAME}_forwarder'   # owns the forwarding subscriptions
@@ -115,11 +123,12 @@ class FoxgloveBridgeNode(Node):
 
         self._catalog = TypeCatalog()
         self._filter = TopicFilter((), '', '', False)    # every topic of the graph, not hidden
+        self._namespace = self.get_namespace()
         self._foxglove = foxglove.Context()
         self._subscribers = _Subscribers()
         self._channels = {}        # topic -> foxglove Channel
         self._types = {}           # topic -> type name
-        self._forwarding = {}      # topic -> (raw Subscription, Channel), while a client watches
+        self._forwarding = {}      # topic -> (raw Subscription, taker, Channel.log) while watched
         # (not the process's --ros-args: the bridge's parameters and remappings are its own)
         self._forwarder = Node(FORWARDER_NODE, context=self.context, use_global_arguments=False,
                                start_parameter_services=False, enable_rosout=False)
@@ -143,7 +152,7 @@ class FoxgloveBridgeNode(Node):
                                      f'{err}') from None
         self.get_logger().info(f"foxglove: listening on ws://{p['address']}:{self._server.port}"
                                f' ({len(services)} services bridged)')
-        self._now = self.get_clock().handle.get_now
+        self._now = clock_now(self.get_clock())
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._forward_period = p['forward_period']
         self._forward_timer = None     # runs while a topic is forwarded
@@ -154,7 +163,8 @@ class FoxgloveBridgeNode(Node):
     # -- topics ------------------------------------------------------------------------------
     def _poll(self):
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._channels or topic in self._skipped or not self._filter.wants(topic):
+            if topic in self._channels or topic in self._skipped or not self._filter.wants(topic) \
+                    or not names.in_namespace(topic, self._namespace):
                 continue
             if len(types) != 1:
                 self._skip(topic, f'more than one type on the topic ({", ".join(types)})')
@@ -196,18 +206,15 @@ class FoxgloveBridgeNode(Node):
         # The callback never runs: no executor spins the forwarder; _forward_batch takes.
         subscription = self._forwarder.create_subscription(
             message_class(self._types[topic]), topic, lambda _data: None, profile, raw=True)
-        self._forwarding[topic] = (subscription, channel)
+        self._forwarding[topic] = (subscription, raw_taker(subscription), channel.log)
         self.get_logger().info(f'foxglove: forwarding {topic} [{self._types[topic]}]')
 
     def _forward_batch(self):
         """Every message waiting on each watched topic, to the server (serialized, as taken)."""
         log_time = self._now().nanoseconds
-        for subscription, channel in self._forwarding.values():
-            take, msg_type, log = subscription.handle.take_message, subscription.msg_type, \
-                channel.log
-            with subscription.handle:
-                while (taken := take(msg_type, True)) is not None:
-                    log(taken[0], log_time=log_time)
+        for _subscription, take, log in self._forwarding.values():
+            for data in take():
+                log(data, log_time=log_time)
 
     # -- services ----------------------------------------------------------------------------
     def _on_call(self, request):
