@@ -212,7 +212,11 @@ def recording_graph(start_graph, bag, env=None, **recorder):
 @pytest.mark.timeout(90)
 def test_recorder_stopped_by_sigint_finalises_the_bag(start_graph, tmp_path):
     bag = tmp_path / 'bag'
-    graph = recording_graph(start_graph, bag)
+    # On UDP only, as the kill tests: a node that leaves mid-run, even by SIGINT, leaves its
+    # shared-memory port as a killed one does (node_main ends by os._exit, its participant not
+    # deleted), and twice in CI the driver's next publish then blocked past node_main's 2 s
+    # stop timeout at the graph's stop ("executor still busy", exit 1).
+    graph = recording_graph(start_graph, bag, env=UDP_ONLY)
     graph.wait_for_status(lambda s: s.step >= 1000, 30, 'step 1000')
     recorder = graph.processes['recorder']
     recorder.send(signal.SIGINT)
