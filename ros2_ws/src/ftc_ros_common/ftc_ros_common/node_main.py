@@ -39,11 +39,13 @@ composed graph). Everything below holds for both.
   services leave it, and each node's own teardown runs: the recorder finalises its bag); what
   rclpy's shutdown would add is rcl's finalisation (its logging: the ROS log file may miss the
   lines of its last few seconds, which the console and /rosout had) and the context's
-  on_shutdown callbacks (none in this graph), and the DDS participant leaves its peers by the
-  end of the process either way. Under heavy disk writes on this machine, rclpy's shutdown
-  stalled for 2-5 s in about one graph stop in ten, holding the GIL (in `rclpy_logging_fini`,
-  every other thread waiting on a lock), so that a launcher's 3 s grace ended in SIGKILL; 80
-  stops under the same load without it took at most 0.2 s. The destruction of the nodes gets
+  on_shutdown callbacks (none in this graph); the DDS participant is not deleted by it either
+  (its peers drop it when its lease runs out, and its shared-memory port is left as a killed
+  process leaves it: docs/architecture.md, "Killing nodes"). Under heavy disk writes on this machine, rclpy's shutdown
+  stalled for 1.7-4.6 s in 16 of 179 graph stops, holding the GIL (in `rclpy_logging_fini`,
+  every other thread waiting on a lock), so that a launcher's 3 s grace ended in SIGKILL; 62
+  stops under the same load without it took at most 0.2 s (SIGINT to `launch_graph.py --clock
+  lockstep --duration 0` beside `dd` writing 3 GB files in a loop). The destruction of the nodes gets
   TEARDOWN_TIMEOUT s; past it, every thread's stack goes to stderr (faulthandler, which needs
   no GIL) and the process leaves with exit code 1.
 """
