@@ -93,10 +93,13 @@ def test_raw_taker_takes_the_waiting_messages_serialized_oldest_first(context):
         while len(taken) < len(sent) and time.monotonic() < deadline:
             taken += take()
             time.sleep(0.01)
-        assert all(isinstance(t, bytes) for t in taken)     # serialized, as they came
+        assert all(isinstance(t, bytes) for t, _ in taken)     # serialized, as they came
         assert [(list(m.name), list(m.position)) for m in
-                (deserialize_message(t, JointState) for t in taken)] == \
+                (deserialize_message(t, JointState) for t, _ in taken)] == \
             [(list(m.name), list(m.position)) for m in sent]
+        received = [r for _, r in taken]     # the system clock's ns, in the order of arrival
+        assert received == sorted(received)
+        assert abs(received[0] - time.time_ns()) < 60e9
         assert take() == []
         node.destroy_node()
     finally:

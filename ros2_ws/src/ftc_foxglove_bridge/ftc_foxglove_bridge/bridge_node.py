@@ -213,7 +213,7 @@ class FoxgloveBridgeNode(Node):
         """Every message waiting on each watched topic, to the server (serialized, as taken)."""
         log_time = self._now().nanoseconds
         for _subscription, take, log in self._forwarding.values():
-            for data in take():
+            for data, _received in take():
                 log(data, log_time=log_time)
 
     # -- services ----------------------------------------------------------------------------

@@ -27,3 +27,6 @@ ftc_recorder:
     queue_depth: 1000
     # s of wall time between two polls of the graph for new topics.
     discovery_period: 0.2
+    # s of wall time between two takes of what waits on the recording subscriptions (the
+    # recorder wakes at this rate, not once per message).
+    take_period: 0.02

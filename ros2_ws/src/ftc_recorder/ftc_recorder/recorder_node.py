@@ -4,12 +4,24 @@ The equivalent of `ros2 bag record -s mcap` for this graph (there is no rosbag2 
 is thin: it polls the graph every `discovery_period` of wall time, subscribes raw (serialized
 CDR, `raw=True`) to each new topic it wants with a QoS that matches what the publishers offer,
 and hands every message to `ftc_bag.writing.BagWriter`, which holds the format.
+
+It takes in batches, as the Foxglove bridge forwards: the recording subscriptions belong to a
+second node (`ftc_recorder_taker`, in the same namespace) that no executor spins, and every
+`take_period` of wall time (0.02 s) a timer takes what waits on each of them and writes it, in
+the order the middleware received the messages across topics (their received_timestamp). So the
+recorder wakes 50 times a second instead of once per message (five per control step at 500 Hz);
+the subscription's keep-last `queue_depth` (1000 messages, 2 s of a 500 Hz topic) holds what
+arrives between two takes.
 Under a namespace (a graph launched with --namespace) it records the topics in its namespace
 only (/arm1/joint_states, /arm1/clock, ...: not another graph's of the same domain, nor the
 global /rosout) unless one is listed by name; listed names resolve in its namespace.
 
-Times of a message: log_time = the node's clock when the message is taken, which is graph time
-(the driver's /clock) with `use_sim_time: true`, so that a replay follows the graph's clock.
+Times of a message: log_time = the node's clock when the message arrived, as rosbag2 writes it,
+so that a replay follows the graph's clock. Without `use_sim_time` that is the middleware's
+received_timestamp (the system clock). With `use_sim_time: true` it is graph time: the time of
+the newest /clock message received before it, taken from the recorded /clock in the batch's
+order of arrival (what the node's clock said when the message arrived); when /clock is not
+recorded, the node's clock at the take.
 publish_time = log_time and sequence = 0, as rosbags' writer and rosbag2 before Jazzy write them:
 rosbag2 Jazzy takes publish_time from the DDS source timestamp (wall clock), but a subscription
 callback that receives the MessageInfo fails on rclpy 7.1.6's EventsExecutor (SystemError: null
@@ -25,9 +37,9 @@ the OS, so that a reader of the file (unfinished: every closed chunk reads, see 
 every message up to then. Per recorded topic it gives the publishers matched by the recording
 subscription now (`get_publisher_count()`: whether what is published next reaches the recorder),
 the messages written so far and the stamp of the newest one. Why "before the request" holds: the
-node spins on one thread (node_main: rclpy's EventsExecutor), whose queue takes the events of
-every subscription and service in their order of arrival at the node, a message event taking its
-messages; so the request is handled after the messages that arrived before it. With Fast DDS a
+service takes and writes every message waiting on every recording subscription before it
+answers, so every message the recorder's readers had received when the request is handled is
+in. With Fast DDS a
 message is delivered to the recorder's process by the time its publish() returns (shared
 memory, whose port one thread reads in order; in-process delivery in the composed container), so
 a message published before its node (or the driver, e.g. `finished` in /sim/driver_status) was
@@ -41,6 +53,7 @@ is destroyed, which `ftc_ros_common.node_main.run` does on SIGINT and SIGTERM. A
 """
 import re
 import struct
+from operator import itemgetter
 import sys
 import time
 
@@ -60,9 +73,10 @@ from ftc_bag.writing import BagWriter
 from ftc_interfaces.srv import FlushRecording
 from ftc_ros_common import diagnostics, names, qos
 from ftc_ros_common.node_main import ConfigurationError, run
-from ftc_ros_common.rclpy_internals import clock_now
+from ftc_ros_common.rclpy_internals import clock_now, raw_taker
 
 NODE_NAME = 'ftc_recorder'
+TAKER_NODE = f'{NODE_NAME}_taker'   # owns the recording subscriptions (module docstring)
 
 
 def _descriptor(description, kind, **extra):
@@ -130,6 +144,10 @@ class RecorderNode(Node):
                 'buffer that absorbs a recorder falling behind)', I)),
             'discovery_period': (0.2, _descriptor(
                 's of wall time between two polls of the graph for new topics', D)),
+            'take_period': (0.02, _descriptor(
+                's of wall time between two takes of the messages waiting on the recording '
+                'subscriptions (the recorder wakes at this rate, not per message); '
+                'queue_depth must hold what a topic brings in that time', D)),
         }
         for name, (default, descriptor) in params.items():
             self.declare_parameter(name, default, descriptor)
@@ -143,9 +161,9 @@ class RecorderNode(Node):
                                      f"(valid: {', '.join(PRESETS)})")
         if p['queue_depth'] < 1:
             raise ConfigurationError(f"queue_depth: must be >= 1, got {p['queue_depth']}")
-        if not p['discovery_period'] > 0:
-            raise ConfigurationError(
-                f"discovery_period: must be > 0 s, got {p['discovery_period']}")
+        for period in ('discovery_period', 'take_period'):
+            if p[period] is None or not p[period] > 0:
+                raise ConfigurationError(f'{period}: must be > 0 s, got {p[period]}')
         listed = []
         for topic in filter(None, p['topics']):
             try:   # resolved in the recorder's namespace, as a subscription's name would be
@@ -186,7 +204,18 @@ class RecorderNode(Node):
         self._writer.add_metadata(RUN_RECORD, self._run)
 
         self._queue_depth = p['queue_depth']
-        self._recording = {}   # topic -> Subscription
+        self._recording = {}   # topic -> Subscription (of the taker node)
+        self._takers = []      # (channel id, raw_taker of its subscription)
+        # (not the process's --ros-args: remappings and parameters are the recorder's own; the
+        # names it subscribes to are resolved already)
+        self._taker = Node(TAKER_NODE, namespace=self.get_namespace(), context=self.context,
+                           use_global_arguments=False, start_parameter_services=False,
+                           enable_rosout=False)
+        self._now = clock_now(self.get_clock())     # graph time with use_sim_time, no Time object
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._clock_topic = self.resolve_topic_name(names.CLOCK)    # remapped under a namespace
+        self._clock_channel = None  # channel id of the recorded /clock
+        self._graph_ns = None       # graph time of the newest recorded /clock taken
         self._stamped = {}     # topic -> the type starts with a stamp (cdr_stamp applies)
         self._newest = {}      # channel id -> the newest message written (serialized)
         self._skipped = {}         # topic -> reason (warned once)
@@ -197,6 +226,7 @@ class RecorderNode(Node):
         self._poll_timer = self.create_timer(p['discovery_period'], self._poll,
                                              clock=self._steady)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        self._take_timer = self.create_timer(p['take_period'], self._take, clock=self._steady)
         self._flush_service = self.create_service(FlushRecording, names.FLUSH, self._on_flush,
                                                   qos_profile=qos.SERVICES)
         self.get_logger().info(f'recording to {self._writer.path} (preset {p["storage_preset"]}, '
@@ -243,21 +273,43 @@ class RecorderNode(Node):
             return
         profile = qos.matching_profile(offered, self._queue_depth)
         self._stamped[topic] = _stamped(msg_type)
-        self._recording[topic] = self.create_subscription(
-            msg_type, topic, self._callback(channel), profile, raw=True)
+        # The callback never runs: no executor spins the taker node; _take takes.
+        subscription = self._taker.create_subscription(msg_type, topic, lambda _data: None,
+                                                       profile, raw=True)
+        self._recording[topic] = subscription
+        self._takers.append((channel, raw_taker(subscription)))
+        if topic == self._clock_topic:
+            self._clock_channel = channel
         self.get_logger().info(f'recording {topic} [{type_name}] ('
                                f'{profile.reliability.name.lower()}, '
                                f'{profile.durability.name.lower()})')
 
-    def _callback(self, channel):
-        write = self._writer.write
-        now = clock_now(self.get_clock())     # graph time with use_sim_time, no Time object
-        newest = self._newest
-
-        def on_message(data):
-            write(channel, now().nanoseconds, data)
+    def _take(self):
+        """Every message waiting on the recording subscriptions, written in the order the
+        middleware received them (a stable sort: a topic's own order is kept on a tie), each
+        with its log_time (module docstring)."""
+        batch = [(received, channel, data) for channel, take in self._takers
+                 for data, received in take()]
+        if not batch:
+            return
+        batch.sort(key=itemgetter(0))
+        write, newest = self._writer.write, self._newest
+        if not self._sim_time:
+            for received, channel, data in batch:
+                write(channel, received, data)
+                newest[channel] = data
+            return
+        clock = self._clock_channel
+        graph = self._now().nanoseconds if clock is None or self._graph_ns is None \
+            else self._graph_ns
+        for _received, channel, data in batch:
+            if channel == clock:
+                sec, nanosec = cdr_stamp(data)
+                graph = sec * 1_000_000_000 + nanosec
+            write(channel, graph, data)
             newest[channel] = data
-        return on_message
+        if clock is not None:
+            self._graph_ns = graph
 
     # -- ~/flush -----------------------------------------------------------------------------
     def _on_flush(self, request, response):
@@ -265,6 +317,7 @@ class RecorderNode(Node):
         executor has written every message that arrived before the request (module docstring)."""
         writer = self._writer
         if writer.is_open:
+            self._take()
             writer.flush()
         response.message_count = writer.message_count
         counts = writer.topic_counts()
@@ -299,6 +352,7 @@ class RecorderNode(Node):
         writer = getattr(self, '_writer', None)
         if writer is None or not writer.is_open:
             return
+        self._take()
         writer.add_metadata(RECORDING_RECORD, run_metadata(
             None, recorder_stop_wall_ns=time.time_ns(),
             recorder_stop_graph_ns=self.get_clock().now().nanoseconds,
@@ -316,6 +370,9 @@ class RecorderNode(Node):
 
     def destroy_node(self):
         self.close_bag()
+        taker = getattr(self, '_taker', None)
+        if taker is not None:
+            taker.destroy_node()
         return super().destroy_node()
 
 

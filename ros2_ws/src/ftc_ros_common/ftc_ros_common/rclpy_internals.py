@@ -11,8 +11,9 @@ each.
 - `clock_now(clock)`: the clock's time read through its rcl handle (`Clock.handle.get_now`):
   `Clock.now()` builds a Time object per call, 5 us of the recorder's ~30 us per message.
 - `raw_taker(subscription)`: a raw subscription's waiting messages taken without an executor
-  (`Subscription.handle.take_message`), how the Foxglove bridge forwards in batches; rclpy takes
-  only inside an executor's callback.
+  (`Subscription.handle.take_message`), with the time the middleware received each: how the
+  recorder and the Foxglove bridge take in batches; rclpy takes only inside an executor's
+  callback.
 
 Nothing else of the project touches these internals. If an rclpy release renames or removes
 one, its function raises a RuntimeError that names what moved (a node then fails at start
@@ -56,8 +57,9 @@ def clock_now(clock):
 
 
 def raw_taker(subscription):
-    """A function returning the serialized messages waiting on `subscription` (created with
-    `raw=True`), oldest first, [] when none; it never blocks."""
+    """A function returning the messages waiting on `subscription` (created with `raw=True`),
+    oldest first, as (serialized message, received_timestamp in ns of the system clock) pairs,
+    [] when none; it never blocks."""
     handle = getattr(subscription, 'handle', None)
     take = getattr(handle, 'take_message', None)
     if not (callable(take) and hasattr(handle, '__enter__')):
@@ -68,6 +70,6 @@ def raw_taker(subscription):
         taken = []
         with handle:    # holds the rcl subscription alive while taking
             while (message := take(msg_type, True)) is not None:
-                taken.append(message[0])    # (serialized message, message info)
+                taken.append((message[0], message[1]['received_timestamp']))
         return taken
     return take_waiting
