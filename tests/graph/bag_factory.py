@@ -47,14 +47,16 @@ THRESHOLDS = ((-3.0, -13.0, -9.0), (3.0, 13.0, 9.0))
 
 def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(),
               metadata=None, law=None, close=True, chunk_interval=1e9, thresholds=THRESHOLDS,
-              finished=True, namespace='/'):
+              finished=True, namespace='/', state_every=1, trajectory=''):
     """Write `record` (a RunRecord with t = k dt from 0) as a bag at `path`; returns the writer
     (still open when `close` is False: a recorder killed after its last flush).
 
     faults: core FaultSpecs of /ftc/active_faults; topics: which topics to write;
     late_steps: steps whose driver status counts a late (and missed) cycle; law: the
     controller_state law (default record.controller); finished: the last driver status says
-    the run finished (False: a run that stopped early)."""
+    the run finished (False: a run that stopped early); state_every: /ftc/controller_state
+    every that many steps and at a change of `excluded`, as the controller's state_period, naming
+    `trajectory`."""
     from ftc_bag.type_registry import typestore
     store = typestore()
     T = store.types
@@ -133,8 +135,13 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
                 detection_suspended=False))
             put('/joint_torque_command', k, js(k, effort=record.tau_cmd[k]))
         put('/desired_joint_states', k, js(k, record.qd[k], record.dqd[k]))
+        changed = record.excluded is not None and k and \
+            (record.excluded[k] != record.excluded[k - 1]).any()
+        if k % state_every and not changed:
+            continue
         put('/ftc/controller_state', k, T['ftc_interfaces/msg/ControllerState'](
-            header=stamp(k), step=k, joint_names=names, law=law, estimate_used=True,
+            header=stamp(k), step=k, joint_names=names, law=law, trajectory=trajectory,
+            estimate_used=True,
             desired_position=record.qd[k], desired_velocity=record.dqd[k],
             error=record.qd[k] - record.q[k], error_rate=zeros, sync_error=zeros,
             cross_coupling_error=zeros, xi_integral=zeros, sliding_surface=zeros,

@@ -128,6 +128,39 @@ def test_bag_reads_back_the_simulated_run_step_by_step(sims, bags):
     np.testing.assert_array_equal(run.thresholds[1], [3.0, 13.0, 9.0])
 
 
+def test_a_controller_state_every_10th_step_and_at_changes_reads_as_every_step(sims, tmp_path):
+    """The controller's default state_period: the steps between two ControllerStates take
+    q_d, dq_d from the trajectory the states name and the exclusions from the state before
+    them (sent at every change)."""
+    sc, recs = sims
+    rec = recs['aftc_ssmc']
+    excluded = np.zeros_like(rec.t, dtype=bool)[:, None] & np.zeros(3, dtype=bool)
+    excluded[333:, 1] = True                    # a change between two periodic states
+    rec = dataclasses.replace(rec, excluded=excluded)
+    bag = tmp_path / 'decimated'
+    write_bag(rec, bag, faults=sc.faults, late_steps=LATE, state_every=10,
+              trajectory=sc.trajectory)
+    sent = sorted(raw_messages(bag, '/ftc/controller_state'))
+    assert sent == sorted([*range(0, rec.t.size, 10), 333])
+    run = read_bag(bag)
+    want = truncated(rec)
+    np.testing.assert_array_equal(run.record.t, want.t)
+    for name in ('qd', 'dqd'):
+        np.testing.assert_allclose(getattr(run.record, name), getattr(want, name), rtol=0,
+                                   atol=1e-12, err_msg=name)
+    np.testing.assert_array_equal(run.record.excluded, want.excluded)
+    assert run.notes == [] and run.unavailable == set()
+    # without a trajectory named the steps between have no desired state, and the reader says so
+    bare = tmp_path / 'decimated_bare'
+    write_bag(rec, bare, faults=sc.faults, late_steps=LATE, state_every=10)
+    run = read_bag(bare)
+    # (the final state is not a row)
+    np.testing.assert_array_equal(np.round(run.record.t / rec.dt),
+                                  [k for k in sent if k < rec.t.size - 1])
+    assert any('without a trajectory preset named' in n for n in run.notes), \
+        run.notes
+
+
 def test_metrics_equal_the_core_on_the_simulation_and_the_raw_messages(sims, bags):
     _sc, recs = sims
     result = analyze(read_bag(bags['aftc_ssmc']), settle=SETTLE)

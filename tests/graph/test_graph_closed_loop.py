@@ -99,6 +99,9 @@ def run_graph(starter, workdir, law, switch_to=None):
     `switch_to` requested at about SWITCH_AT s."""
     params = graph_parameters(scenario(), law, workdir=workdir)
     params['driver']['duration'] = RUN
+    # ControllerState at every step (not every state_period): the law, the estimate use and the
+    # desired state the controller used, step by step
+    params['controller']['state_period'] = 0.0
     graph = starter(clock_mode='lockstep', params=params, autostart=False)
     graph.wait_ready(timeout=60)
     true_states = graph.collect(JointState, '/sim/true_joint_states')

@@ -17,6 +17,7 @@ from fara_bringup.harness import by_step, wait_until
 from fara_bringup.scenario_params import graph_parameters
 from ftc_core.scenario import load_scenario
 from ftc_core.simulator import simulate
+from ftc_controller.controller_node import DEFAULT_STATE_PERIOD
 from ftc_interfaces.msg import ControllerState, FaultEstimate, FaultSpec
 from ftc_interfaces.srv import InjectFault, ListFaults
 from ftc_ros_common import diagnostics
@@ -71,11 +72,13 @@ def test_an_injected_lock_is_classified_and_reconfigured_as_offline(start_graph,
     assert 'joint_2 out of the law since t = ' in status.message
     graph.wait_for_status(lambda s: s.finished, WAIT, f'the end of the {RUN} s run')
     # The probe takes the messages in one thread, after the driver's status: wait until it has
-    # taken every step of both topics (the estimate of the last state comes last).
+    # taken the last estimate (the estimate of the last state comes last) and the states up to
+    # the last one of the run (the controller sends one every state_period and at a change).
     last = round(RUN / DT) - 1
-    wait_until(lambda: len(set(by_step(states, DT))) >= last - 1
+    every = round(DEFAULT_STATE_PERIOD / DT)      # in steps
+    wait_until(lambda: max(by_step(states, DT), default=-1) >= last - last % every
                and by_step(estimates, DT).get(last) is not None, 30,
-               'the probe to take every step of the run')
+               'the probe to take the end of the run')
 
     reconfigured = [m for m in states if m.excluded[1]]
     assert reconfigured, 'no ControllerState with joint 2 excluded'

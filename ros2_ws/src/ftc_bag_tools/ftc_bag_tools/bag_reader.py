@@ -9,7 +9,11 @@ from the bag's own schemas, else `Stores.ROS2_JAZZY` plus the `.msg` files of th
     /joint_states            q_meas (step k); effort of step k+1 = sat(tau_cmd[k]) as applied
     /ftc/controller_state    qd, dqd (desired_position, desired_velocity); the law(s) that ran
                              (else the `controller` of the run metadata); excluded (the joints
-                             taken out of the law: reconfiguration)
+                             taken out of the law: reconfiguration). The controller sends it
+                             every `state_period` (10 steps) and on every change of law or
+                             exclusion: the steps between take qd, dqd from the trajectory
+                             it names (`trajectory`; a bag of an older graph: the run
+                             metadata's), and excluded from the state before them
     /desired_joint_states    qd, dqd of a bag recorded before ControllerState carried them
     /joint_torque_command    tau_cmd (effort)
     /ftc/fault_estimate      phi_hat, phi_hat_filtered, torque_estimate, detected, thresholds,
@@ -224,12 +228,13 @@ def read_bag(path, dt=None):
     controller_groups = []
     desired_topic = DESIRED_STATES
     if raws.get(CONTROLLER_STATE):
-        carries = 'desired_position' in dict(store.fielddefs[TOPIC_TYPES[CONTROLLER_STATE]][1])
+        fields = dict(store.fielddefs[TOPIC_TYPES[CONTROLLER_STATE]][1])
+        carries = 'desired_position' in fields
         controller_groups = decode(
             store, TOPIC_TYPES[CONTROLLER_STATE], raws[CONTROLLER_STATE],
             ('header.stamp.sec', 'header.stamp.nanosec')
             + (('desired_position', 'desired_velocity', 'excluded') if carries else ()),
-            ('joint_names', 'law'))
+            ('joint_names', 'law') + (('trajectory',) if 'trajectory' in fields else ()))
         if carries:
             desired_topic = CONTROLLER_STATE
             decoded[CONTROLLER_STATE] = controller_groups
@@ -283,11 +288,15 @@ def read_bag(path, dt=None):
                                velocity=desired.columns['desired_velocity'])
     true = tables.get(TRUE_STATES)
     measured = tables.get(MEASURED_STATES)
-    # The desired state is a pure function of the trajectory and time: a step whose state the
-    # controller never took (realtime: it answers the newest state, skipping older ones) gets it
-    # from the recorded trajectory preset.
-    traj = meta.get('trajectory') if isinstance(meta.get('trajectory'), str) else None
-    traj = trajectory(traj) if traj in TRAJECTORY_PRESETS else None
+    # The desired state is a pure function of the trajectory and time: a step without a
+    # ControllerState (sent every state_period) gets it from the recorded trajectory preset, as
+    # does a step whose state the controller never took (realtime: it answers the newest state,
+    # skipping older ones).
+    named = next((g.strings['trajectory'] for g in controller_groups
+                  if g.strings.get('trajectory')), None)
+    if named is None and isinstance(meta.get('trajectory'), str):
+        named = meta['trajectory']
+    traj = trajectory(named) if named in TRAJECTORY_PRESETS else None
     steps = states.steps if traj is not None else np.intersect1d(states.steps, desired.steps)
     if true is not None:
         steps = steps[np.isin(steps + 1, true.steps)]
@@ -303,7 +312,12 @@ def read_bag(path, dt=None):
     span = int(steps[-1] - steps[0] + 1)
     if span != steps.size:
         notes.append(f'{span - steps.size} step(s) between {steps[0]} and {steps[-1]} lack the '
-                     'joint or desired state: not in the record')
+                     'joint or desired state: not in the record'
+                     + (' (the controller sends ControllerState every state_period; without a '
+                        'trajectory preset named (by ControllerState or the run metadata) the '
+                        'steps between have no desired state)'
+                        if desired_topic == CONTROLLER_STATE and traj is None
+                        else ''))
     rec = RunRecord.empty(steps.size, joint_names, dt)
     rec.t = steps * dt
     unavailable = set()
@@ -338,15 +352,16 @@ def read_bag(path, dt=None):
         fill('qd', desired, 'position', steps, desired_topic)
         fill('dqd', desired, 'velocity', steps, desired_topic)
     else:
-        rec.qd[:], skipped = desired.take(steps, 'position', np.nan)
+        rec.qd[:], _ = desired.take(steps, 'position', np.nan)
         rec.dqd[:], _ = desired.take(steps, 'velocity', np.nan)
         for i in np.flatnonzero(np.isnan(rec.qd).any(axis=1)):
             rec.qd[i], rec.dqd[i], _ = traj.evaluate(float(rec.t[i]))
-        if skipped:
-            notes.append(f'{skipped} step(s) without {desired_topic} or a command (states the '
-                         f'controller did not take): q_d, dq_d from the trajectory '
-                         f'{meta["trajectory"]}; torque metrics over the steps it answered')
     command = tables.get(COMMAND)
+    if traj is not None and command is not None:
+        skipped = int((~np.isin(steps, command.steps)).sum())
+        if skipped:
+            notes.append(f'{skipped} step(s) without a command (states the controller did not '
+                         f'take): torque metrics over the steps it answered')
     if command is None:
         fill('tau_cmd', command, 'effort', steps, COMMAND)
         notes.append(f'no {COMMAND}: no torque metrics')
@@ -449,9 +464,13 @@ def _read_faults(run, store, raws):
 def _read_controller(run, groups, table, meta, steps):
     """The law(s) that ran, from the decoded ControllerState rows `groups`, and the joints
     taken out of the law at each step (reconfiguration: `excluded`, from the step-indexed
-    `table`; a step the controller did not answer keeps none out)."""
-    if table is not None and 'excluded' in table.columns:
-        run.record.excluded = table.take(steps, 'excluded', False)[0]
+    `table`, each step as the newest state at or before it says: the controller sends one on
+    every change; none out before the first)."""
+    if table is not None and 'excluded' in table.columns and table.steps.size:
+        newest = np.searchsorted(table.steps, steps, side='right') - 1
+        excluded = table.columns['excluded'][np.maximum(newest, 0)].astype(bool)
+        excluded[newest < 0] = False
+        run.record.excluded = excluded
     laws = []
     if groups:
         by_row = []

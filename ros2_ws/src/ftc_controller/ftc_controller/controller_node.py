@@ -7,7 +7,13 @@ step order, 2):
 
     /joint_states (k: q_meas_k, dq_meas_k) + /ftc/fault_estimate of step k-1
         -> Controller.command -> /joint_torque_command (first: it is on the critical path),
-           /ftc/controller_state (with the desired state q_d, dq_d of step k)
+           /ftc/controller_state (with the desired state q_d, dq_d of step k) every
+           `state_period` of graph time (default 20 ms = every 10th step, a monitoring rate as
+           ros2_control's state publishers have) and at once when the law, the use of the
+           estimate or a joint's exclusion changes; 0 = every step. The bag reader takes the
+           desired state of the other steps from the trajectory the state names (a pure
+           function of the trajectory and t_k) and the law and exclusions from the last state
+           before them (they change only where a state is published).
 
 - The estimate: zeros at step 0 (the observer's state at reset). At k >= 1, with
   `wait_for_estimate` (lockstep) the estimate of step k-1 is waited for, up to `estimate_timeout`
@@ -68,6 +74,7 @@ NODE_NAME = 'ftc_controller'
 DIAGNOSTICS_PERIOD = 1.0  # s of graph time
 WARN_THROTTLE = 1.0       # s between repeated per-step warnings
 WAIT_CHECKS = 10          # checks of the estimate wait per estimate_timeout (its resolution)
+DEFAULT_STATE_PERIOD = 0.02  # s of graph time between two ControllerStates (monitoring rate)
 
 
 def _descriptor(kind, description, read_only=True):
@@ -111,6 +118,10 @@ class ControllerNode(rclpy.node.Node):
         self.max_estimate_age = self.declare_parameter('max_estimate_age', 10, _descriptor(
             I, 'realtime: an estimate more than this many steps older than the state is not '
             'used, steps (>= 1)')).value
+        state_period = self.declare_parameter('state_period', DEFAULT_STATE_PERIOD, _descriptor(
+            D, 'graph time between /ftc/controller_state messages, s, rounded to whole periods '
+            '(and at once when the law, the estimate use or an exclusion changes); 0 = every '
+            'step')).value
         reconfiguration = self.declare_parameter('reconfiguration', True, _descriptor(
             B, 'take a joint the observer classifies stuck or total_failure out of the law '
             '(hold / zero-torque policy, ring over the other joints); false: the paper\'s law'
@@ -121,6 +132,11 @@ class ControllerNode(rclpy.node.Node):
         except ValueError as err:
             raise ConfigurationError(f'parameter dt = {dt}: {err}') from None
         self.dt = self.dt_ns / stamps.NS_PER_S
+        if not (np.isfinite(state_period) and state_period >= 0):
+            raise ConfigurationError(f'parameter state_period = {state_period}: need a finite '
+                                     'period >= 0 s (0 = every step)')
+        self._state_every = max(1, round(state_period / self.dt))
+        self._state_key = None           # (law, estimate used, reasons) of the last state sent
         if not tau_switch > 0:
             raise ConfigurationError(f'parameter switch_time_constant = {tau_switch}: need > 0 s')
         if not self.estimate_timeout > 0:
@@ -137,6 +153,7 @@ class ControllerNode(rclpy.node.Node):
         if desired.n != self.n:
             raise ConfigurationError(f'parameter trajectory = {trajectory_name!r}: {desired.n} '
                                      f'joints, the arm has {self.n}')
+        self.trajectory_name = trajectory_name
         # ESO overrides: the closed-loop check of a law runs with the observer's gains
         self.overrides, self.overridden = declare_overrides(
             self, ('eso',), use='the ESO of the closed-loop check of every law; ')
@@ -335,7 +352,7 @@ class ControllerNode(rclpy.node.Node):
                 command, stamp = self._cached
                 self.pub_torque.publish(command)
                 # and the rest again, for a recorder or a test that joined while the driver waits
-                self._publish_extras(k, stamp, self._last_command)
+                self._publish_extras(k, stamp, self._last_command, resent=True)
             return
         if verdict in (STALE, JUMP):
             self._warn(self._gate.describe(verdict, k))
@@ -385,16 +402,22 @@ class ControllerNode(rclpy.node.Node):
                     'behaviour, bumpless) until estimates return')
         self._publish_diagnostics_on_change()
 
-    def _publish_extras(self, k, stamp, cmd):
+    def _publish_extras(self, k, stamp, cmd, resent=False):
         """/ftc/controller_state of step k, which carries the desired state as well (as
         ros2_control's controller states carry reference, feedback and error: one message
-        less per step than a topic of its own): off the critical path, and skipped when nobody
-        listens."""
+        less per step than a topic of its own): off the critical path, every `state_period`,
+        on a change of law, estimate use or exclusion, and again with a resent command;
+        skipped when nobody listens."""
+        reasons = tuple(cmd.reconfiguration_reason)
+        key = (cmd.law, cmd.estimate_used, reasons)
+        if not (resent or k % self._state_every == 0 or key != self._state_key):
+            return
+        self._state_key = key
         if self.pub_state.get_subscription_count():
             st = cmd.state
-            reasons = tuple(cmd.reconfiguration_reason)
             values = {'header.stamp.sec': stamp[0], 'header.stamp.nanosec': stamp[1], 'step': k,
                       'joint_names': self.joint_names, 'law': cmd.law,
+                      'trajectory': self.trajectory_name,
                       'estimate_used': cmd.estimate_used, 'desired_position': cmd.qd.tolist(),
                       'desired_velocity': cmd.dqd.tolist(), 'error': st.e.tolist(),
                       'error_rate': st.de.tolist(), 'sync_error': st.eps.tolist(),

@@ -3,6 +3,8 @@ std_msgs/Header header          # stamp: time of the joint state the command ans
 uint64 step                     # control step index k
 string[] joint_names
 string law                      # pftc_smc | aftc_smc | aftc_ssmc
+string trajectory               # the desired trajectory's preset (ftc_core.trajectories):
+                                # q_d, dq_d of the steps between two states (state_period)
 bool estimate_used              # false while the controller runs without compensation
 float64[] desired_position      # q_d(t_k) of the trajectory, rad (the desired state of step k)
 float64[] desired_velocity      # dq_d(t_k), rad/s
