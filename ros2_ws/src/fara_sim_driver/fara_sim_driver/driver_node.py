@@ -30,6 +30,12 @@ Clock modes (parameter `clock_mode`):
 Both modes hold step 0 (resending it) until the first valid command answering it arrives. The
 arithmetic never depends on wall time: the plant sees only the commands and t_k = k dt.
 Late and missed cycles are defined in ftc_interfaces/msg/DriverStatus.msg.
+
+Why about 600 lines for a shell: no step rule is here (they are ftc_core.drive_loop's), but the
+node owns more ROS and wall-clock plumbing than the others: two clock modes with a thread each
+(the realtime deadline loop under SCHED_FIFO, the lockstep watchdog), the resend timer, four
+publishers through fixed layouts, the start service, the active-faults subscription renewed
+when its publisher changes, the count of commanders, diagnostics and the run summary.
 """
 import math
 import threading

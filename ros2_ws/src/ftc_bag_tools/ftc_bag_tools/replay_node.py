@@ -62,6 +62,12 @@ publishes what the plan yields when the plan says):
 
 The replay node itself runs on the wall clock (it is a clock source, like the driver in
 lockstep): leave `use_sim_time` false.
+
+Why about 450 lines for a shell: the plan (selection, remaps, timing of every event) and the
+bag reading are ftc_bag.replay_plan's and ftc_bag.reading's; what stays is ROS plumbing with
+its own parameters (about 15 of them, the command-line form), a publisher per recorded topic
+with its recorded QoS, the wait for subscribers, the paced publish loop with /clock, progress
+and the end's acknowledgement wait.
 """
 import argparse
 import json

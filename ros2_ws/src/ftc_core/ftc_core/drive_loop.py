@@ -1,5 +1,8 @@
 """The step protocol of the driver, without ROS or wall time: which command drives which period.
 
+(About 600 lines: one protocol, `DriveLoop`, with the two small policies the driver applies with
+it, `LoopHealth` and `ActiveFaultsGate`; its rules read together, so it is one module.)
+
 The driver node (fara_sim_driver) wraps one `DriveLoop`; the node only converts messages, keeps
 the wall clock (threads, timers) and publishes. Times are passed in as integers of nanoseconds on
 a monotonic clock, so every rule is unit-tested without processes (tests/core/test_drive_loop.py).

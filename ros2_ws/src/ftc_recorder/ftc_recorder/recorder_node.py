@@ -50,6 +50,11 @@ matter: `Graph.flush_recording` waits for it through the newest stamps.
 The bag is finalised (last chunk, summary, footer, metadata.yaml with the counts) when the node
 is destroyed, which `ftc_ros_common.node_main.run` does on SIGINT and SIGTERM. After a SIGKILL,
 `ftc_bag_recover <bag>` (or `python -m ftc_bag_tools.recover <bag>`) rebuilds it.
+
+Why about 380 lines for a shell: the format is ftc_bag's (writing, metadata, topics, type
+registry); what stays is ROS plumbing: a dozen checked parameters, the discovery of topics with
+QoS matching, the batched take with its log times, the flush service, diagnostics and the
+finalisation at the end.
 """
 import re
 import struct
