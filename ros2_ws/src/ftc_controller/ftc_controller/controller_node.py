@@ -2,8 +2,8 @@
 
 A thin shell around `ftc_core.controller.Controller` (nominal model, a trajectory preset of
 ftc_core.trajectories, a gain preset whose ESO the parameters eso.* may override for the
-closed-loop check, merged as a scenario's are, ftc_core.gains.with_overrides; a law). Per joint state of step k (docs/architecture.md,
-step order, 2):
+closed-loop check, merged as a scenario's are, ftc_core.gains.with_overrides; a law). Per joint
+state of step k (docs/architecture.md, step order, 2):
 
     /joint_states (k: q_meas_k, dq_meas_k) + /ftc/fault_estimate of step k-1
         -> Controller.command -> /joint_torque_command (first: it is on the critical path),
@@ -24,7 +24,8 @@ step order, 2):
   never a new reference (a forged stamp cannot freeze the loop); step 0 after the run's states
   stopped is a new run and resets the controller.
 - Switching at run time: the service ~/set_controller and the parameters `controller` / `preset`
-  (set_parameters) go through one parameter callback: the core validates the new set
+  (set_parameters) go through one parameter callback: the core resolves the request
+  (ftc_core.law_switch: which changed, the answers) and validates the new set
   (Controller.configure); a refused one answers success=false with the core's reason and changes
   nothing, an accepted one is bumpless from the next command. The other laws of the start-up
   preset are validated at start-up, so switching among them does not stall the loop (the
@@ -34,7 +35,7 @@ step order, 2):
   so the core takes a stuck or failed joint out of the law exactly as in the offline simulator;
   ControllerState and /diagnostics report which joint, when and why.
 - /diagnostics at 1 Hz of graph time and at once on a change of law, preset, estimate use or
-  reconfiguration.
+  reconfiguration: levels, texts and values from ftc_core.controller_status.
 - The per-step messages are taken raw and published serialized through fixed layouts
   (ftc_ros_common.cdr), not as rclpy message objects; a message of another layout (other joint
   names, a classification) is read by the generic codec.
@@ -49,10 +50,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from ftc_core.control_laws import LAWS
 from ftc_core.controller import DEFAULT_SWITCH_TIME_CONSTANT, POLICIES, Controller
+from ftc_core.controller_status import ControllerReport
 from ftc_core.estimate_wait import EstimateWait
 from ftc_core.gains import PRESETS_FILE, GainError, load_preset, with_overrides
+from ftc_core.law_switch import (ALREADY_RUNNING, LAW_PARAMETER, NO_CHANGE, PRESET_PARAMETER,
+                                 LawSwitch, Selection, refusal)
 from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, EstimateBuffer, StepGate
 from ftc_core.robot_model import load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
@@ -84,10 +87,10 @@ class ControllerNode(rclpy.node.Node):
         self.n = self.model.n
         S, D, B, I = (ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE,
                       ParameterType.PARAMETER_BOOL, ParameterType.PARAMETER_INTEGER)
-        law = self.declare_parameter('controller', 'aftc_ssmc', _descriptor(
+        law = self.declare_parameter(LAW_PARAMETER, 'aftc_ssmc', _descriptor(
             S, 'control law: pftc_smc | aftc_smc | aftc_ssmc (changeable at run time, '
             'bumpless)', read_only=False)).value
-        preset_name = self.declare_parameter('preset', 'paper_experiment', _descriptor(
+        preset_name = self.declare_parameter(PRESET_PARAMETER, 'paper_experiment', _descriptor(
             S, 'gain preset of the presets file (changeable at run time, bumpless)',
             read_only=False)).value
         self.presets_file = self.declare_parameter('presets_file', str(PRESETS_FILE), _descriptor(
@@ -145,7 +148,7 @@ class ControllerNode(rclpy.node.Node):
             self.controller = Controller(self.model, desired, preset, law, self.dt, tau_switch,
                                          reconfiguration)
         except GainError as err:
-            raise ConfigurationError(self._refusal(law, preset_name, err)) from None
+            raise ConfigurationError(refusal(Selection(law, preset_name), self.dt, err)) from None
         for other in preset.controllers:     # so that switching among them does not stall
             try:
                 self.controller.check(preset, other)
@@ -168,7 +171,7 @@ class ControllerNode(rclpy.node.Node):
         self._last_command = None
         self._switch_message = ''
         self._why = None                 # why the estimate is missing (for diagnostics)
-        self._status_key = None          # what a change of triggers diagnostics
+        self._reported = None            # ControllerReport.key of the diagnostics last sent
         self._joints = JointOrder(self.joint_names)
         zeros = [0.0] * self.n
         self._state_layout = Layout(codec(JointState), {
@@ -221,46 +224,36 @@ class ControllerNode(rclpy.node.Node):
             raise error(f'parameter {err} (preset {name!r}, overridden: '
                         f'{", ".join(self.overridden)})') from None
 
-    def _refusal(self, law, preset_name, err):
-        param = 'controller' if law not in LAWS else 'preset'
-        value = law if param == 'controller' else preset_name
-        return (f'parameter {param} = {value!r} refused ({law} of preset {preset_name} at '
-                f'dt = {self.dt} s): {err}')
-
-    def _on_set_parameters(self, params):
-        law, preset_name = self.controller.law, self.preset_name
-        for p in params:
-            if p.name == 'controller':
-                law = p.value
-            elif p.name == 'preset':
-                preset_name = p.value
-        if (law, preset_name) == (self.controller.law, self.preset_name):
-            return SetParametersResult(successful=True, reason='no change')
-        before = (self.controller.law, self.preset_name)
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        switch = LawSwitch.requested(Selection(self.controller.law, self.preset_name),
+                                     ((p.name, p.value) for p in params))
+        if not switch.changed:
+            return SetParametersResult(successful=True, reason=NO_CHANGE)
+        law, preset_name = switch.after
         try:
-            preset = (self.controller.preset if preset_name == self.preset_name
-                      else self._load_preset(preset_name))
+            preset = (self._load_preset(preset_name) if switch.preset_changed
+                      else self.controller.preset)
             self.controller.configure(preset, law)
         except GainError as err:
-            reason = self._refusal(law, preset_name, err)
+            reason = switch.refusal(self.dt, err)
             self.get_logger().warning(f'switch refused, still {self.controller.law} of preset '
                                       f'{self.preset_name}: {reason}')
             return SetParametersResult(successful=False, reason=reason)
         self.preset_name = preset_name
-        reason = (f'switched from {before[0]} ({before[1]}) to {law} ({preset_name}) after step '
-                  f'{self._last_step}, bumpless over '
-                  f'{self.controller.switch_time_constant} s')
+        reason = switch.accepted(self._last_step, self.controller.switch_time_constant)
         self.get_logger().info(reason)
         self._switch_message = reason
         return SetParametersResult(successful=True, reason=reason)
 
-    def _on_set_controller(self, request, response):
+    def _on_set_controller(self, request: SetController.Request,
+                           response: SetController.Response) -> SetController.Response:
         # rclpy returns the result of the last parameter callback (the time source's, for
         # example), not necessarily ours: take the message of an accepted switch from here.
-        self._switch_message = 'no change: already running it'
+        self._switch_message = ALREADY_RUNNING
         result = self.set_parameters_atomically([
-            Parameter('controller', Parameter.Type.STRING, request.law),
-            Parameter('preset', Parameter.Type.STRING, request.preset or self.preset_name)])
+            Parameter(LAW_PARAMETER, Parameter.Type.STRING, request.law),
+            Parameter(PRESET_PARAMETER, Parameter.Type.STRING,
+                      request.preset or self.preset_name)])
         response.success = result.successful
         response.message = self._switch_message if result.successful else result.reason
         if result.successful:
@@ -414,56 +407,30 @@ class ControllerNode(rclpy.node.Node):
 
     # -- diagnostics ---------------------------------------------------------------------------
 
-    def _publish_diagnostics_on_change(self):
-        cmd = self._last_command
-        key = (self.controller.law, self.preset_name, self._estimates.available,
-               cmd.estimate_used if cmd else None, cmd.reconfiguration_reason if cmd else None)
-        if key != self._status_key:
-            self._publish_diagnostics()
+    def _report(self) -> ControllerReport:
+        return ControllerReport(
+            self.controller.law, self.preset_name, self._last_command,
+            self._estimates.available, self._why, self._fallback_steps, self.wait_for_estimate,
+            self.controller.reconfiguration, self.joint_names)
 
-    def _publish_diagnostics(self):
-        cmd = self._last_command
-        law = self.controller.law
-        uses_estimate = law != 'pftc_smc'
-        self._status_key = (law, self.preset_name, self._estimates.available,
-                            cmd.estimate_used if cmd else None,
-                            cmd.reconfiguration_reason if cmd else None)
-        values = dict(law=law, preset=self.preset_name, step=-1 if cmd is None else cmd.step,
-                      estimate_used=bool(cmd and cmd.estimate_used),
-                      estimate_available=self._estimates.available,
-                      fallback_steps=self._fallback_steps,
-                      wait_for_estimate=self.wait_for_estimate)
-        if cmd is None:
-            level, text = diagnostics.OK, f'{law}: waiting for /joint_states'
-        elif not uses_estimate:
-            level, text = diagnostics.OK, f'{law}: no fault compensation (by design)'
-        elif self._estimates.available:
-            level, text = diagnostics.OK, f'{law}: fault estimate used'
-        else:
-            level, text = (diagnostics.WARN, f'{law} running without compensation: '
-                           f'{self._why or "no fault estimate"}')
+    def _publish_diagnostics_on_change(self) -> None:
+        report = self._report()
+        if report.key != self._reported:
+            self._publish_diagnostics(report)
+
+    def _publish_diagnostics(self, report: ControllerReport | None = None) -> None:
+        """/diagnostics: the two statuses of ftc_core.controller_status, of `report` (the
+        timer's call: the state now)."""
+        if report is None:
+            report = self._report()
+        self._reported = report.key
+        law, reconfiguration = report.law_status(), report.reconfiguration_status()
         self.pub_diag.publish(diagnostics.array(
             self.get_clock().now().to_msg(),
-            [diagnostics.status(f'{NODE_NAME}: control law', level, text, **values),
-             self._reconfiguration_status(cmd)]))
-
-    def _reconfiguration_status(self, cmd):
-        """WARN with which joint, when and why while a joint is out of the law, else OK."""
-        name, enabled = f'{NODE_NAME}: reconfiguration', self.controller.reconfiguration
-        out = [] if cmd is None else [j for j, r in enumerate(cmd.reconfiguration_reason) if r]
-        values = dict(reconfiguration=enabled,
-                      excluded=','.join(self.joint_names[j] for j in out))
-        for j in out:
-            values[f'{self.joint_names[j]}.time'] = float(cmd.reconfiguration_time[j])
-            values[f'{self.joint_names[j]}.reason'] = cmd.reconfiguration_reason[j]
-            values[f'{self.joint_names[j]}.policy'] = POLICIES[cmd.reconfiguration_reason[j]]
-        if not out:
-            text = 'all joints in the law' if enabled else 'off: the law never excludes a joint'
-            return diagnostics.status(name, diagnostics.OK, text, **values)
-        text = '; '.join(f'{self.joint_names[j]} out of the law since t = '
-                         f'{cmd.reconfiguration_time[j]:.3f} s ({cmd.reconfiguration_reason[j]}, '
-                         f'{POLICIES[cmd.reconfiguration_reason[j]]} policy)' for j in out)
-        return diagnostics.status(name, diagnostics.WARN, text, **values)
+            [diagnostics.status(f'{NODE_NAME}: control law', law.level, law.message,
+                                **law.values),
+             diagnostics.status(f'{NODE_NAME}: reconfiguration', reconfiguration.level,
+                                reconfiguration.message, **reconfiguration.values)]))
 
 
 def main(args=None):

@@ -49,6 +49,12 @@ if TYPE_CHECKING:  # pragma: no cover - typing only, ftc_core.gains imports this
 LAWS = ('pftc_smc', 'aftc_smc', 'aftc_ssmc')
 
 
+def compensates(law: str) -> bool:
+    """Whether `law` uses the fault estimate: AFTC-SMC and AFTC-SSMC do (Eq. 46-47, 25),
+    PFTC-SMC does not (Eq. 48)."""
+    return law != 'pftc_smc'
+
+
 def sat(s: float, lam: float) -> float:
     """Eq. 49 for one joint: sgn(s) where |s| >= lam, s / lam otherwise (lam > 0; NaN stays NaN).
     On Python floats: the law sums its torque per joint (see SlidingModeLaw.compute)."""
@@ -112,7 +118,7 @@ class SlidingModeLaw:
         alpha, kappa, k3 = (vec(g if ssmc else 0.0) for g in (gains.alpha, gains.kappa, gains.k3))
         self.k1, self.lam = vec(gains.k1), vec(gains.lam)
         self._k1_lam = tuple(zip(self.k1.tolist(), self.lam.tolist()))
-        self.use_estimate = gains.law != 'pftc_smc'
+        self.use_estimate = compensates(gains.law)
         self.excluded = np.zeros(n, dtype=bool) if excluded is None else np.array(excluded,
                                                                                    dtype=bool)
         self.excluded_index = np.flatnonzero(self.excluded)

@@ -50,10 +50,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ftc_core.diagnostic_levels import ERROR, OK, WARN
 from ftc_core.drive import CommandWatchdog, SimulatedDrive, check_command
 from ftc_core.model_protocol import Vector
 
-OK, WARN, ERROR = b'\x00', b'\x01', b'\x02'   # diagnostic_msgs/DiagnosticStatus levels (byte)
 CLOCK_MODES = ('realtime', 'lockstep')
 
 APPLY = 'apply'          # lockstep: the answer to state k; call advance(tau) now
