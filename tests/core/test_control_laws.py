@@ -105,7 +105,7 @@ def test_ssmc_matches_eq24_eq25_and_integrates_xi():
                 + 250 * s + 30 * xi - m @ phi)
     np.testing.assert_allclose(tau, expected, rtol=1e-12)
     np.testing.assert_allclose(st.s, s, rtol=1e-12)
-    np.testing.assert_allclose(st.eps, eps)
+    np.testing.assert_allclose(st.sync_error, eps)
     np.testing.assert_allclose(law.xi_integral, [0.01, -0.02, 0.01] + DT * xi)
     law.reset()
     assert not law.xi_integral.any()

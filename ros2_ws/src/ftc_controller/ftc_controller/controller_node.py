@@ -390,7 +390,7 @@ class ControllerNode(rclpy.node.Node):
                       'joint_names': self.joint_names, 'law': cmd.law,
                       'estimate_used': cmd.estimate_used, 'desired_position': cmd.qd.tolist(),
                       'desired_velocity': cmd.dqd.tolist(), 'error': st.e.tolist(),
-                      'error_rate': st.de.tolist(), 'sync_error': st.eps.tolist(),
+                      'error_rate': st.de.tolist(), 'sync_error': st.sync_error.tolist(),
                       'cross_coupling_error': st.xi.tolist(),
                       'xi_integral': st.xi_integral.tolist(), 'sliding_surface': st.s.tolist(),
                       'torque': cmd.tau.tolist(), 'torque_compensation': st.tau_ob.tolist(),

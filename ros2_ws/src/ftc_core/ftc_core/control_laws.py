@@ -90,8 +90,8 @@ class LawState(NamedTuple):
 
     e: np.ndarray
     de: np.ndarray
-    eps: np.ndarray
-    xi: np.ndarray
+    sync_error: np.ndarray       # epsilon of Eq. 18
+    xi: np.ndarray               # the cross-coupling error of Eq. 20
     xi_integral: np.ndarray
     s: np.ndarray
     tau_ob: np.ndarray
@@ -129,7 +129,7 @@ class SlidingModeLaw:
         surf = np.diag(c) + alpha[:, None] * cross            # s = de + surf e + kappa int(xi)
         eye, zero = np.eye(n), np.zeros((n, n))
         s_row = np.hstack([surf, eye, np.diag(kappa)])
-        # rows: s; xi; k2 s + k3 xi; c de + alpha dxi; eps   columns: e, de, int(xi)
+        # rows: s; xi; k2 s + k3 xi; c de + alpha dxi; epsilon   columns: e, de, int(xi)
         self._lin = np.vstack([s_row, np.hstack([cross, zero, zero]),
                                k2[:, None] * s_row + np.hstack([k3[:, None] * cross, zero, zero]),
                                np.hstack([zero, surf, zero]), np.hstack([sync, zero, zero])])
@@ -145,7 +145,7 @@ class SlidingModeLaw:
         n = self.n
         x = np.concatenate((qd - q, dqd - dq, self.xi_integral))
         y = self._lin.dot(x)
-        s, xi, lin, cacc, eps = y.reshape(5, n)
+        s, xi, lin, cacc, sync_error = y.reshape(5, n)
         m = model.mass_matrix(q)
         acc = qdd + cacc
         if self.excluded_index.size:
@@ -160,4 +160,4 @@ class SlidingModeLaw:
                 m.dot(acc).tolist(), model.bias(q, dq).tolist(), yl[2 * n:3 * n],
                 tau_ob.tolist(), yl[:n], self._k1_lam)])
         integral, self.xi_integral = self.xi_integral, self.xi_integral + self.dt * xi
-        return tau, LawState(x[:n], x[n:2 * n], eps, xi, integral, s, tau_ob, self.use_estimate)
+        return tau, LawState(x[:n], x[n:2 * n], sync_error, xi, integral, s, tau_ob, self.use_estimate)

@@ -63,7 +63,7 @@ class Command:
     tau: np.ndarray          # torque command [N m], bumpless offset included
     law: str
     estimate_used: bool
-    state: LawState          # e, de, eps, xi, xi_integral, s, tau_ob
+    state: LawState          # e, de, sync_error, xi, xi_integral, s, tau_ob
     qd: np.ndarray           # desired position [rad]
     dqd: np.ndarray          # desired velocity [rad/s]
     excluded: np.ndarray     # (n,) bool: joints out of the law (reconfigured)

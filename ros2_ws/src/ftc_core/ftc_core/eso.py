@@ -107,15 +107,16 @@ class ExtendedStateObserver:
         f_hat = model.forward_dynamics(self.q_prev, np.array(self._x2), tau).tolist()
         dt, half_dt2 = self.dt, self._half_dt2
         x1, x2, phi = [], [], []
-        for y, f, z1, z2, z3, (k1, k2, k3) in zip(np.asarray(q_meas, dtype=float).tolist(),
+        # (g1, g2, g3): the joint's current-estimator gain K (eso_gain)
+        for y, f, z1, z2, z3, (g1, g2, g3) in zip(np.asarray(q_meas, dtype=float).tolist(),
                                                   f_hat, self._x1, self._x2, self._phi,
                                                   self._gain):
             acc = f + z3
             p1 = z1 + dt * z2 + half_dt2 * acc    # prediction F z + G acc
             r = y - p1                            # innovation x1_k - x1_p
-            x1.append(p1 + k1 * r)
-            x2.append(z2 + dt * acc + k2 * r)
-            phi.append(z3 + k3 * r)
+            x1.append(p1 + g1 * r)
+            x2.append(z2 + dt * acc + g2 * r)
+            phi.append(z3 + g3 * r)
         self._x1, self._x2, self._phi = x1, x2, phi
         self.q_prev = np.array(q_meas, dtype=float)
         return np.array(phi)

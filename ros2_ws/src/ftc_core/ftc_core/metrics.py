@@ -83,12 +83,12 @@ def compute(record: RunRecord, settle: float = DEFAULT_SETTLE) -> dict[str, Any]
     before = kept if onset is None else kept & (t < onset)
     after = None if onset is None else kept & (t >= onset)
     e = record.qd - record.q
-    eps = e - np.roll(e, -1, axis=1)
+    sync_error = e - np.roll(e, -1, axis=1)     # eps_i of Eq. 19
     values = {}
     values['e_rms_before'], values['e_max_before'] = _column_stats(e, before)
     values['e_rms_after'], values['e_max_after'] = _column_stats(e, after)
-    values['sync_max_before'] = _column_stats(eps, before)[1]
-    values['sync_max_after'] = _column_stats(eps, after)[1]
+    values['sync_max_before'] = _column_stats(sync_error, before)[1]
+    values['sync_max_after'] = _column_stats(sync_error, after)[1]
     # A braked period has no true fault torque (no commanded torque acted: NaN, ftc_core.drive):
     # the estimation metrics are taken over the periods the actuators drove.
     driven = None if after is None else after & np.isfinite(record.true_fault_torque).all(axis=1)

@@ -156,16 +156,17 @@ class Plant:
         applied = np.array(tau_start)
         for _ in range(self.substeps):
             tau_mid, tau_end = fault(tau, t + hh), fault(tau, t + h)
-            k1 = accel(q, dq, tau_start)
-            dq1 = [v + hh * a for v, a in zip(dq, k1)]
-            k2 = accel([x + hh * v for x, v in zip(q, dq)], dq1, tau_mid)
-            dq2 = [v + hh * a for v, a in zip(dq, k2)]
-            k3 = accel([x + hh * v for x, v in zip(q, dq1)], dq2, tau_mid)
-            dq3 = [v + h * a for v, a in zip(dq, k3)]
-            k4 = accel([x + h * v for x, v in zip(q, dq2)], dq3, tau_end)
-            q = [x + h * (v + h6 * (a1 + a2 + a3)) for x, v, a1, a2, a3 in zip(q, dq, k1, k2, k3)]
+            ddq1 = accel(q, dq, tau_start)
+            dq1 = [v + hh * a for v, a in zip(dq, ddq1)]
+            ddq2 = accel([x + hh * v for x, v in zip(q, dq)], dq1, tau_mid)
+            dq2 = [v + hh * a for v, a in zip(dq, ddq2)]
+            ddq3 = accel([x + hh * v for x, v in zip(q, dq1)], dq2, tau_mid)
+            dq3 = [v + h * a for v, a in zip(dq, ddq3)]
+            ddq4 = accel([x + h * v for x, v in zip(q, dq2)], dq3, tau_end)
+            q = [x + h * (v + h6 * (a1 + a2 + a3))
+                 for x, v, a1, a2, a3 in zip(q, dq, ddq1, ddq2, ddq3)]
             dq = [v + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-                  for v, a1, a2, a3, a4 in zip(dq, k1, k2, k3, k4)]
+                  for v, a1, a2, a3, a4 in zip(dq, ddq1, ddq2, ddq3, ddq4)]
             t, tau_start = t + h, tau_end   # the next sub-step starts where this one ended
         self.q, self.dq = np.array(q), np.array(dq)
         self.t = round((self.t + self.dt) / self.dt) * self.dt
