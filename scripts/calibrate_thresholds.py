@@ -51,7 +51,7 @@ def calibrate(jobs=1):
     for preset, scenario in SETTINGS.items():
         splits[preset] = calibration.split(scenario)
         work += [(m, law) for m in splits[preset].calibration
-                 for law in load_scenario(m).controllers]
+                 for law in load_scenario(m).laws]
     if jobs > 1:
         with multiprocessing.get_context('fork').Pool(jobs) as pool:
             results = pool.map(run_one, work, chunksize=1)

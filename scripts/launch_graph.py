@@ -92,11 +92,11 @@ def main(argv=None):
         scenario = load_scenario(args.scenario or 'exp_single_fault')
     except ScenarioError as err:
         return fail(EXIT_USAGE, err)
-    controller = args.controller or scenario.controllers[0]
+    law = args.controller or scenario.laws[0]
     duration = scenario.duration if args.duration is None else args.duration
     workdir = tempfile.TemporaryDirectory(prefix='launch_graph_')
     try:
-        params = graph_parameters(scenario, controller, preset=args.preset, workdir=workdir.name)
+        params = graph_parameters(scenario, law, preset=args.preset, workdir=workdir.name)
     except ValueError as err:            # a scenario the graph cannot run (an offline setting)
         return fail(EXIT_USAGE, err)
     params['driver']['duration'] = duration
@@ -120,7 +120,7 @@ def main(argv=None):
     forward_line(f'launch_graph: ROS_DOMAIN_ID={graph.domain.id}'
                  f'{"" if graph.namespace == "/" else ", namespace " + graph.namespace}, '
                  f'scenario {scenario.name}, '
-                 f'{controller}, {args.clock}{", composed" if args.composed else ""}'
+                 f'{law}, {args.clock}{", composed" if args.composed else ""}'
                  f'{", SCHED_FIFO requested" if args.fifo and args.clock == "realtime" else ""}')
     died = unreachable = None
     try:

@@ -215,7 +215,7 @@ def main(argv=None):
         scenario = load_scenario(args.scenario).resolve(args.variant)
     except ScenarioError as err:
         return fail(EXIT_USAGE, err)
-    laws = args.controller or list(scenario.controllers)
+    laws = args.controller or list(scenario.laws)
     out = Path(args.out)
     bags = [out / f'{scenario.name}{"_" + scenario.variant if scenario.variant else ""}_{law}'
             for law in laws]

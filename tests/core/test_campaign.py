@@ -70,7 +70,7 @@ def test_grid_cases_ids_and_resolved_scenarios():
     assert first.inputs['fault_kind'] == 'bias' and first.inputs['controller'] == 'aftc_smc'
     assert first.inputs['fault_joint'] == 'joint_2' and first.inputs['payload_mass'] == 0.0
     sc = load_scenario(first.scenario)
-    assert sc.controllers == ('aftc_smc',) and sc.duration == 1.5 and sc.dt == 0.002
+    assert sc.laws == ('aftc_smc',) and sc.duration == 1.5 and sc.dt == 0.002
     assert sc.model_error.payload_mass == 0.0 and sc.model_error.friction_scale == 2.0
     (fault,) = sc.faults
     assert (fault.kind, fault.joint, fault.start, fault.amplitude) == ('bias', 1, 0.75, 30.0)
@@ -273,7 +273,7 @@ def test_the_script_runs_resumes_summarises_and_exports_a_case(local_run, tmp_pa
     rec = simulate(str(case_file))
     m = metrics.compute(rec, settle=row['settle'])
     assert m['joints']['joint_2']['e_rms_after'] == row['e_rms_after_joint_2']
-    assert load_scenario(str(case_file)).controllers == (row['controller'],)
+    assert load_scenario(str(case_file)).laws == (row['controller'],)
     # another campaign into the same directory is refused
     assert script.main([str(spec.parent / 'nope.yaml'), '--out', str(tmp_path / 'o')]) == 2
     other = tmp_path / 'other.yaml'

@@ -13,7 +13,7 @@ A, C = 0.02, 0.005
 
 
 def synthetic(onset=4.0):
-    rec = RunRecord.empty(10000, NAMES, dt=1e-3, controller='AFTC-SSMC', fault_onset=onset)
+    rec = RunRecord.empty(10000, NAMES, dt=1e-3, law='AFTC-SSMC', fault_onset=onset)
     t = rec.t = np.arange(10000) / 1000.0  # exact k / 1000 so the windows hold whole periods
     after = t >= 4.0
     rec.qd[:, 0] = A * np.sin(2 * np.pi * t)  # q = 0, so e = qd
@@ -100,7 +100,9 @@ def test_record_save_load_round_trip(tmp_path):
     rec.save(path)
     back = RunRecord.load(path)
     assert back.joint_names == NAMES and back.dt == 1e-3 and back.fault_onset == 4.0
-    assert back.controller == 'AFTC-SSMC' and back.detected.dtype == bool
+    assert back.law == 'AFTC-SSMC' and back.detected.dtype == bool
+    with np.load(path) as data:    # the file keeps the law under its key so far
+        assert json.loads(str(data['meta']))['controller'] == 'AFTC-SSMC'
     for name in ('t', 'q_meas', 'qd', 'detected', 'torque_estimate'):
         np.testing.assert_array_equal(getattr(back, name), getattr(rec, name))
     none_onset = synthetic(onset=None)

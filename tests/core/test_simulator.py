@@ -29,14 +29,14 @@ def experiment(duration=5.0, **changes):
 @pytest.fixture(scope='module')
 def runs():
     sc = experiment()
-    return {law: simulate(sc, law) for law in sc.controllers}
+    return {law: simulate(sc, law) for law in sc.laws}
 
 
 def test_record_shape_and_metadata(runs):
     rec = runs['aftc_ssmc']
     assert isinstance(rec, SimulationRecord) and isinstance(rec, RunRecord)
     assert rec.t.size == 2500 and rec.steps_planned == 2500 and not rec.diverged
-    assert rec.dt == 0.002 and rec.fault_onset == 2.0 and rec.controller == 'aftc_ssmc'
+    assert rec.dt == 0.002 and rec.fault_onset == 2.0 and rec.law == 'aftc_ssmc'
     assert rec.t[1] == 0.002 and rec.t[-1] == 2499 * 0.002
     assert rec.joint_names == ('joint_1', 'joint_2', 'joint_3')
     # row 0: at rest at the trajectory's start, zero estimate (no step before it)

@@ -53,7 +53,7 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
 
     faults: core FaultSpecs of /ftc/active_faults; topics: which topics to write;
     late_steps: steps whose driver status counts a late (and missed) cycle; law: the
-    controller_state law (default record.controller); finished: the last driver status says
+    controller_state law (default record.law); finished: the last driver status says
     the run finished (False: a run that stopped early)."""
     from ftc_bag.type_registry import typestore
     store = typestore()
@@ -61,7 +61,7 @@ def write_bag(record, path, faults=(), topics=ALL_TOPICS, resend=3, late_steps=(
     names = list(record.joint_names)
     n = len(names)
     dt_ns = int(round(record.dt * 1e9))
-    law = law or record.controller
+    law = law or record.law
     writer = BagWriter(path, chunk_interval=chunk_interval)
     writer.open()
     writer.add_metadata('ftc_run', run_metadata({'controller': law, 'dt': record.dt,

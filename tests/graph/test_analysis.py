@@ -49,7 +49,7 @@ def truncated(rec):
     """The rows a reader gets from a bag of `rec`: all but the final state's (not integrated)."""
     n = rec.t.size - 1
     return RunRecord(t=rec.t[:n], joint_names=rec.joint_names, dt=rec.dt,
-                     controller=rec.controller, fault_onset=rec.fault_onset,
+                     law=rec.law, fault_onset=rec.fault_onset,
                      detected=rec.detected[:n], fault_class=rec.fault_class[:n],
                      excluded=rec.excluded[:n], faults=rec.faults,
                      **{name: getattr(rec, name)[:n] for name in JOINT_FIELDS})
@@ -119,7 +119,7 @@ def test_bag_reads_back_the_simulated_run_step_by_step(sims, bags):
     np.testing.assert_array_equal(rec.excluded, want.excluded)         # and reconfiguration
     assert rec.faults == want.faults and len(rec.faults) == 2
     assert np.any(rec.true_fault_torque[rec.t >= ONSET, 1] != 0)
-    assert rec.fault_onset == ONSET and rec.controller == 'aftc_ssmc'
+    assert rec.fault_onset == ONSET and rec.law == 'aftc_ssmc'
     assert (run.late_cycles, run.missed_cycles) == (len(LATE), len(LATE))
     # step 0 twice more on the aligned topics the driver and nodes resend: the two joint
     # states, the estimate and the command
@@ -458,7 +458,7 @@ def test_a_recorded_lockstep_graph_run_reads_as_the_offline_simulation(start_gra
     for name in ('q', 'qd', 'tau_cmd', 'tau_applied', 'torque_estimate', 'true_fault_torque'):
         np.testing.assert_allclose(getattr(rec, name), getattr(sim, name)[steps], rtol=0,
                                    atol=1e-9, err_msg=name)
-    assert rec.fault_onset == 0.5 and rec.controller == 'aftc_ssmc'
+    assert rec.fault_onset == 0.5 and rec.law == 'aftc_ssmc'
     np.testing.assert_array_equal(rec.fault_class, sim.fault_class[steps])
     assert rec.faults == sim.faults
     assert run.late_cycles == 0 and run.missed_cycles == 0

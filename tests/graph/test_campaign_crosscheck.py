@@ -78,7 +78,7 @@ def test_a_campaign_case_through_the_lockstep_graph_gives_the_table_metrics(
     case = load_campaign(CAMPAIGN).cases[which]
     row = rows[case.id]
     scenario = export(case.id, tmp_path / 'case.yaml')
-    (law,) = scenario.controllers
+    (law,) = scenario.laws
     assert law == row['controller'] and scenario.fault_onset == row['fault_onset']
     run = record_through_the_graph(start_graph, scenario, law, tmp_path)
     assert run.late_cycles == 0 and run.missed_cycles == 0 and not run.unavailable, run.notes

@@ -55,7 +55,7 @@ SWITCH_JUMP_RATIO = 1.5  # max step-to-step torque change near the switch / else
 def scenario():
     base = load_scenario('exp_single_fault')
     return dataclasses.replace(base, duration=RUN, faults=(), faults_label='none',
-                               controllers=('pftc_smc', 'aftc_smc', 'aftc_ssmc'))
+                               laws=('pftc_smc', 'aftc_smc', 'aftc_ssmc'))
 
 
 def bias_request(joint='joint_2', amplitude=BIAS, start=ONSET):

@@ -31,7 +31,7 @@ def scenario(faults=()):
     base = load_scenario('exp_single_fault')
     return dataclasses.replace(base, duration=RUN, faults=tuple(faults),
                                faults_label='custom' if faults else 'none',
-                               controllers=('aftc_ssmc',), reconfiguration=True)
+                               laws=('aftc_ssmc',), reconfiguration=True)
 
 
 def offline_reconfiguration_time():

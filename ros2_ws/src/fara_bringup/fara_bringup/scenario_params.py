@@ -5,20 +5,25 @@ model error, the actuator limits (on or off), the encoder settings, the start po
 the plant sub-steps (the scenario's ftc_core.run_config.RunConfig as the driver's parameters);
 the observer and the controller get the gain preset with the scenario's ESO overrides (each
 merges them as the simulator does, ftc_core.gains.with_overrides) and the period, the controller
-also the law, the trajectory and the scenario's `reconfiguration`; the injector gets the period (the bound of its faults' frequencies) and the
-fault schedule (a preset name, or a YAML file written to
-`workdir` for a scenario's own list of faults).
+also the law, the trajectory and the scenario's `reconfiguration`; the injector gets the period
+(the bound of its faults' frequencies) and the fault schedule (a preset name, or a YAML file
+written to `workdir` for a scenario's own list of faults).
 """
+import os
 from pathlib import Path
+from typing import Any
 
 import yaml
 
+from ftc_core.law_switch import LAW_PARAMETER, PRESET_PARAMETER
 from ftc_core.robot_model import joint_names
 from ftc_core.run_config import driver_parameters
+from ftc_core.scenario import Scenario
 
 
-def graph_parameters(scenario, controller, preset=None, workdir=None):
-    """{node key: {parameter: value}} for `scenario` (a resolved variant) run with `controller`.
+def graph_parameters(scenario: Scenario, law: str, preset: str | None = None,
+                     workdir: str | os.PathLike[str] | None = None) -> dict[str, dict[str, Any]]:
+    """{node key: {parameter: value}} for `scenario` (a resolved variant) run with `law`.
 
     The observer node has no initial-error setting: a scenario with `eso_initial_error` (an
     offline study of the ESO's peaking) is refused with a ValueError."""
@@ -31,7 +36,7 @@ def graph_parameters(scenario, controller, preset=None, workdir=None):
                  else float(value) for key, value in scenario.eso_overrides.items()}
     observer = {'dt': scenario.dt, 'preset': gains, **overrides}
     return {'driver': driver, 'observer': observer,
-            'controller': {'dt': scenario.dt, 'preset': gains, 'controller': controller,
+            'controller': {'dt': scenario.dt, PRESET_PARAMETER: gains, LAW_PARAMETER: law,
                            **overrides,
                            'trajectory': scenario.trajectory,
                            'reconfiguration': scenario.reconfiguration},

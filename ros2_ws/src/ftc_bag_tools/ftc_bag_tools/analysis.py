@@ -70,7 +70,7 @@ def analyze(run: BagRun, settle=metrics.DEFAULT_SETTLE):
         verdict = {'failed': v.failed, 'reasons': list(v.reasons), 'line': v.line()}
     result.update({
         'bag': str(run.path),
-        'label': law_name(rec.controller) or run.path.name,
+        'label': law_name(rec.law) or run.path.name,
         'first_step': run.first_step,
         'start_time': float(rec.t[0]),
         'end_time': float(rec.t[-1]),

@@ -96,7 +96,7 @@ class BagRun:
 
     @property
     def label(self):
-        return self.record.controller or self.path.name
+        return self.record.law or self.path.name
 
 
 def _at_root(topics):
@@ -463,9 +463,9 @@ def _read_controller(run, groups, table, meta, steps):
             if not laws or laws[-1] != law:
                 laws.append(law)
     if laws:
-        run.record.controller = '->'.join(laws)
+        run.record.law = '->'.join(laws)
     elif meta.get('controller'):
-        run.record.controller = str(meta['controller'])
+        run.record.law = str(meta['controller'])
         run.notes.append(f'no {CONTROLLER_STATE}: controller from the run metadata')
     else:
         run.notes.append(f'no {CONTROLLER_STATE} and no run metadata: controller unknown')

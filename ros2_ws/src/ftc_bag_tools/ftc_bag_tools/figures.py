@@ -10,7 +10,7 @@ from ftc_core.plots import (FORMATS, LAW_STYLE, VARIANT_COLORS, Curve, estimatio
 def figures(runs, results):
     """The figures of the given bags, not yet written: [(file stem, matplotlib Figure)]."""
     labels = [r['label'] for r in results]
-    laws = [run.record.controller for run in runs]
+    laws = [run.record.law for run in runs]
     by_law = len(set(laws)) == len(laws) and all(law in LAW_STYLE for law in laws)
     styles = [dict(LAW_STYLE[law]) if by_law else dict(color=VARIANT_COLORS[i % 3], lw=1.0)
               for i, law in enumerate(laws)]

@@ -120,7 +120,7 @@ def compute(record: RunRecord, settle: float = DEFAULT_SETTLE) -> dict[str, Any]
     excluded_end = ([] if record.excluded is None or not t.size
                     else np.flatnonzero(record.excluded[-1]).tolist())
     return {
-        'controller': record.controller,
+        'controller': record.law,
         'dt': record.dt,
         'steps': int(t.size),
         'settle': float(settle),

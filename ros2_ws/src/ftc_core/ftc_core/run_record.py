@@ -56,7 +56,7 @@ class RunRecord:
     detected: np.ndarray
     joint_names: tuple[str, ...]
     dt: float
-    controller: str = ''
+    law: str = ''                    # the control law (control_laws.LAWS), '' if not known
     fault_onset: float | None = None
     fault_class: np.ndarray | None = None
     excluded: np.ndarray | None = None
@@ -85,23 +85,24 @@ class RunRecord:
             setattr(self, name, value)
         self.faults = tuple(FaultSpec(**f) if isinstance(f, dict) else f for f in self.faults)
         self.dt = float(self.dt)
-        self.controller = str(self.controller)
+        self.law = str(self.law)
         self.fault_onset = None if self.fault_onset is None else float(self.fault_onset)
 
     @classmethod
-    def empty(cls, steps: int, joint_names: Sequence[str], dt: float, controller: str = '',
+    def empty(cls, steps: int, joint_names: Sequence[str], dt: float, law: str = '',
               fault_onset: float | None = None) -> Self:
         """A zero-filled record of `steps` rows with t = k dt, to be filled in place."""
         n = len(joint_names)
         arrays: dict[str, Any] = {name: np.zeros((steps, n)) for name in JOINT_FIELDS}
         return cls(t=dt * np.arange(steps), detected=np.zeros((steps, n), dtype=bool),
-                   joint_names=tuple(joint_names), dt=dt, controller=controller,
+                   joint_names=tuple(joint_names), dt=dt, law=law,
                    fault_onset=fault_onset, **arrays)
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write a compressed .npz (arrays plus a JSON 'meta' entry; no pickles)."""
+        """Write a compressed .npz (arrays plus a JSON 'meta' entry; no pickles). The law is
+        saved as 'controller', the key of the files written so far."""
         meta = {'joint_names': list(self.joint_names), 'dt': self.dt,
-                'controller': self.controller, 'fault_onset': self.fault_onset,
+                'controller': self.law, 'fault_onset': self.fault_onset,
                 'faults': [dataclasses.asdict(f) for f in self.faults]}
         arrays = {f.name: getattr(self, f.name) for f in fields(self)
                   if isinstance(getattr(self, f.name), np.ndarray)}
@@ -113,4 +114,5 @@ class RunRecord:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data['meta']))
             arrays = {name: data[name] for name in data.files if name != 'meta'}
+        meta['law'] = meta.pop('controller', '')
         return cls(**arrays, **meta)

@@ -113,7 +113,7 @@ class Scenario:
     dt: float
     trajectory: str
     gains: str
-    controllers: tuple
+    laws: tuple                    # the key `controllers`: the laws the scenario compares
     encoder: EncoderSettings
     model_error: ModelError
     faults: tuple                  # of FaultSpec
@@ -187,9 +187,9 @@ class Scenario:
         return replace(resolved, variant=chosen.label)
 
     def runs(self) -> list[tuple[str, str | None]]:
-        """Every (controller, variant label or None) pair this scenario compares."""
+        """Every (law, variant label or None) pair this scenario compares."""
         labels = self.variant_labels or (None,)
-        return [(c, v) for v in labels for c in self.controllers]
+        return [(law, v) for v in labels for law in self.laws]
 
 
 def scenario_names() -> list[str]:
@@ -250,19 +250,19 @@ def _parse(data: object, source: str, where: str = '') -> Scenario:
     eso_overrides = ck.mapping(data.get('eso') or {}, k('eso'), _ESO_KEYS)
     preset = _gain_preset(gains, eso_overrides, source)
 
-    controllers = data['controllers']
-    if isinstance(controllers, str):
-        controllers = [controllers]
-    if not isinstance(controllers, list) or not controllers:
+    laws = data['controllers']
+    if isinstance(laws, str):
+        laws = [laws]
+    if not isinstance(laws, list) or not laws:
         ck.fail('controllers', f'must be a non-empty list of laws from {", ".join(LAWS)}, '
-                               f'got {controllers!r}')
-    for law in controllers:
+                               f'got {laws!r}')
+    for law in laws:
         if law not in LAWS:
             ck.fail('controllers', f'unknown controller {law!r}; valid: {", ".join(LAWS)}')
         if law not in preset.controllers:
             ck.fail('controllers', f'gain preset {gains!r} has no gains for {law}')
-    if len(set(controllers)) != len(controllers):
-        ck.fail('controllers', f'listed twice: {controllers}')
+    if len(set(laws)) != len(laws):
+        ck.fail('controllers', f'listed twice: {laws}')
 
     encoder = data.get('encoder', 'ideal')
     if encoder == 'ideal':
@@ -330,7 +330,7 @@ def _parse(data: object, source: str, where: str = '') -> Scenario:
 
     scenario = Scenario(source=source, name=name, description=description, paper=paper,
                         duration=duration, dt=dt, trajectory=trajectory, gains=gains,
-                        controllers=tuple(controllers), encoder=encoder, model_error=model_error,
+                        laws=tuple(laws), encoder=encoder, model_error=model_error,
                         faults=tuple(faults), faults_label=faults_label, initial_q=initial_q,
                         initial_dq=initial_dq, substeps=substeps, divergence_bound=bound,
                         eso_overrides=eso_overrides, variants=tuple(variants),

@@ -1,6 +1,6 @@
 """The offline simulator: one scenario run with the graph's per-node components, without ROS.
 
-`simulate(scenario, controller=None, variant=None) -> SimulationRecord` (a RunRecord) wires the
+`simulate(scenario, law=None, variant=None) -> SimulationRecord` (a RunRecord) wires the
 very components the nodes wrap, in the step order of docs/architecture.md, so that the ROS graph
 reproduces its trajectory (to 1e-9 rad):
 
@@ -87,17 +87,18 @@ class Components(NamedTuple):
     law: str
 
 
-def build_components(scenario: ScenarioSource, controller: str | None = None,
+def build_components(scenario: ScenarioSource, law: str | None = None,
                      variant: str | int | None = None) -> Components:
     """Build the drive, controller and observer of `scenario` (a Scenario, a preset name, a path
-    or a mapping) for law `controller` (default: the scenario's first) and `variant`."""
+    or a mapping) for `law` (default: the scenario's first) and `variant`."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     sc = scenario.resolve(variant)
-    law = sc.controllers[0] if controller is None else controller
-    if law not in sc.controllers:
+    if law is None:
+        law = sc.laws[0]
+    if law not in sc.laws:
         raise ScenarioError(f'{sc.source}: controllers: {law!r} is not one of the laws this '
-                            f'scenario compares ({", ".join(sc.controllers)})')
+                            f'scenario compares ({", ".join(sc.laws)})')
     config = sc.run_config()               # the drive as the driver node builds it
     preset = config.gain_preset()
     drive = build_drive(config)
@@ -112,11 +113,11 @@ def build_components(scenario: ScenarioSource, controller: str | None = None,
     return Components(drive, ctrl, observer, faults, sc, law)
 
 
-def simulate(scenario: ScenarioSource, controller: str | None = None,
+def simulate(scenario: ScenarioSource, law: str | None = None,
              variant: str | int | None = None) -> SimulationRecord:
-    """Run `scenario` with law `controller` (default: its first) and `variant` (label or index;
+    """Run `scenario` with `law` (default: its first) and `variant` (label or index;
     None = the base scenario). Returns a SimulationRecord; a diverged run is reported in it."""
-    comp = build_components(scenario, controller, variant)
+    comp = build_components(scenario, law, variant)
     sc, drive, ctrl, obs = comp.scenario, comp.drive, comp.controller, comp.observer
     n, dt, steps, bound = drive.plant.q.size, sc.dt, sc.steps, sc.divergence_bound
     # Rows are collected in lists (an append is far cheaper than a row assignment into an array)
@@ -179,7 +180,7 @@ def simulate(scenario: ScenarioSource, controller: str | None = None,
     arrays['true_fault_torque'] = arrays.pop('effort') - arrays['tau_applied']
     return SimulationRecord(
         t=dt * np.arange(done),
-        joint_names=drive.plant.dynamics.joint_names, dt=dt, controller=comp.law,
+        joint_names=drive.plant.dynamics.joint_names, dt=dt, law=comp.law,
         fault_onset=sc.fault_onset, faults=sc.faults, scenario=sc.name, variant=sc.variant,
         diverged=diverged_at is not None,
         divergence_time=None if diverged_at is None else diverged_at * dt,

@@ -308,7 +308,7 @@ def _parse(data: dict[str, Any], source: str, folder: pathlib.Path) -> Campaign:
     for key in MODEL_AXES:
         ax[key] = _values(axes.get(key, [getattr(base.model_error, key)]), ck, f'axes.{key}',
                           mode)
-    ax['controller'] = _values(axes.get('controller', list(base.controllers)), ck,
+    ax['controller'] = _values(axes.get('controller', list(base.laws)), ck,
                                'axes.controller', mode, str)[1]
     ck.choices(ax['controller'], LAWS, 'axes.controller')
     ax['gains'] = _values(axes.get('gains', [base.gains]), ck, 'axes.gains', mode, str)[1]
