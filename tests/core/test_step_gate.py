@@ -90,3 +90,13 @@ def test_estimate_buffer_realtime_takes_the_newest_up_to_max_age():
     assert buf.choose(2) is None                              # e1 fell out of the 4 kept
     with pytest.raises(ValueError):
         EstimateBuffer(wait=False, max_age=0)
+
+
+def test_estimate_buffer_says_why_a_state_has_no_estimate():
+    from ftc_core.step_gate import EstimateBuffer
+    buf = EstimateBuffer(wait=False, max_age=3)
+    assert buf.choose(1) is None and buf.why_none(1) == 'no fault estimate yet'
+    buf.add(2, 'e2')
+    assert buf.choose(7) is None
+    assert buf.why_none(7) == ('newest fault estimate is of step 2, 5 steps before state 7 '
+                               '(max_estimate_age 3)')

@@ -367,11 +367,8 @@ class ControllerNode(rclpy.node.Node):
                 self.get_logger().info(f'fault estimates are back at step {k}: '
                                        f'{cmd.law} compensates again (bumpless)')
             else:
-                if why is None:
-                    newest = self._estimates.newest
-                    why = ('no fault estimate yet' if newest is None else
-                           f'newest fault estimate is of step {newest}, {k - newest} steps '
-                           f'before state {k} (max_estimate_age {self.max_estimate_age})')
+                if why is None:             # not a timed-out wait: ask the buffer
+                    why = self._estimates.why_none(k)
                 self._why = why
                 self.get_logger().warning(
                     f'step {k}: {why}; {cmd.law} runs without compensation (PFTC-SMC '

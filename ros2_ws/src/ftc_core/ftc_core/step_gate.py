@@ -128,6 +128,15 @@ class EstimateBuffer:
         """Step of the newest estimate kept, or None."""
         return self._steps[-1] if self._steps else None
 
+    def why_none(self, k: int) -> str:
+        """Why there is no estimate for state k (`choose` gave None): none came yet, or the
+        newest is more than `max_age` steps (the controller's max_estimate_age) older."""
+        newest = self.newest
+        if newest is None:
+            return 'no fault estimate yet'
+        return (f'newest fault estimate is of step {newest}, {k - newest} steps before state {k} '
+                f'(max_estimate_age {self.max_age})')
+
     def add(self, step: int, payload: Any) -> bool:
         """Keep the estimate of `step`; returns False for a copy of the newest (a resend).
         An older step than the newest means the observer started over: the rest is dropped."""
