@@ -49,6 +49,12 @@ if TYPE_CHECKING:  # pragma: no cover - typing only, ftc_core.gains imports this
 LAWS = ('pftc_smc', 'aftc_smc', 'aftc_ssmc')
 
 
+def compensates(law: str) -> bool:
+    """Whether `law` uses the fault estimate: AFTC-SMC and AFTC-SSMC do (Eq. 46-47, 25),
+    PFTC-SMC does not (Eq. 48)."""
+    return law != 'pftc_smc'
+
+
 def sat(s: float, lam: float) -> float:
     """Eq. 49 for one joint: sgn(s) where |s| >= lam, s / lam otherwise (lam > 0; NaN stays NaN).
     On Python floats: the law sums its torque per joint (see SlidingModeLaw.compute)."""
@@ -84,8 +90,8 @@ class LawState(NamedTuple):
 
     e: np.ndarray
     de: np.ndarray
-    eps: np.ndarray
-    xi: np.ndarray
+    sync_error: np.ndarray       # epsilon of Eq. 18
+    xi: np.ndarray               # the cross-coupling error of Eq. 20
     xi_integral: np.ndarray
     s: np.ndarray
     tau_ob: np.ndarray
@@ -112,7 +118,7 @@ class SlidingModeLaw:
         alpha, kappa, k3 = (vec(g if ssmc else 0.0) for g in (gains.alpha, gains.kappa, gains.k3))
         self.k1, self.lam = vec(gains.k1), vec(gains.lam)
         self._k1_lam = tuple(zip(self.k1.tolist(), self.lam.tolist()))
-        self.use_estimate = gains.law != 'pftc_smc'
+        self.use_estimate = compensates(gains.law)
         self.excluded = np.zeros(n, dtype=bool) if excluded is None else np.array(excluded,
                                                                                    dtype=bool)
         self.excluded_index = np.flatnonzero(self.excluded)
@@ -123,7 +129,7 @@ class SlidingModeLaw:
         surf = np.diag(c) + alpha[:, None] * cross            # s = de + surf e + kappa int(xi)
         eye, zero = np.eye(n), np.zeros((n, n))
         s_row = np.hstack([surf, eye, np.diag(kappa)])
-        # rows: s; xi; k2 s + k3 xi; c de + alpha dxi; eps   columns: e, de, int(xi)
+        # rows: s; xi; k2 s + k3 xi; c de + alpha dxi; epsilon   columns: e, de, int(xi)
         self._lin = np.vstack([s_row, np.hstack([cross, zero, zero]),
                                k2[:, None] * s_row + np.hstack([k3[:, None] * cross, zero, zero]),
                                np.hstack([zero, surf, zero]), np.hstack([sync, zero, zero])])
@@ -139,7 +145,7 @@ class SlidingModeLaw:
         n = self.n
         x = np.concatenate((qd - q, dqd - dq, self.xi_integral))
         y = self._lin.dot(x)
-        s, xi, lin, cacc, eps = y.reshape(5, n)
+        s, xi, lin, cacc, sync_error = y.reshape(5, n)
         m = model.mass_matrix(q)
         acc = qdd + cacc
         if self.excluded_index.size:
@@ -154,4 +160,4 @@ class SlidingModeLaw:
                 m.dot(acc).tolist(), model.bias(q, dq).tolist(), yl[2 * n:3 * n],
                 tau_ob.tolist(), yl[:n], self._k1_lam)])
         integral, self.xi_integral = self.xi_integral, self.xi_integral + self.dt * xi
-        return tau, LawState(x[:n], x[n:2 * n], eps, xi, integral, s, tau_ob, self.use_estimate)
+        return tau, LawState(x[:n], x[n:2 * n], sync_error, xi, integral, s, tau_ob, self.use_estimate)
