@@ -45,6 +45,11 @@ state of step k (docs/architecture.md, step order, 2):
 - The per-step messages are taken raw and published serialized through fixed layouts
   (ftc_ros_common.cdr), not as rclpy message objects; a message of another layout (other joint
   names, a classification) is read by the generic codec.
+
+Why about 460 lines for a shell: the rules are the core's (Controller, StepGate, EstimateWait,
+LawSwitch, controller_status); what stays is a dozen declared and checked parameters, two raw
+subscriptions with their layouts, three publishers (the command, the state with its rate rule,
+diagnostics), the switch service and parameter callback, and the logging of each transition.
 """
 import time
 
