@@ -85,7 +85,9 @@ def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_
                                      timeout=5)
     assert 'brakes engaged' in diag.message, diag.message
 
-    graph.start_node('controller')
+    driver = graph.processes['driver']
+    restart = len(driver.lines)     # the log from here on (brakes may have engaged and been
+    graph.start_node('controller')  # released at start-up on a loaded machine)
     graph.expected_exit_codes['controller'] = 0     # the restarted one
     released = graph.wait_for_status(lambda s: not s.brakes_engaged, 30,
                                      'the brakes released by the restarted controller')
@@ -93,12 +95,13 @@ def test_killed_controller_engages_the_brakes_and_a_restarted_one_resumes(start_
     # answers come after their tick and are rejected as stale; the first of them makes the
     # driver hold the current step, and the answer to it releases the brakes.
     missed, rejected = released.missed_cycles, released.rejected_commands
-    driver = graph.processes['driver']
     # Which step the driver held for the restarted controller is in its log only (DriverStatus
     # has no hold flag): the log line is the output that reports it.
-    release = driver.wait_for_line(r'valid command for step \d+: brakes released', 5)
+    release = driver.wait_for_line(r'valid command for step \d+: brakes released', 5,
+                                   since=restart)
     released_at = int(re.search(r'step (\d+):', release).group(1))
-    holds = [int(h) for h in re.findall(r'holding step (\d+) for its answer', driver.output())]
+    holds = [int(h) for h in re.findall(r'holding step (\d+) for its answer',
+                                        '\n'.join(driver.lines[restart:]))]
     if rejected > braked.rejected_commands:
         assert holds and holds[-1] == released_at, (holds, release)
     resumed = graph.wait_for_status(lambda s: s.step >= released.step + 300, 20,

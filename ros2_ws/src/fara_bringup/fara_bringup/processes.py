@@ -68,14 +68,15 @@ class ManagedProcess:
         with self._cond:
             self._cond.notify_all()
 
-    def wait_for_line(self, pattern, timeout):
-        """The first line matching the regex `pattern` (already printed or within `timeout` s).
+    def wait_for_line(self, pattern, timeout, since=0):
+        """The first line matching the regex `pattern` (already printed or within `timeout` s),
+        from line `since` on (a count of `lines` taken before: what came after it).
 
         Raises TimeoutError saying what was waited for and the last lines seen.
         """
         regex = re.compile(pattern)
         deadline = time.monotonic() + timeout
-        checked = 0
+        checked = since
         with self._cond:
             while True:
                 for line in self.lines[checked:]:
