@@ -333,14 +333,10 @@ class ControllerNode(rclpy.node.Node):
     # -- one step ------------------------------------------------------------------------------
 
     def _on_joint_state(self, data):
-        msg = self._read(self._state_layout, data, 'joint state')
-        if msg is None:
-            return
-        stamp = (msg['header.stamp.sec'], msg['header.stamp.nanosec'])
-        k = stamps.step_of(*stamp, self.dt_ns)
-        if k is None:
-            self._warn(f'joint state stamp {stamp[0]}.{stamp[1]:09d} is not on the {self.dt} s '
-                       'grid; ignored')
+        try:
+            msg, stamp, k = stamps.read_step(self._state_layout, data, self.dt_ns, 'joint state')
+        except ValueError as err:
+            self._warn(str(err))
             return
         if self._wait.waits_on(k):
             return                          # resent while we wait for its estimate

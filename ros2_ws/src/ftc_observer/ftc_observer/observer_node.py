@@ -142,15 +142,9 @@ class ObserverNode(rclpy.node.Node):
 
     def _on_joint_state(self, data):
         try:
-            msg = self._state_layout.read(data)
+            msg, stamp, k = stamps.read_step(self._state_layout, data, self.dt_ns, 'joint state')
         except ValueError as err:
-            self._warn(f'unreadable joint state ({err}); ignored')
-            return
-        stamp = (msg['header.stamp.sec'], msg['header.stamp.nanosec'])
-        k = stamps.step_of(*stamp, self.dt_ns)
-        if k is None:
-            self._warn(f'joint state stamp {stamp[0]}.{stamp[1]:09d} is not on the {self.dt} s '
-                       'grid; ignored')
+            self._warn(str(err))
             return
         verdict = self._gate.admit(k, time.monotonic_ns())
         if verdict == REPEAT:                   # resent while the driver waits: same answer

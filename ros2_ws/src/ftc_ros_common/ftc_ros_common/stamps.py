@@ -28,6 +28,23 @@ def stamp_step(stamp, dt_ns):
     return step_of(stamp.sec, stamp.nanosec, dt_ns)
 
 
+def read_step(layout, data, dt_ns, what):
+    """(fields, stamp (sec, nanosec), step k) of the serialized stamped message `data` read
+    through `layout` (ftc_ros_common.cdr.Layout); ValueError with the one line to warn when it
+    does not read, or its stamp is off the grid of period dt_ns: what the controller and the
+    observer do first with a joint state."""
+    try:
+        msg = layout.read(data)
+    except ValueError as err:
+        raise ValueError(f'unreadable {what} ({err}); ignored') from None
+    stamp = (msg['header.stamp.sec'], msg['header.stamp.nanosec'])
+    k = step_of(*stamp, dt_ns)
+    if k is None:
+        raise ValueError(f'{what} stamp {stamp[0]}.{stamp[1]:09d} is not on the '
+                         f'{dt_ns / NS_PER_S} s grid; ignored')
+    return msg, stamp, k
+
+
 def step_of(sec, nanosec, dt_ns):
     """Step index of the stamp (sec, nanosec) of a serialized message (ftc_ros_common.cdr), or
     None if it is not on the grid of period dt_ns."""
