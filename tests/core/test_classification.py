@@ -1,6 +1,8 @@
 """Fault classification (classification.py): the rule on synthetic samples, the degraded-period
 handling, and on the simulator: a locked joint is classified stuck within CLASSIFY_BOUND s, a
-bias or a loss of effectiveness is not classified stuck or failed."""
+bias or a loss of effectiveness is not classified stuck or failed, and over the grid of kinds x
+joints (the experiment's model error) each fault is classified as its kind within GRID_BOUND s
+(`pytest -s` prints the delays)."""
 import dataclasses
 import math
 
@@ -8,8 +10,9 @@ import numpy as np
 import pytest
 
 from ftc_core import metrics
-from ftc_core.classification import (ADDITIVE, CLASSES, FAILED_CLASSES, MULTIPLICATIVE, NONE, STUCK,
-                                     TOTAL_FAILURE, ClassificationSettings, FaultClassifier)
+from ftc_core.classification import (ADDITIVE, CLASSES, EXPECTED_CLASS, FAILED_CLASSES,
+                                     MULTIPLICATIVE, NONE, STUCK, TOTAL_FAILURE,
+                                     ClassificationSettings, FaultClassifier)
 from ftc_core.fault_observer import DEFAULT_SETTLE_TIME
 from ftc_core.scenario import load_scenario
 from ftc_core.simulator import build_components, simulate
@@ -25,8 +28,9 @@ CLASSIFY_AFTER_DETECTION = 0.05
 CLASSIFY_BOUND = 0.15
 
 
-def classifier(**settings):
-    return FaultClassifier([-BAND] * 3, [BAND] * 3, DT, ClassificationSettings(**settings))
+def classifier(torque_limit=None, **settings):
+    return FaultClassifier([-BAND] * 3, [BAND] * 3, DT, ClassificationSettings(**settings),
+                           None if torque_limit is None else [torque_limit] * 3)
 
 
 def feed(clf, steps, q, u, z, detected=(True, False, False), t0=0.0, valid=True):
@@ -69,6 +73,20 @@ def test_a_joint_that_moved_and_then_came_to_rest_is_a_total_failure():
     assert feed(clf, 1, still, u, z, t0=2.0).kind[0] == TOTAL_FAILURE
 
 
+def test_a_failed_joint_at_rest_stays_a_candidate_while_the_command_passes_through_the_band():
+    clf = classifier()
+    z = lambda k: np.array([40.0 if k < 300 or k > 340 else 2.0, 0.0, 0.0])  # noqa: E731
+    u = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731
+    feed(clf, 100, moving, u, z)
+    assert feed(clf, clf.size + clf.failure_steps - 1, still, u, z, t0=0.2).kind[0] == \
+        TOTAL_FAILURE
+    clf = classifier()                            # a joint never at rest with z outside: none
+    feed(clf, 100, moving, u, z)
+    inside = lambda k: np.array([2.0, 0.0, 0.0])  # noqa: E731
+    assert feed(clf, clf.size + clf.failure_steps + 50, still, u, inside, t0=0.2).kind[0] \
+        == NONE
+
+
 def test_an_estimate_inside_the_band_or_an_undetected_joint_is_never_stuck():
     clf = classifier()
     inside = lambda k: np.array([2.0, 0.0, 0.0])  # noqa: E731
@@ -79,15 +97,77 @@ def test_an_estimate_inside_the_band_or_an_undetected_joint_is_never_stuck():
     assert feed(clf, 600, still, u, outside, detected=(False, False, False)).kind == (NONE,) * 3
 
 
-def test_offset_not_following_the_command_is_additive_and_a_scaled_command_multiplicative():
-    u = lambda k: np.array([50.0 + 30.0 * math.sin(2 * math.pi * k * DT), 0.0, 0.0])  # noqa
+def healthy_then(clf, z_fault, u, healthy=lambda u: 0.0 * u, steps=None):
+    """Feed joint 1 the healthy relation z = healthy(u) over the healthy window and its lag
+    (undetected),
+    then z_fault(u) (detected) for `steps` (default: compare delay + window + persistence + 20);
+    returns the last Classification and the step count of the faulty part."""
+    before = clf.healthy_size + clf.healthy_lag_steps
+    feed(clf, before, moving, lambda k: u(k),
+         lambda k: np.array([healthy(u(k)[0]), 0.0, 0.0]), detected=(False, False, False))
+    steps = steps or clf.compare_delay_steps + clf.compare_size + clf.settings.persistence + 20
+    got = feed(clf, steps, moving, lambda k: u(k + before),
+               lambda k: np.array([z_fault(u(k + before)[0]), 0.0, 0.0]), t0=before * DT)
+    return got, steps
+
+
+def swept(k):
+    return np.array([50.0 + 30.0 * math.sin(2 * math.pi * k * DT), 0.0, 0.0])
+
+
+def test_an_offset_is_additive_and_a_gain_on_the_command_multiplicative():
     clf = classifier()
-    got = feed(clf, clf.fit_size + 20, moving, u, lambda k: np.array([-20.0, 0.0, 0.0]))
-    assert got.kind[0] == ADDITIVE and got.margin[0] == pytest.approx(20.0 / BAND - 1.0)
+    got, _ = healthy_then(clf, lambda u: -20.0, swept)
+    assert got.kind[0] == ADDITIVE and got.margin[0] == pytest.approx(1.0)
     clf = classifier()
-    got = feed(clf, clf.fit_size + 20, moving, u, lambda k: 0.5 * u(k))
-    assert got.kind[0] == MULTIPLICATIVE
-    assert got.margin[0] == pytest.approx(min(1.0 - 0.9, 0.5 - 0.15))
+    got, _ = healthy_then(clf, lambda u: 0.5 * u, swept)
+    assert got.kind[0] == MULTIPLICATIVE and got.margin[0] == pytest.approx(1.0)
+
+
+def test_the_healthy_line_takes_the_model_error_out_of_the_fault_torque():
+    """Healthy z = a0 + b0 u (a model error of 3 N m and 20 % of the torque); a loss rho = 0.5
+    gives z = rho u + a0 + b0 (1 - rho) u (module docstring): multiplicative with the line, and a
+    bias f = 20 N m gives z = -(1 - b0) f + a0 + b0 u: additive."""
+    a0, b0, rho, f = 3.0, 0.2, 0.5, 20.0
+    line = lambda u: a0 + b0 * u                                      # noqa: E731
+    clf = classifier()
+    got, _ = healthy_then(clf, lambda u: rho * u + a0 + b0 * (1 - rho) * u, swept, line)
+    assert clf._line[0] == pytest.approx((a0, b0))
+    assert got.kind[0] == MULTIPLICATIVE and got.margin[0] == pytest.approx(1.0)
+    clf = classifier()
+    got, _ = healthy_then(clf, lambda u: -(1 - b0) * f + a0 + b0 * u, swept, line)
+    assert got.kind[0] == ADDITIVE and got.margin[0] == pytest.approx(1.0)
+
+
+def test_no_decision_while_the_command_does_not_move_enough_to_tell_the_models_apart():
+    clf = classifier()
+    steady = lambda k: np.array([40.0, 0.0, 0.0])                      # noqa: E731
+    got, _ = healthy_then(clf, lambda u: -20.0, steady, steps=2000)
+    assert got.kind[0] == NONE
+
+
+def test_a_saturated_command_that_does_not_reach_the_joint_is_a_total_failure():
+    limit = 100.0
+    clf = classifier(torque_limit=limit)
+    saturated = lambda k: np.array([limit, 0.0, 0.0])                  # noqa: E731
+    needed = clf.size + clf.settings.persistence - 1
+    # while moving (falling): z = u - tau_t with tau_t = 3 % of u, within the tolerance
+    got, _ = healthy_then(clf, lambda u: 0.97 * u, saturated, steps=needed - 1)
+    assert got.kind[0] == NONE
+    got = feed(clf, 1, moving, saturated, lambda k: np.array([97.0, 0.0, 0.0]), t0=9.0)
+    assert got.kind[0] == TOTAL_FAILURE
+    assert got.margin[0] == pytest.approx(clf.settings.failure_tolerance - 0.03)
+    # a loss of 0.8 at saturation, or a compensated bias (x ~ u) below the limit: no
+    clf = classifier(torque_limit=limit)
+    got, _ = healthy_then(clf, lambda u: 0.8 * u, saturated, steps=300)
+    assert got.kind[0] != TOTAL_FAILURE
+    clf = classifier(torque_limit=limit)
+    below = lambda k: np.array([0.9 * limit, 0.0, 0.0])                # noqa: E731
+    got, _ = healthy_then(clf, lambda u: u, below, steps=300)
+    assert got.kind[0] != TOTAL_FAILURE
+    clf = classifier()                                                  # no torque limit
+    got, _ = healthy_then(clf, lambda u: u, saturated, steps=300)
+    assert got.kind[0] != TOTAL_FAILURE
 
 
 def test_no_decision_on_a_degraded_period_nor_in_its_settle_window_nor_from_samples_before_it():
@@ -123,7 +203,7 @@ def test_degraded_periods_keep_earlier_decisions():
     assert feed(clf, 50, still, u, z, valid=False).kind[0] == STUCK
 
 
-@pytest.mark.parametrize('bad', [dict(window=0.0), dict(persistence=0), dict(min_fit=1.5),
+@pytest.mark.parametrize('bad', [dict(window=0.0), dict(persistence=0), dict(model_margin=1.5),
                                  dict(settle=-1.0), dict(stuck_motion=math.nan)])
 def test_bad_settings_are_refused_with_the_field_named(bad):
     with pytest.raises(ValueError, match=f'classification.{next(iter(bad))}'):
@@ -208,3 +288,46 @@ def test_the_observer_takes_period_valid_per_step():
     hold_off = round(DEFAULT_SETTLE_TIME / DT)
     assert t_bad == pytest.approx(
         (k0 + 5 + hold_off + settle + clf.size + clf.settings.persistence - 2) * DT)
+
+
+# -- the grid: every kind on every joint, the experiment's model error ---------------------------
+GRID_ONSET = 4.0
+# Stated bounds on the delay from the onset to the decision of the right class [s] (measured:
+# docs/core_models.md sec. 6, `scripts/classification_table.py`): a bias or a loss is decided
+# after its detection (up to 3 s after a small fault's onset), the comparison delay (0.3 s) and
+# a window that grows until the command has moved enough (0.3 s at least); a lock within the
+# motion window and persistence of its detection; a total failure of joint 2 or 3 while the
+# joint falls, before the run diverges (|e| > 1 rad, 0.56 s after the onset); of joint 1 (no
+# gravity: friction holds it, the command ramps up to its limit) once the command saturates.
+GRID_BOUND = {'bias': 4.0, 'loss_of_effectiveness': 4.0, 'lock_in_place': CLASSIFY_BOUND,
+              'total_failure': 0.5}
+GRID_BOUND_JOINT_1_FAILURE = 2.5
+GRID = [(kind, joint, magnitude)
+        for kind, magnitudes in (('bias', (10.0, 30.0)), ('loss_of_effectiveness', (0.6,)),
+                                 ('lock_in_place', (None,)), ('total_failure', (None,)))
+        for joint in (1, 2, 3) for magnitude in magnitudes]
+
+
+@pytest.mark.parametrize('kind, joint, magnitude', GRID)
+def test_each_kind_on_each_joint_is_classified_as_its_kind_within_the_stated_delay(
+        kind, joint, magnitude):
+    fault = {'kind': kind, 'joint': joint, 'start': GRID_ONSET}
+    if magnitude is not None:
+        fault.update(profile='constant', amplitude=magnitude)
+    rec = simulate(case([fault], duration=8.0))
+    j, expected = joint - 1, EXPECTED_CLASS[kind]
+    assert CLASSES[rec.fault_class[-1, j]] == expected
+    right = np.flatnonzero(rec.fault_class[:, j] == CLASSES.index(expected))
+    delay = rec.t[right[0]] - GRID_ONSET
+    bound = GRID_BOUND_JOINT_1_FAILURE if (kind, joint) == ('total_failure', 1) \
+        else GRID_BOUND[kind]
+    print(f'{kind} joint_{joint} {magnitude}: {expected} {delay:.3f} s after the onset')
+    assert 0.0 <= delay <= bound
+    others = [i for i in range(3) if i != j]
+    assert not rec.fault_class[:, others].any()          # no other joint classified
+    if expected in FAILED_CLASSES:                       # reconfigured on the next step
+        assert rec.excluded[-1].tolist() == [i == j for i in range(3)]
+        first = np.flatnonzero(rec.excluded[:, j])[0]
+        assert rec.t[first] == pytest.approx(rec.t[right[0]] + DT)
+    else:
+        assert not rec.excluded.any()

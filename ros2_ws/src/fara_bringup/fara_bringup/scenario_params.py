@@ -29,7 +29,8 @@ def graph_parameters(scenario, controller, preset=None, workdir=None):
     driver = driver_parameters(scenario.run_config())
     overrides = {f'eso.{key}': [float(x) for x in value] if isinstance(value, (list, tuple))
                  else float(value) for key, value in scenario.eso_overrides.items()}
-    observer = {'dt': scenario.dt, 'preset': gains, **overrides}
+    observer = {'dt': scenario.dt, 'preset': gains, 'actuator_limits': scenario.actuator_limits,
+                **overrides}
     return {'driver': driver, 'observer': observer,
             'controller': {'dt': scenario.dt, 'preset': gains, 'controller': controller,
                            **overrides,

@@ -3,52 +3,80 @@
 The observer (fault_observer.py) estimates zeta = rho tau + psi - f of Eq. 8 as the torque
 estimate z = -M(q) phi_hat_filtered (Eq. 10, 54) and detects a joint when z leaves its band
 (detection.py). The fault models of Eq. 4-6 leave distinct marks on z, the applied command
-u = sat(tau) (Eq. 49's saturated command, the drive's effort) and the measured position q:
+u = sat(tau) (Eq. 49's saturated command, the drive's effort) and the measured position q.
 
-    additive        (bias, Eq. 4)                   z ~ -f, not proportional to u
-    multiplicative  (loss of effectiveness, Eq. 5)  z ~ rho u: z scales with the command
+The model error psi (Delta M qdd + Delta H of the experiment setting) is not zero and follows the
+command, so z is first corrected by the joint's healthy relation: a least-squares line
+z = a0 + b0 u (the model error as an offset and a fraction of the torque the joint receives)
+over `healthy_window` seconds that end `healthy_lag` seconds before the detection (a small fault
+is detected seconds after its onset: a line fitted right up to the detection would take the
+fault in). After the detection the fault torque is
+
+    x = (z - a0 - b0 u) / (1 - b0)
+
+which is -f for a bias (Eq. 4, 6: z = u - tau_t + psi, tau_t = u + f, psi = a0 + b0 tau_t),
+rho u for a loss of effectiveness (Eq. 5, 6: tau_t = (1 - rho) u) and u for a total failure
+(rho = 1). Classes (CLASSES, in the order of the tests):
+
     stuck           (lock in place)                 q does not move from the detection on,
                                                     although z, the torque the nominal model says
                                                     should move the joint (qdd = 0: z ~ u - H),
                                                     is outside the band
-    total_failure   (rho = 1: no response)          the same, after the joint moved under the
-                                                    fault: it fell or coasted to rest while the
-                                                    command should move it (a joint still moving
-                                                    has z ~ u, but so has any large fault that
-                                                    the law compensates, u ~ u_0 + z, so a fit
-                                                    of z on u alone cannot tell it from rho < 1)
+    total_failure   (rho = 1: no response)          the command is saturated and none of it
+                                                    reaches the joint: |1 - x / u| <= failure_
+                                                    tolerance (the joint falls or coasts while
+                                                    the law pushes at its limit); or the joint
+                                                    moved under the fault and came to rest while
+                                                    the command should move it
+    additive        (bias, Eq. 4)                   x ~ -f, an offset that does not follow u
+    multiplicative  (loss of effectiveness, Eq. 5)  x ~ rho u, a gain on the command
 
-Rule, per joint and per control step (CLASSES, in the order of the tests):
+(a large fault that the law compensates has u ~ u_0 + x, with u_0 the torque the motion needs,
+so x / u -> 1 for a compensated bias as well; what tells a total failure apart is that the law
+can no longer compensate: its command is saturated.)
 
-  1. Samples: from the step the joint is detected on, (q_k, u_k, z_k) of every valid period go
-     into the joint's windows: the last `window` seconds (motion) and the last `fit_window`
-     seconds (fit); a test runs only on a full window.
+Rule, per joint and per control step:
+
+  1. Samples: before the detection, (u_k, z_k) of every valid period go into the joint's healthy
+     history (the last healthy_window + healthy_lag seconds); at the detection step the line
+     a0 + b0 u is fitted once to the history less its newest healthy_lag seconds (b0 clipped to
+     +-max_model_slope: a steeper line is a fit already inside the fault; (mean z, 0) when u
+     takes one value, (0, 0) without samples: a detection in the first healthy_lag seconds).
+     From the detection on, (q_k, u_k, z_k) go into the motion window (the last `window`
+     seconds), and from `compare_delay` seconds after the detection (the estimate converges on
+     the fault first: the ESO's slowest pole and the filter, 0.1 + 0.04 s) (u_k, x_k) into the
+     growing comparison window.
   2. Candidate of the step:
-       at rest         on the motion window: max q - min q < stuck_motion and every z is outside
-                       the detection band; stuck if no full motion window since the detection had
-                       a range >= stuck_motion, else total_failure; margin = 1 - range /
-                       stuck_motion
-       on the full fit window (else no candidate), when the command moves: std(u) >=
-       min_command_spread, a least-squares fit z = a + b u with coefficient of determination r2:
-       multiplicative  r2 >= min_fit and |b| >= multiplicative_min;
-                       margin = min(r2 - min_fit, |b| - multiplicative_min)
-       additive        otherwise (also when the command does not move: the fit is undefined);
-                       margin = |mean z| / band - 1, how far the offset lies outside the band
-                       (negative once the estimate is back inside it)
+       at rest         on the full motion window: max q - min q < stuck_motion and every z is
+                       outside the detection band; stuck if no full motion window since the
+                       detection had a range >= stuck_motion, else total_failure; a joint whose
+                       at-rest total_failure run has begun stays a candidate while it stays at
+                       rest (the law's command of a joint held by friction passes through the
+                       band at each reversal of the trajectory); margin 1 - range / stuck_motion
+       no response     on the full motion window: every |u| >= saturation x the joint's torque
+                       limit and every |1 - x / u| <= failure_tolerance: total_failure;
+                       margin failure_tolerance - max |1 - x / u|
+       models          on a comparison window of at least `compare_window` seconds, two
+                       one-parameter models of x by least squares: an offset x = c (bias) and a
+                       gain x = r u (loss of effectiveness), with residual sums of squares S_off
+                       and S_gain: additive if S_off <= model_margin S_gain, multiplicative if
+                       S_gain <= model_margin S_off, else no candidate (keep waiting: the window
+                       grows until the command has moved enough to tell the models apart);
+                       margin 1 - (the winner's S) / (the other's S)
   3. Decision: a candidate that holds for `persistence` consecutive steps is decided, with the
-     time of the step that completes the run and its margin at that step; total_failure must
-     hold for `failure_persistence` seconds (a joint with friction sticks at the reversal of its
-     motion, and a weak one, rho = 0.95, for 0.35 s: a failed joint stays at rest). additive and
-     multiplicative may be revised later by the same rule (a fault that turns out to scale with
-     the command); stuck and total_failure are latched until reset(), because the controller
-     reconfigures on them (controller.py).
+     time of the step that completes the run and its margin at that step; an at-rest
+     total_failure must hold for `failure_persistence` seconds (a joint with friction sticks at
+     the reversal of its motion, and a weak one, rho = 0.95, for 0.35 s: a failed joint stays at
+     rest). additive and multiplicative may be revised later by the same rule; stuck and
+     total_failure are latched until reset(), because the controller reconfigures on them
+     (controller.py).
 
 Degraded loop (late, held or braked periods: a loop fault, not an actuator fault): a step given
 with period_valid=False or with a non-finite effort (a braked period), and the `settle` seconds
-after it (the ESO and its filter recover from
-the torque that was not applied as measured), adds no sample, and the windows and persistence
-runs are emptied, so no decision uses a sample from or right after a degraded period; the
-decisions taken before stay.
+after it (the ESO and its filter recover from the torque that was not applied as measured), adds
+no sample, and the windows (healthy, motion, comparison) and persistence runs are emptied, so no
+decision and no healthy fit uses a sample from or right after a degraded period; the decisions
+taken before stay.
 
 Defaults (ClassificationSettings): a motion window of 0.03 s (15 samples at 500 Hz: the time to
 reconfigure, detection + window + persistence, about 0.04 + 0.03 + 0.01 s after a lock, is what
@@ -57,13 +85,19 @@ error after a lock on joint 3 at 7 s was 1.8x AFTC-SMC's, with these 1.3x); a st
 less than 5e-6 rad in it (under one count of the encoders, 6.4e-6 rad on joints 1 and 2: a
 locked joint's reading does not change at all; a tracking joint at the turn of the slowest
 preset trajectory, 0.5 sin(t / 2), still moves A w^2 W^2 / 8 = 1.4e-5 rad in W = 0.03 s, one of
-Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz), 1 s for total_failure; settle 0.2 s
-(five filter time constants of 40 ms); a fit window of 0.5 s, a command spread of 1 N m,
-r2 >= 0.9 and |b| >= 0.15 (with the model error of the experiment setting, psi = Delta M qdd +
-Delta H also follows the command, so the slope of a window scatters around rho: the split
-additive / multiplicative is the weaker half of the rule, and nothing acts on it). A joint
-already detected for an earlier fault has moved since its detection, so a later lock of it is
-called total_failure (after 1 s at rest) rather than stuck.
+Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz), 1 s for an at-rest total_failure;
+settle 0.2 s (five filter time constants of 40 ms). A healthy window of 3 s ending 2 s before
+the detection (half the Eq. 53 period: the command sweeps its range; the fitted slopes of the
+experiment setting are 0.05-0.3; over the 18 bias and loss cases of docs/core_models.md a window
+of 2 s right up to the detection gave 10 right, one of 3 s ending 2 s before 15 of 18 in the same
+offline comparison). No response: saturation 0.99 and a tolerance of 0.07 (a total failure of
+joints 2 and 3 falls with x / u rising through 0.93 within 0.3 s of its detection, before the
+run diverges at |e| = 1 rad; a loss of 0.9 on joint 2 saturates as well and levels off at
+x / u = 0.91: a loss above about 0.93 that saturates the command is called total_failure).
+Models: from 0.3 s after the detection, at least 0.3 s, margin 0.5 (one residual at most half
+the other). docs/core_models.md gives the measured table over faults and joints. A joint already
+detected for an earlier fault has moved since its detection, so a later lock of it is called
+total_failure (after 1 s at rest) rather than stuck.
 """
 import math
 from collections import deque
@@ -83,31 +117,38 @@ EXPECTED_CLASS = {'bias': ADDITIVE, 'loss_of_effectiveness': MULTIPLICATIVE,
 
 @dataclass(frozen=True)
 class ClassificationSettings:
-    """The rule's windows and thresholds (module docstring); times in s, torques in N m."""
+    """The rule's windows and thresholds (module docstring); times in s."""
 
     window: float = 0.03                   # the motion window
-    fit_window: float = 0.5
     persistence: int = 5                   # steps
     failure_persistence: float = 1.0       # s at rest before total_failure
     settle: float = 0.2
     stuck_motion: float = 5e-6             # rad over the motion window
-    min_command_spread: float = 1.0        # N m, std of u over the window for the fit
-    min_fit: float = 0.9                   # r2 of z = a + b u
-    multiplicative_min: float = 0.15       # |b|
+    healthy_window: float = 3.0            # s of samples for the line z = a0 + b0 u
+    healthy_lag: float = 2.0               # s between the end of those samples and the detection
+    max_model_slope: float = 0.5           # |b0| clipped to it
+    saturation: float = 0.99               # |u| >= this x the torque limit: saturated
+    failure_tolerance: float = 0.07        # |1 - x / u| for no response
+    compare_delay: float = 0.3             # s after the detection before the model comparison
+    compare_window: float = 0.3            # s of comparison samples before a decision
+    model_margin: float = 0.5              # S_winner <= margin x S_other
 
     def __post_init__(self):
-        for name in ('window', 'fit_window', 'failure_persistence', 'stuck_motion',
-                     'min_command_spread', 'multiplicative_min'):
+        for name in ('window', 'failure_persistence', 'stuck_motion', 'healthy_window',
+                     'compare_window'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'classification.{name} must be a finite number > 0, '
                                  f'got {value!r}')
-        if not (isinstance(self.settle, (int, float)) and math.isfinite(self.settle)
-                and self.settle >= 0):
-            raise ValueError(f'classification.settle must be a finite number >= 0 s, '
-                             f'got {self.settle!r}')
-        if not 0 < self.min_fit <= 1:
-            raise ValueError(f'classification.min_fit must be in (0, 1], got {self.min_fit!r}')
+        for name in ('settle', 'compare_delay', 'healthy_lag'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f'classification.{name} must be a finite number >= 0 s, '
+                                 f'got {value!r}')
+        for name in ('max_model_slope', 'saturation', 'failure_tolerance', 'model_margin'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 < value < 1):
+                raise ValueError(f'classification.{name} must be in (0, 1), got {value!r}')
         if isinstance(self.persistence, bool) or not isinstance(self.persistence, int) \
                 or self.persistence < 1:
             raise ValueError(f'classification.persistence must be an integer >= 1, '
@@ -122,26 +163,55 @@ class Classification(NamedTuple):
     margin: tuple         # margin of the deciding test at the decision, NaN while none
 
 
+def healthy_line(samples, max_slope):
+    """(a0, b0) of the least-squares line z = a0 + b0 u through `samples` [(u, z), ...] [N m],
+    b0 clipped to +-max_slope; (mean z, 0) when u takes a single value, (0, 0) without samples."""
+    if not samples:
+        return 0.0, 0.0
+    u, z = (np.array(x) for x in zip(*samples))
+    du = u - u.mean()
+    spread = float(du.dot(du))
+    b0 = float(np.clip(du.dot(z - z.mean()) / spread, -max_slope, max_slope)) if spread > 0 \
+        else 0.0
+    return float(z.mean()) - b0 * float(u.mean()), b0
+
+
 class FaultClassifier:
     """The rule of the module docstring for n joints at sample time dt [s], on the detection
-    band [lower, upper] [N m] of the observer."""
+    band [lower, upper] [N m] of the observer; torque_limit (n,) [N m] is the drive's limit on
+    the command (None: no limit, so the no-response test never runs)."""
 
-    def __init__(self, lower, upper, dt, settings=None):
-        self.settings = settings or ClassificationSettings()
+    def __init__(self, lower, upper, dt, settings=None, torque_limit=None):
+        self.settings = s = settings or ClassificationSettings()
         self.lower = [float(x) for x in lower]
         self.upper = [float(x) for x in upper]
         self.n = len(self.lower)
-        self.size = max(2, int(round(self.settings.window / dt)))
-        self.fit_size = max(2, int(round(self.settings.fit_window / dt)))
-        self.settle_steps = int(round(self.settings.settle / dt))
-        self.failure_steps = max(1, int(round(self.settings.failure_persistence / dt)))
+        if torque_limit is None:
+            self.saturated = [math.inf] * self.n
+        else:
+            limit = [float(x) for x in torque_limit]
+            if len(limit) != self.n or not all(x > 0 for x in limit):
+                raise ValueError(f'torque_limit must be {self.n} numbers > 0 N m, '
+                                 f'got {torque_limit!r}')
+            self.saturated = [s.saturation * x for x in limit]
+        self.size = max(2, int(round(s.window / dt)))
+        self.healthy_size = max(2, int(round(s.healthy_window / dt)))
+        self.healthy_lag_steps = int(round(s.healthy_lag / dt))
+        self.compare_delay_steps = int(round(s.compare_delay / dt))
+        self.compare_size = max(2, int(round(s.compare_window / dt)))
+        self.settle_steps = int(round(s.settle / dt))
+        self.failure_steps = max(1, int(round(s.failure_persistence / dt)))
         self.reset()
 
     def reset(self):
         """No decisions, empty windows."""
         n = self.n
+        self._healthy = [deque(maxlen=self.healthy_size + self.healthy_lag_steps)
+                         for _ in range(n)]
+        self._line = [None] * n          # (a0, b0), fitted at the detection
         self._motion = [deque(maxlen=self.size) for _ in range(n)]
-        self._windows = [deque(maxlen=self.fit_size) for _ in range(n)]
+        self._since = [0] * n            # samples since the detection
+        self._sums = [[0.0] * 6 for _ in range(n)]   # count, x, x^2, u, u^2, x u
         self._candidate = [NONE] * n
         self._run = [0] * n
         self._moved = [False] * n        # a full window since the detection had motion
@@ -152,36 +222,45 @@ class FaultClassifier:
         self._result = Classification(tuple(self._kind), tuple(self._time), tuple(self._margin))
 
     def _clear(self):
-        for w in self._motion + self._windows:
+        for w in self._healthy + self._motion:
             w.clear()
+        self._since = [0] * self.n
+        self._sums = [[0.0] * 6 for _ in range(self.n)]
         self._candidate = [NONE] * self.n
         self._run = [0] * self.n
 
     def _candidate_of(self, j):
-        """(kind, margin) of joint j's full windows, or (None, nan) while they are not full."""
+        """(kind, margin, steps needed) of joint j's windows, or (None, nan, 0) for none."""
         s, lo, hi = self.settings, self.lower[j], self.upper[j]
         motion_window = self._motion[j]
         if len(motion_window) == self.size:
-            qs = [q for q, _ in motion_window]
+            qs = [q for q, _, _ in motion_window]
             motion = max(qs) - min(qs)
             if motion >= s.stuck_motion:
                 self._moved[j] = True
-            elif all(z < lo or z > hi for _, z in motion_window):
-                return TOTAL_FAILURE if self._moved[j] else STUCK, 1.0 - motion / s.stuck_motion
-        window = self._windows[j]
-        if len(window) < self.fit_size:
-            return None, math.nan
-        u, z = (np.array(x) for x in zip(*window))
-        if float(u.std()) >= s.min_command_spread:
-            du, dz = u - u.mean(), z - z.mean()
-            b = float(du.dot(dz) / du.dot(du))
-            sz = float(dz.dot(dz))
-            r2 = 1.0 - float(((dz - b * du) ** 2).sum()) / sz if sz > 0 else 0.0
-            if r2 >= s.min_fit and abs(b) >= s.multiplicative_min:
-                return MULTIPLICATIVE, min(r2 - s.min_fit, abs(b) - s.multiplicative_min)
-        mean = float(z.mean())
-        band = hi if mean > 0 else -lo
-        return ADDITIVE, abs(mean) / band - 1.0 if band > 0 else math.inf
+            elif all(z < lo or z > hi for _, _, z in motion_window):
+                if self._moved[j]:
+                    return TOTAL_FAILURE, 1.0 - motion / s.stuck_motion, self.failure_steps
+                return STUCK, 1.0 - motion / s.stuck_motion, s.persistence
+            elif self._candidate[j] == TOTAL_FAILURE and self._moved[j]:
+                return TOTAL_FAILURE, 1.0 - motion / s.stuck_motion, self.failure_steps
+            limit = self.saturated[j]
+            if all(abs(u) >= limit for _, u, _ in motion_window):
+                a0, b0 = self._line[j]
+                worst = max(abs(1.0 - (z - a0 - b0 * u) / ((1.0 - b0) * u))
+                            for _, u, z in motion_window)
+                if worst <= s.failure_tolerance:
+                    return TOTAL_FAILURE, s.failure_tolerance - worst, s.persistence
+        count, sx, sxx, su, suu, sxu = self._sums[j]
+        if count < self.compare_size:
+            return None, math.nan, 0
+        s_off = max(0.0, sxx - sx * sx / count)
+        s_gain = max(0.0, sxx - sxu * sxu / suu) if suu > 0 else s_off
+        if s_gain > 0 and s_off <= s.model_margin * s_gain:
+            return ADDITIVE, 1.0 - s_off / s_gain, s.persistence
+        if s_off > 0 and s_gain <= s.model_margin * s_off:
+            return MULTIPLICATIVE, 1.0 - s_gain / s_off, s.persistence
+        return None, math.nan, 0       # the models fit alike: wait for the command to move
 
     def update(self, t, q_meas, effort, torque_estimate, detected, period_valid=True):
         """Feed step k at time t [s]: measured q [rad], applied command u = sat(tau) [N m], torque
@@ -201,16 +280,30 @@ class FaultClassifier:
                    np.asarray(torque_estimate, dtype=float).tolist(),
                    np.asarray(detected, dtype=bool).tolist())
         for j, (q, u, z, det) in enumerate(rows):
-            if not det or self._kind[j] in FAILED_CLASSES:
+            if not det:
+                self._healthy[j].append((u, z))
                 continue
-            self._motion[j].append((q, z))
-            self._windows[j].append((u, z))
-            kind, margin = self._candidate_of(j)
+            if self._kind[j] in FAILED_CLASSES:
+                continue
+            if self._line[j] is None:
+                history = list(self._healthy[j])
+                older = history[:max(0, len(history) - self.healthy_lag_steps)]
+                self._line[j] = healthy_line(older, self.settings.max_model_slope)
+                self._healthy[j].clear()
+            self._motion[j].append((q, u, z))
+            self._since[j] += 1
+            if self._since[j] > self.compare_delay_steps:
+                a0, b0 = self._line[j]
+                x = (z - a0 - b0 * u) / (1.0 - b0)
+                sums = self._sums[j]
+                for i, v in enumerate((1.0, x, x * x, u, u * u, x * u)):
+                    sums[i] += v
+            kind, margin, needed = self._candidate_of(j)
             if kind is None:
+                self._candidate[j], self._run[j] = NONE, 0
                 continue
             self._run[j] = self._run[j] + 1 if kind == self._candidate[j] else 1
             self._candidate[j] = kind
-            needed = self.failure_steps if kind == TOTAL_FAILURE else self.settings.persistence
             if self._run[j] >= needed and kind != self._kind[j]:
                 self._kind[j], self._time[j], self._margin[j] = kind, float(t), float(margin)
                 changed = True

@@ -89,12 +89,14 @@ class FaultObserver:
 
     model: the nominal RobotDynamics; eso: ftc_core.gains.EsoGains; detection: a
     ftc_core.gains.DetectionSettings (thresholds [N m] and persistence); dt: sample time [s];
-    classification: a classification.ClassificationSettings (default: its defaults).
+    classification: a classification.ClassificationSettings (default: its defaults);
+    actuator_limits: the drive saturates the command to the model's torque limits (the
+    classification's no-response test looks for a saturated command; False: it never runs).
     """
 
     def __init__(self, model, eso, detection, dt, settle_time=DEFAULT_SETTLE_TIME,
                  suspended_persistence_time=DEFAULT_SUSPENDED_PERSISTENCE_TIME,
-                 classification=None):
+                 classification=None, actuator_limits=True):
         for name, value in (('settle_time', settle_time),
                             ('suspended_persistence_time', suspended_persistence_time)):
             if not (math.isfinite(value) and value >= 0.0):
@@ -107,7 +109,9 @@ class FaultObserver:
         self.eso = ExtendedStateObserver(eso.alpha, eso.eps, dt, n)
         self.filter = LowPassFilter(eso.v, n)
         self.detector = FaultDetector(detection.lower, detection.upper, detection.persistence)
-        self.classifier = FaultClassifier(detection.lower, detection.upper, dt, classification)
+        self.classifier = FaultClassifier(
+            detection.lower, detection.upper, dt, classification,
+            model.drive_train.joint_peak_torque if actuator_limits else None)
         self.reset()
 
     def reset(self, initial_error=None):

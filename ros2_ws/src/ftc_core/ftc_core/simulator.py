@@ -107,7 +107,8 @@ def build_components(scenario: ScenarioSource, controller: str | None = None,
     traj = make_trajectory(sc.trajectory)
     ctrl = Controller(load_robot(), traj, preset, law, sc.dt,   # refuses an unstable loop
                       reconfiguration=sc.reconfiguration)
-    observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt)
+    observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt,
+                             actuator_limits=sc.actuator_limits)
     observer.reset(sc.eso_initial_error)
     return Components(drive, ctrl, observer, faults, sc, law)
 

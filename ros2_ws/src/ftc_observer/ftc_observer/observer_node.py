@@ -87,7 +87,14 @@ class ObserverNode(rclpy.node.Node):
             raise ConfigurationError(f'parameter {err} (preset {preset_name!r}, overridden: '
                                      f'{", ".join(overridden) or "none"})') from None
         self.eso_gains, self.detection = preset.eso, preset.detection
-        self.observer = FaultObserver(self.model, self.eso_gains, self.detection, self.dt)
+        actuator_limits = self.declare_parameter(
+            'actuator_limits', True,
+            ParameterDescriptor(type=ParameterType.PARAMETER_BOOL, read_only=True,
+                                description="the driver's: true when it saturates the command "
+                                'to the torque limits (the classification\'s no-response test '
+                                'looks for a saturated command)')).value
+        self.observer = FaultObserver(self.model, self.eso_gains, self.detection, self.dt,
+                                      actuator_limits=bool(actuator_limits))
 
         self._gate = StepGate()           # which states to act on (ftc_core.step_gate)
         self._cached = None               # the FaultEstimate of the last step, serialized
