@@ -64,7 +64,8 @@ Rule, per joint and per control step:
                        grows until the command has moved enough to tell the models apart);
                        margin 1 - (the winner's S) / (the other's S)
   3. Decision: a candidate that holds for `persistence` consecutive steps is decided, with the
-     time of the step that completes the run and its margin at that step; an at-rest
+     time of the step that completes the run and its margin at that step (a step with no
+     candidate neither counts nor breaks the run; another candidate starts a new one); an at-rest
      total_failure must hold for `failure_persistence` seconds (a joint with friction sticks at
      the reversal of its motion, and a weak one, rho = 0.95, for 0.35 s: a failed joint stays at
      rest). additive and multiplicative may be revised later by the same rule; stuck and
@@ -299,7 +300,6 @@ class FaultClassifier:
                     sums[i] += v
             kind, margin, needed = self._candidate_of(j)
             if kind is None:
-                self._candidate[j], self._run[j] = NONE, 0
                 continue
             self._run[j] = self._run[j] + 1 if kind == self._candidate[j] else 1
             self._candidate[j] = kind
