@@ -91,7 +91,7 @@ settle 0.2 s (five filter time constants of 40 ms). A healthy window of 3 s endi
 the detection (half the Eq. 53 period: the command sweeps its range; the fitted slopes of the
 experiment setting are 0.05-0.3; over the 18 bias and loss cases of docs/core_models.md a window
 of 2 s right up to the detection gave 10 right, this one 14). No response: saturation 0.99 and a tolerance of 0.07 (a total failure of
-joints 2 and 3 falls with x / u rising through 0.93 within 0.3 s of its detection, before the
+joints 2 and 3 falls with x / u rising through 0.93 within 0.35 s of its detection, before the
 run diverges at |e| = 1 rad; a loss of 0.9 on joint 2 saturates as well and levels off at
 x / u = 0.91: a loss above about 0.93 that saturates the command is called total_failure).
 Models: from 0.3 s after the detection, at least 0.3 s, margin 0.5 (one residual at most half
