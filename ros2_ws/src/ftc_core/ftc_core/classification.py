@@ -90,10 +90,12 @@ Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz), 1 s for an at-rest to
 settle 0.2 s (five filter time constants of 40 ms). A healthy window of 3 s ending 2 s before
 the detection (half the Eq. 53 period: the command sweeps its range; the fitted slopes of the
 experiment setting are 0.05-0.3; over the 18 bias and loss cases of docs/core_models.md a window
-of 2 s right up to the detection gave 10 right, this one 14). No response: saturation 0.99 and a tolerance of 0.07 (a total failure of
-joints 2 and 3 falls with x / u rising through 0.93 within 0.35 s of its detection, before the
-run diverges at |e| = 1 rad; a loss of 0.9 on joint 2 saturates as well and levels off at
-x / u = 0.91: a loss above about 0.93 that saturates the command is called total_failure).
+of 2 s right up to the detection gave 10 right, this one 14). No response: saturation 0.99 and a
+tolerance of 0.07 (a total failure of joints 2 and 3 from 4 s falls with x / u rising through
+0.93 within 0.35 s of its detection, before the run diverges at |e| = 1 rad; from 7 s joint 2
+falls faster and the run diverges first, at x / u = 0.87; a loss of 0.9 on joint 2 saturates as
+well and levels off at x / u = 0.91: a loss above about 0.93 that saturates the command is
+called total_failure).
 Models: from 0.3 s after the detection, at least 0.3 s, margin 0.5 (one residual at most half
 the other). docs/core_models.md gives the measured table over faults and joints. A joint already
 detected for an earlier fault has moved since its detection, so a later lock of it is called
