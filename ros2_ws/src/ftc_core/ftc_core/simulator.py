@@ -74,6 +74,7 @@ class SimulationRecord(RunRecord):
     wall_time: float = 0.0           # s of wall time of the loop
     saturation_count: tuple = ()     # per joint: periods with the command saturated
     position_limit_hit: tuple = ()   # per joint: an end stop was reached
+    torque_limit: tuple = ()         # per joint: the drive's torque limit [N m] (inf: ideal)
 
 
 class Components(NamedTuple):
@@ -186,4 +187,5 @@ def simulate(scenario: ScenarioSource, controller: str | None = None,
         divergence_time=None if diverged_at is None else diverged_at * dt,
         divergence_reason=reason, steps_planned=steps, wall_time=wall,
         saturation_count=tuple(int(c) for c in drive.saturation_count),
-        position_limit_hit=tuple(bool(h) for h in drive.position_limit_hit), **arrays)
+        position_limit_hit=tuple(bool(h) for h in drive.position_limit_hit),
+        torque_limit=tuple(float(x) for x in drive.plant.torque_limit), **arrays)

@@ -48,7 +48,8 @@ SUMMARY_COLUMNS = (('e_rms_after_all', 'REAL'), ('e_max_after_all', 'REAL'),
                    ('e_rms_after_faulted', 'REAL'), ('e_rms_after_healthy', 'REAL'),
                    ('fault_detection_delay', 'REAL'), ('fault_isolated', 'INTEGER'),
                    ('fault_class', 'TEXT'), ('fault_class_correct', 'INTEGER'),
-                   ('classification_delay', 'REAL'), ('reconfiguration_delay', 'REAL'))
+                   ('classification_delay', 'REAL'), ('reconfiguration_delay', 'REAL'),
+                   ('capacity_ratio', 'REAL'), ('beyond_capacity', 'INTEGER'))
 METRIC_COLUMNS = tuple(_metric_columns(JOINTS))
 COLUMNS = INPUT_COLUMNS + OUTCOME_COLUMNS + METRIC_COLUMNS + SUMMARY_COLUMNS
 COLUMN_NAMES = tuple(name for name, _ in COLUMNS)

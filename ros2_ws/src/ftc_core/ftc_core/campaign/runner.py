@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TextIO
 
 from ftc_core import metrics
+from ftc_core.capacity import (TORQUE_KINDS, FaultFreeDiverged, beyond_capacity, capacity_ratio,
+                               needed_torque)
 from ftc_core.campaign.columns import COLUMN_NAMES
 from ftc_core.campaign.spec import Campaign, load_campaign
 from ftc_core.campaign.table import ResultTable
@@ -83,10 +85,22 @@ def run_case(payload: Mapping[str, Any]) -> dict[str, Any]:
                        fault_class_correct=_flag(f['class_correct']),
                        classification_delay=f['classification_delay'],
                        reconfiguration_delay=f['reconfiguration_delay'])
+        if inputs.get('fault_kind') in TORQUE_KINDS:
+            row.update(_capacity(payload['scenario'], rec, rec.joint_names.index(joint)))
     row['wall_time'] = time.perf_counter() - start
     row['finished_at'] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec='milliseconds')
     return row
+
+
+def _capacity(scenario: Mapping[str, Any], rec: SimulationRecord, joint: int) -> dict[str, Any]:
+    """capacity_ratio and beyond_capacity of the campaign fault's joint (ftc_core.capacity,
+    against the case's fault-free twin); None when that twin diverges (no needed torque)."""
+    try:
+        ratio = capacity_ratio(rec.faults, needed_torque(scenario))[joint]
+    except FaultFreeDiverged:
+        return {}
+    return {'capacity_ratio': ratio, 'beyond_capacity': _flag(beyond_capacity([ratio])[0])}
 
 
 def _flag(value: bool | None) -> int | None:
