@@ -103,10 +103,14 @@ total_failure (after 1 s at rest) rather than stuck.
 """
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ftc_core.model_protocol import Vector
 
 NONE, ADDITIVE, MULTIPLICATIVE, STUCK, TOTAL_FAILURE = CLASSES = (
     'none', 'additive', 'multiplicative', 'stuck', 'total_failure')
@@ -135,7 +139,7 @@ class ClassificationSettings:
     compare_window: float = 0.3            # s of comparison samples before a decision
     model_margin: float = 0.5              # S_winner <= margin x S_other
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ('window', 'failure_persistence', 'stuck_motion', 'healthy_window',
                      'compare_window'):
             value = getattr(self, name)
@@ -160,12 +164,13 @@ class ClassificationSettings:
 class Classification(NamedTuple):
     """The classifier's state after one step (per joint, tuples of n)."""
 
-    kind: tuple           # one of CLASSES per joint
-    time: tuple           # s of the decision, NaN while none
-    margin: tuple         # margin of the deciding test at the decision, NaN while none
+    kind: tuple[str, ...]       # one of CLASSES per joint
+    time: tuple[float, ...]     # s of the decision, NaN while none
+    margin: tuple[float, ...]   # margin of the deciding test at the decision, NaN while none
 
 
-def healthy_line(samples, max_slope):
+def healthy_line(samples: Sequence[tuple[float, float]],
+                 max_slope: float) -> tuple[float, float]:
     """(a0, b0) of the least-squares line z = a0 + b0 u through `samples` [(u, z), ...] [N m],
     b0 clipped to +-max_slope; (mean z, 0) when u takes a single value, (0, 0) without samples."""
     if not samples:
@@ -183,7 +188,9 @@ class FaultClassifier:
     band [lower, upper] [N m] of the observer; torque_limit (n,) [N m] is the drive's limit on
     the command (None: no limit, so the no-response test never runs)."""
 
-    def __init__(self, lower, upper, dt, settings=None, torque_limit=None):
+    def __init__(self, lower: Sequence[float] | Vector, upper: Sequence[float] | Vector,
+                 dt: float, settings: ClassificationSettings | None = None,
+                 torque_limit: Sequence[float] | Vector | None = None) -> None:
         self.settings = s = settings or ClassificationSettings()
         self.lower = [float(x) for x in lower]
         self.upper = [float(x) for x in upper]
@@ -205,25 +212,27 @@ class FaultClassifier:
         self.failure_steps = max(1, int(round(s.failure_persistence / dt)))
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         """No decisions, empty windows."""
         n = self.n
-        self._healthy = [deque(maxlen=self.healthy_size + self.healthy_lag_steps)
-                         for _ in range(n)]
-        self._line = [None] * n          # (a0, b0), fitted at the detection
-        self._motion = [deque(maxlen=self.size) for _ in range(n)]
+        self._healthy: list[deque[tuple[float, float]]] = [
+            deque(maxlen=self.healthy_size + self.healthy_lag_steps) for _ in range(n)]
+        self._line: list[tuple[float, float] | None] = [None] * n   # (a0, b0), fitted at the
+        #                                                             detection
+        self._motion: list[deque[tuple[float, float, float]]] = [deque(maxlen=self.size)
+                                                                 for _ in range(n)]
         self._since = [0] * n            # samples since the detection
         self._sums = [[0.0] * 6 for _ in range(n)]   # count, x, x^2, u, u^2, x u
-        self._candidate = [NONE] * n
+        self._candidate: list[str] = [NONE] * n
         self._run = [0] * n
         self._moved = [False] * n        # a full window since the detection had motion
-        self._kind = [NONE] * n
+        self._kind: list[str] = [NONE] * n
         self._time = [math.nan] * n
         self._margin = [math.nan] * n
         self._settling = 0
         self._result = Classification(tuple(self._kind), tuple(self._time), tuple(self._margin))
 
-    def _clear(self):
+    def _clear(self) -> None:
         for w in self._healthy + self._motion:
             w.clear()
         self._since = [0] * self.n
@@ -231,8 +240,9 @@ class FaultClassifier:
         self._candidate = [NONE] * self.n
         self._run = [0] * self.n
 
-    def _candidate_of(self, j):
-        """(kind, margin, steps needed) of joint j's windows, or (None, nan, 0) for none."""
+    def _candidate_of(self, j: int, a0: float, b0: float) -> tuple[str | None, float, int]:
+        """(kind, margin, steps needed) of joint j's windows, or (None, nan, 0) for none;
+        a0, b0: the joint's healthy line."""
         s, lo, hi = self.settings, self.lower[j], self.upper[j]
         motion_window = self._motion[j]
         if len(motion_window) == self.size:
@@ -248,7 +258,6 @@ class FaultClassifier:
                 return TOTAL_FAILURE, 1.0 - motion / s.stuck_motion, self.failure_steps
             limit = self.saturated[j]
             if all(abs(u) >= limit for _, u, _ in motion_window):
-                a0, b0 = self._line[j]
                 worst = max(abs(1.0 - (z - a0 - b0 * u) / ((1.0 - b0) * u))
                             for _, u, z in motion_window)
                 if worst <= s.failure_tolerance:
@@ -264,7 +273,9 @@ class FaultClassifier:
             return MULTIPLICATIVE, 1.0 - s_gain / s_off, s.persistence
         return None, math.nan, 0       # the models fit alike: wait for the command to move
 
-    def update(self, t, q_meas, effort, torque_estimate, detected, period_valid=True):
+    def update(self, t: float, q_meas: ArrayLike, effort: ArrayLike,
+               torque_estimate: ArrayLike, detected: ArrayLike,
+               period_valid: bool = True) -> Classification:
         """Feed step k at time t [s]: measured q [rad], applied command u = sat(tau) [N m], torque
         estimate z [N m] and the detection flags, all (n,); period_valid=False for a degraded
         period (module docstring). Returns the Classification after this step."""
@@ -287,20 +298,21 @@ class FaultClassifier:
                 continue
             if self._kind[j] in FAILED_CLASSES:
                 continue
-            if self._line[j] is None:
+            line = self._line[j]
+            if line is None:
                 history = list(self._healthy[j])
                 older = history[:max(0, len(history) - self.healthy_lag_steps)]
-                self._line[j] = healthy_line(older, self.settings.max_model_slope)
+                line = self._line[j] = healthy_line(older, self.settings.max_model_slope)
                 self._healthy[j].clear()
             self._motion[j].append((q, u, z))
             self._since[j] += 1
+            a0, b0 = line
             if self._since[j] > self.compare_delay_steps:
-                a0, b0 = self._line[j]
                 x = (z - a0 - b0 * u) / (1.0 - b0)
                 sums = self._sums[j]
                 for i, v in enumerate((1.0, x, x * x, u, u * u, x * u)):
                     sums[i] += v
-            kind, margin, needed = self._candidate_of(j)
+            kind, margin, needed = self._candidate_of(j, a0, b0)
             if kind is None:
                 continue
             self._run[j] = self._run[j] + 1 if kind == self._candidate[j] else 1

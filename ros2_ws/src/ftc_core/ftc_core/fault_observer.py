@@ -48,14 +48,20 @@ transients after held periods are shorter, a real fault is not.
 The classifier (classification.py) takes no decision on an unobserved or braked period, nor
 while detection is suspended (the loop-fault rule above), and for its own settle window after.
 """
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ftc_core.classification import FaultClassifier
+from ftc_core.classification import ClassificationSettings, FaultClassifier
 from ftc_core.detection import FaultDetector
+from ftc_core.dynamics import RobotDynamics
 from ftc_core.eso import ExtendedStateObserver, LowPassFilter, torque_equivalent
+from ftc_core.gains import DetectionSettings, EsoGains
+from ftc_core.model_protocol import Vector
 
 # s of detection hold-off after an unobserved period: the slowest ESO pole of the experiment
 # gains (-10.7 rad/s, eso.py) decays to 1/e in 93 ms and the filter's 39 ms lag follows. On the
@@ -78,9 +84,9 @@ class Estimate:
     detected: np.ndarray
     detection_time: np.ndarray   # s, NaN while not detected
     isolated_joint: int          # 0-based, -1 if none
-    fault_class: tuple           # per joint, one of classification.CLASSES
-    class_time: tuple            # s of each joint's classification decision, NaN while none
-    class_margin: tuple          # margin of that decision's test, NaN while none
+    fault_class: tuple[str, ...]     # per joint, one of classification.CLASSES
+    class_time: tuple[float, ...]    # s of each joint's classification decision, NaN while none
+    class_margin: tuple[float, ...]  # margin of that decision's test, NaN while none
     suspended: bool = False      # detection suspended: an unobserved period or its settle time
 
 
@@ -94,9 +100,11 @@ class FaultObserver:
     classification's no-response test looks for a saturated command; False: it never runs).
     """
 
-    def __init__(self, model, eso, detection, dt, settle_time=DEFAULT_SETTLE_TIME,
-                 suspended_persistence_time=DEFAULT_SUSPENDED_PERSISTENCE_TIME,
-                 classification=None, actuator_limits=True):
+    def __init__(self, model: RobotDynamics, eso: EsoGains, detection: DetectionSettings,
+                 dt: float, settle_time: float = DEFAULT_SETTLE_TIME,
+                 suspended_persistence_time: float = DEFAULT_SUSPENDED_PERSISTENCE_TIME,
+                 classification: ClassificationSettings | None = None,
+                 actuator_limits: bool = True) -> None:
         for name, value in (('settle_time', settle_time),
                             ('suspended_persistence_time', suspended_persistence_time)):
             if not (math.isfinite(value) and value >= 0.0):
@@ -114,7 +122,7 @@ class FaultObserver:
             model.drive_train.joint_peak_torque if actuator_limits else None)
         self.reset()
 
-    def reset(self, initial_error=None):
+    def reset(self, initial_error: ArrayLike | None = None) -> None:
         """Start over: the next update is the first sample.
 
         initial_error: None (the ESO is homed at the true state of a start at rest: x1_hat = q_0,
@@ -132,13 +140,14 @@ class FaultObserver:
         self.unobserved_periods = 0     # periods excluded since reset
         self.loop_faults = 0            # degraded periods noted since reset
 
-    def note_loop_fault(self, step):
+    def note_loop_fault(self, step: int) -> None:
         """The period ending at state `step` was a loop fault (held or braked, as the drive
         reports it): suspend detection until `settle_time` after it."""
         self.loop_faults += 1
         self._suspended_until = max(self._suspended_until, step + self.settle_steps)
 
-    def update(self, step, t, q_meas, tau_prev, dq_meas=None, period_valid=True):
+    def update(self, step: int, t: float, q_meas: Vector, tau_prev: Vector,
+               dq_meas: Vector | None = None, period_valid: bool = True) -> Estimate:
         """Advance to step k with q_k and the torque applied over [t_{k-1}, t_k).
 
         period_valid=False: the period [t_{k-1}, t_k) was not observed (the caller missed
