@@ -12,6 +12,7 @@ from ftc_core.campaign import (COLUMN_NAMES, COLUMNS, OUTCOME_TIMING, CampaignEr
                                ResultTable, load_campaign, read_csv, run_campaign,
                                summary_markdown)
 from ftc_core.campaign import runner
+from ftc_core.capacity import capacity_ratio, needed_torque
 from ftc_core.scenario import load_scenario
 from ftc_core.simulator import simulate
 
@@ -146,6 +147,9 @@ def test_tiny_campaign_end_to_end_on_two_local_workers(local_run):
             assert row[f'{key}_{joint}'] == (int(value) if isinstance(value, bool) else value)
     assert row['e_rms_after_all'] == pytest.approx(math.sqrt(sum(
         v['e_rms_after'] ** 2 for v in m['joints'].values()) / 3), rel=1e-15)
+    # the fault's capacity ratio against the case's fault-free twin (ftc_core.capacity)
+    ratio = capacity_ratio(rec.faults, needed_torque(camp.cases[3].scenario))[1]
+    assert row['capacity_ratio'] == ratio and 0 < ratio < 1 and row['beyond_capacity'] == 0
     # a second run finds everything done
     again = run_campaign(tiny(), out, jobs=2, progress=False)
     again.table.close()
@@ -236,6 +240,9 @@ def test_diverged_and_failed_cases_are_rows(tmp_path):
     assert diverged['steps'] == round(diverged['divergence_time'] / 0.002) + 1
     assert failed['gains'] == 'paper_simulation' and failed['status'] == 'error'
     assert failed['error'].startswith('GainError') and failed['e_rms_after_joint_2'] is None
+    # 400 N m against joint 2's 229.2 N m limit: beyond capacity whatever the motion needs
+    assert diverged['capacity_ratio'] > 1 and diverged['beyond_capacity'] == 1
+    assert failed['capacity_ratio'] is None and failed['beyond_capacity'] is None
     summary = summary_markdown(load_campaign(camp), run.rows, run)
     assert '| bias | AFTC-SMC | 2 | 1 | 1 |' in summary and 'GainError' in summary
 

@@ -1,6 +1,7 @@
 """A campaign's Markdown summary (``summary.md``): per fault kind and controller, post-fault RMS
 error quantiles, divergence and error counts, the AFTC-SSMC / AFTC-SMC ratio over matched cases,
-the stability boundary, the reconfiguration's effect and the errors (docs/campaigns.md)."""
+the stability boundary, the faults beyond the actuators' capacity, the reconfiguration's effect
+and the errors (docs/campaigns.md)."""
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
@@ -135,6 +136,7 @@ def summary_markdown(campaign: Campaign, rows: Sequence[Mapping[str, Any]],
                     cells.append(f'{_fmt(max(stable) if stable else None, "g")} / '
                                  f'{_fmt(min(unstable) if unstable else None, "g")}')
                 lines.append(f'| {kind} | {law_name(law)} | ' + ' | '.join(cells) + ' |')
+    lines += _capacity_section(rows, kinds)
     lines += _reconfiguration_section(rows, kinds, laws)
     errors = [r for r in rows if r['status'] == 'error']
     if errors:
@@ -148,6 +150,38 @@ def summary_markdown(campaign: Campaign, rows: Sequence[Mapping[str, Any]],
 def _median(values: Iterable[float | None]) -> float | None:
     known = [v for v in values if v is not None]
     return float(np.median(known)) if known else None
+
+
+def _capacity_section(rows: Sequence[Mapping[str, Any]], kinds: Sequence[str]) -> list[str]:
+    """Markdown lines: per fault kind and joint, the cases beyond capacity (ftc_core.capacity)
+    and the cases in which the controller took the joint out of its law; [] without any
+    capacity ratio."""
+    rated = [r for r in rows if r['capacity_ratio'] is not None]
+    if not rated:
+        return []
+    lines = ['', '## Beyond capacity', '',
+             '`beyond_capacity`: at some time after the onset no command within the torque limit '
+             'gives the faulted joint the torque its fault-free twin received (`capacity_ratio` '
+             '> 1, ftc_core.capacity, docs/core_models.md sec. 7); reconfigured: the joint was '
+             'taken out of the law (`reconfiguration_delay` set).', '',
+             '| fault kind | joint | cases | beyond capacity | magnitudes beyond | largest ratio | '
+             'reconfigured (beyond / within) |', '|---|---|---|---|---|---|---|']
+    for kind in kinds:
+        for joint in JOINTS:
+            sel = [r for r in rated if r['fault_kind'] == kind and r['fault_joint'] == joint]
+            if not sel:
+                continue
+            beyond = [r for r in sel if r['beyond_capacity']]
+            mags = sorted({abs(r['fault_magnitude']) for r in beyond
+                           if r['fault_magnitude'] is not None})
+            moved = [r['reconfiguration_delay'] is not None for r in sel]
+            lines.append(
+                f'| {kind} | {joint} | {len(sel)} | {len(beyond)} | '
+                f'{", ".join(format(m, "g") for m in mags) or "-"} | '
+                f'{_fmt(max(r["capacity_ratio"] for r in sel))} | '
+                f'{sum(m for m, r in zip(moved, sel) if r["beyond_capacity"])} / '
+                f'{sum(m for m, r in zip(moved, sel) if not r["beyond_capacity"])} |')
+    return lines
 
 
 def _reconfiguration_section(rows: Sequence[Mapping[str, Any]], kinds: Sequence[str],
