@@ -85,7 +85,7 @@ def _judge(job):
     """The verdict on one scenario mapping run with reconfiguration on (module docstring):
     a dict of label, ratios (capacity ratio per joint), beyond, excluded (joint names), problems
     (what went wrong, [] if nothing) and, for a reconfigured run beyond capacity, the healthy
-    joints' RMS after the onset on and off and whether each diverged."""
+    joints' RMS after the onset on and off and when each diverged (None: it did not)."""
     label, raw, literal = job
     on = simulate(dict(raw, reconfiguration=True))
     ratios = capacity_ratio(on.faults, needed_torque(raw)) if on.faults else []
@@ -95,8 +95,8 @@ def _judge(job):
     if beyond and excluded:
         off = simulate(dict(raw, reconfiguration=False))
         rms_on, rms_off = (metrics.compute(rec)['e_rms_after_healthy'] for rec in (on, off))
-        out.update(rms_on=rms_on, rms_off=rms_off, diverged_on=on.diverged,
-                   diverged_off=off.diverged)
+        out.update(rms_on=rms_on, rms_off=rms_off, diverged_on=on.divergence_time,
+                   diverged_off=off.divergence_time)
         if rms_on is not None and rms_off is not None and rms_on > rms_off:
             out['problems'].append('the healthy joints\' RMS error is larger with it on')
         if on.diverged and not off.diverged:
@@ -191,8 +191,8 @@ def main(argv=None):
             print(f'  {len(reconfigured)} beyond capacity and reconfigured: the healthy joints\' '
                   'RMS |e| after the onset [rad], reconfiguration on vs off (on <= off)')
             for r in reconfigured:
-                div = ''.join(f', diverged {flag}' for flag in ('on', 'off')
-                              if r[f'diverged_{flag}'])
+                div = ''.join(f', diverged {flag} at {r[f"diverged_{flag}"]:.3f} s'
+                              for flag in ('on', 'off') if r[f'diverged_{flag}'] is not None)
                 print(f'  {r["label"]} (capacity ratio {_ratios_text(r["ratios"])}; '
                       f'{", ".join(r["excluded"])} excluded): on {_fmt(r["rms_on"])}  off '
                       f'{_fmt(r["rms_off"])}{div}  '
