@@ -74,6 +74,7 @@ class SimulationRecord(RunRecord):
     wall_time: float = 0.0           # s of wall time of the loop
     saturation_count: tuple = ()     # per joint: periods with the command saturated
     position_limit_hit: tuple = ()   # per joint: an end stop was reached
+    torque_limit: tuple = ()         # per joint: the drive's torque limit [N m] (inf: ideal)
 
 
 class Components(NamedTuple):
@@ -108,7 +109,8 @@ def build_components(scenario: ScenarioSource, law: str | None = None,
     traj = make_trajectory(sc.trajectory)
     ctrl = Controller(load_robot(), traj, preset, law, sc.dt,   # refuses an unstable loop
                       reconfiguration=sc.reconfiguration)
-    observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt)
+    observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt,
+                             actuator_limits=sc.actuator_limits)
     observer.reset(sc.eso_initial_error)
     return Components(drive, ctrl, observer, faults, sc, law)
 
@@ -186,4 +188,5 @@ def simulate(scenario: ScenarioSource, law: str | None = None,
         divergence_time=None if diverged_at is None else diverged_at * dt,
         divergence_reason=reason, steps_planned=steps, wall_time=wall,
         saturation_count=tuple(int(c) for c in drive.saturation_count),
-        position_limit_hit=tuple(bool(h) for h in drive.position_limit_hit), **arrays)
+        position_limit_hit=tuple(bool(h) for h in drive.position_limit_hit),
+        torque_limit=tuple(float(x) for x in drive.plant.torque_limit), **arrays)
