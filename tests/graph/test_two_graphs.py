@@ -13,6 +13,7 @@ import collections
 import pytest
 
 from fara_bringup.graph import GRAPH_NODES, NODE_BY_KEY
+from fara_bringup.harness import wait_until
 from ftc_interfaces.msg import ActiveFaults, DriverStatus, FaultSpec
 from ftc_interfaces.srv import InjectFault
 from ftc_ros_common import names, qos
@@ -74,13 +75,21 @@ def test_two_graphs_in_one_domain_under_two_namespaces_do_not_cross(start_graph)
     assert a.domain.id == b.domain.id and (a.namespace, b.namespace) == ('/arm1', '/arm2')
     a.wait_ready(timeout=90)
     b.wait_ready(timeout=90)
-    everyone = a.probe.get_node_names_and_namespaces()    # one domain: both graphs' nodes
-    for graph in (a, b):
-        mine = sorted(n for n, ns in everyone
-                      if ns == graph.namespace and n != 'fara_bringup_probe')
+    topics = (names.CLOCK, names.JOINT_STATES, names.DRIVER_STATUS, names.JOINT_TORQUE_COMMAND,
+              names.FAULT_ESTIMATE, names.ACTIVE_FAULTS)
+
+    def nodes_in(ns):
+        return sorted(n for n, node_ns in a.probe.get_node_names_and_namespaces()
+                      if node_ns == ns and n != 'fara_bringup_probe')
+    # Each graph's wait_ready saw its own nodes through its own probe; a's probe learns of b's
+    # participants by discovery, a moment later (once, b's observer was not in a's view yet).
+    wait_until(lambda: all(set(NODE_NAMES) <= set(nodes_in(g.namespace))
+                           and all(a.probe.count_publishers(g.name(t)) for t in topics)
+                           for g in (a, b)), 30, "a's probe to discover both graphs")
+    for graph in (a, b):      # one domain: both graphs' nodes, each under its own namespace
+        mine = nodes_in(graph.namespace)
         assert mine == NODE_NAMES, f'{graph.namespace}: {mine}'
-        for topic in (names.CLOCK, names.JOINT_STATES, names.DRIVER_STATUS,
-                      names.JOINT_TORQUE_COMMAND, names.FAULT_ESTIMATE, names.ACTIVE_FAULTS):
+        for topic in topics:
             assert a.probe.count_publishers(graph.name(topic)) == 1, graph.name(topic)
     assert a.probe.count_publishers('/clock') == 0, 'a global clock: both graphs would take it'
     assert a.probe.count_publishers('/joint_states') == 0
