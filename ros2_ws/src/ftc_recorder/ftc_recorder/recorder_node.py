@@ -57,8 +57,6 @@ QoS matching, the batched take with its log times, the flush service, diagnostic
 finalisation at the end.
 """
 import re
-import struct
-from operator import itemgetter
 import sys
 import time
 
@@ -70,6 +68,7 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ftc_bag.arrival import LogTimes, cdr_stamp
 from ftc_bag.layout import PRESETS, RECORDING_RECORD, RUN_RECORD, BagError, package_version
 from ftc_bag.metadata import host_facts, run_metadata
 from ftc_bag.topics import TopicFilter
@@ -95,15 +94,6 @@ def _stamped(msg_type):
     fields = msg_type.get_fields_and_field_types()
     first = next(iter(fields.values()), None)
     return first in ('std_msgs/Header', 'builtin_interfaces/Time')
-
-
-def cdr_stamp(data):
-    """(sec, nanosec) of the first two 32-bit fields of a CDR (XCDR1/2, plain) message: the stamp
-    of a stamped type. After the 4-byte encapsulation header, whose second byte is odd for little
-    endian; both fields are 4-byte aligned at offset 0 of the body."""
-    if len(data) < 12:
-        return 0, 0
-    return struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
 
 
 class RecorderNode(Node):
@@ -217,10 +207,8 @@ class RecorderNode(Node):
                            use_global_arguments=False, start_parameter_services=False,
                            enable_rosout=False)
         self._now = clock_now(self.get_clock())     # graph time with use_sim_time, no Time object
-        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._log_times = LogTimes(bool(self.get_parameter('use_sim_time').value))
         self._clock_topic = self.resolve_topic_name(names.CLOCK)    # remapped under a namespace
-        self._clock_channel = None  # channel id of the recorded /clock
-        self._graph_ns = None       # graph time of the newest recorded /clock taken
         self._stamped = {}     # topic -> the type starts with a stamp (cdr_stamp applies)
         self._newest = {}      # channel id -> the newest message written (serialized)
         self._skipped = {}         # topic -> reason (warned once)
@@ -284,37 +272,22 @@ class RecorderNode(Node):
         self._recording[topic] = subscription
         self._takers.append((channel, raw_taker(subscription)))
         if topic == self._clock_topic:
-            self._clock_channel = channel
+            self._log_times.clock_channel = channel
         self.get_logger().info(f'recording {topic} [{type_name}] ('
                                f'{profile.reliability.name.lower()}, '
                                f'{profile.durability.name.lower()})')
 
     def _take(self):
         """Every message waiting on the recording subscriptions, written in the order the
-        middleware received them (a stable sort: a topic's own order is kept on a tie), each
-        with its log_time (module docstring)."""
+        middleware received them, each with its log_time (ftc_bag.arrival)."""
         batch = [(received, channel, data) for channel, take in self._takers
                  for data, received in take()]
         if not batch:
             return
-        batch.sort(key=itemgetter(0))
         write, newest = self._writer.write, self._newest
-        if not self._sim_time:
-            for received, channel, data in batch:
-                write(channel, received, data)
-                newest[channel] = data
-            return
-        clock = self._clock_channel
-        graph = self._now().nanoseconds if clock is None or self._graph_ns is None \
-            else self._graph_ns
-        for _received, channel, data in batch:
-            if channel == clock:
-                sec, nanosec = cdr_stamp(data)
-                graph = sec * 1_000_000_000 + nanosec
-            write(channel, graph, data)
+        for log_time, channel, data in self._log_times.order(batch, self._now().nanoseconds):
+            write(channel, log_time, data)
             newest[channel] = data
-        if clock is not None:
-            self._graph_ns = graph
 
     # -- ~/flush -----------------------------------------------------------------------------
     def _on_flush(self, request, response):
