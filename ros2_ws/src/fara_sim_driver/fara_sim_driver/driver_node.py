@@ -60,6 +60,7 @@ from ftc_core.drive_loop import (FAULTS_RETRY_NS, PENDING, REFUSE, REJECTED, REP
                                  ActiveFaultsGate, LoopHealth, next_deadline, start_refusal,
                                  unexpected_publishers)
 from ftc_core.faults import FaultSet, FaultSpecError
+from ftc_core.publication import Publication
 from ftc_core.run_config import (DRIVER_PARAMETERS, LoopSettings, RunConfig, RunConfigError,
                                  build_drive, build_loop, driver_parameters)
 from ftc_ros_common import diagnostics, names, qos, stamps
@@ -130,8 +131,8 @@ class DriverNode(Node):
         self._mode, self._armed = self._settings.clock_mode, self._settings.autostart
         self._joint_names = list(self._drive.plant.dynamics.joint_names)
         self._n = len(self._joint_names)
-        self._clock_every, self._status_every = (self._settings.every(name, self._dt)
-                                                 for name in ('clock_period', 'status_period'))
+        self._clock_rule, self._status_rule = (Publication(self._settings.every(name, self._dt))
+                                               for name in ('clock_period', 'status_period'))
         return config
 
     def _init_state(self):
@@ -147,7 +148,6 @@ class DriverNode(Node):
         self._diag_window = (DiagnosticStatus.OK, '')   # worst since the last publication
         self._diag_published = None                     # level last published
         self._last_diag_ns = 0
-        self._status_published = None   # the counters and flags of the last DriverStatus sent
 
     def _init_messages(self):
         """The per-step JointStates go out serialized (ftc_ros_common.cdr: a fixed layout,
@@ -523,14 +523,13 @@ class DriverNode(Node):
                               sample.tau_applied.tolist())
         self._pub_true.publish(self._msg_true)
         self._period_done = (done, latency, period)
-        if k % self._clock_every == 0 or loop.finished:
+        if self._clock_rule.due(k, force=loop.finished):
             self._pub_clock.publish(self._fill_clock())
         drive = self._drive
         flags = (loop.late, loop.missed, loop.rejected, drive.brakes, loop.started,
                  loop.finished, drive.position_limit_hit.tobytes())
-        if k % self._status_every == 0 or flags != self._status_published:
+        if self._status_rule.due(k, flags):
             self._pub_status.publish(self._fill_status())
-            self._status_published = flags
         self._diagnose(periodic=k % self._steps_per_second == 0)
 
     def _fill_clock(self):

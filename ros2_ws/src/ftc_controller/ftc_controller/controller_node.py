@@ -67,6 +67,7 @@ from ftc_core.estimate_wait import EstimateWait
 from ftc_core.gains import PRESETS_FILE, GainError, load_preset, with_overrides
 from ftc_core.law_switch import (ALREADY_RUNNING, LAW_PARAMETER, NO_CHANGE, PRESET_PARAMETER,
                                  LawSwitch, Selection, refusal)
+from ftc_core.publication import Publication, period_steps
 from ftc_core.step_gate import JUMP, NEW_RUN, REANCHOR, REPEAT, STALE, EstimateBuffer, StepGate
 from ftc_core.robot_model import load_robot
 from ftc_core.trajectories import TRAJECTORY_PRESETS, trajectory
@@ -143,8 +144,9 @@ class ControllerNode(rclpy.node.Node):
         if not (np.isfinite(state_period) and state_period >= 0):
             raise ConfigurationError(f'parameter state_period = {state_period}: need a finite '
                                      'period >= 0 s (0 = every step)')
-        self._state_every = max(1, round(state_period / self.dt))
-        self._state_key = None           # (law, estimate used, reasons) of the last state sent
+        # /ftc/controller_state: every state_period and at a change of (law, estimate used,
+        # exclusions)
+        self._state_rule = Publication(period_steps(state_period, self.dt))
         if not tau_switch > 0:
             raise ConfigurationError(f'parameter switch_time_constant = {tau_switch}: need > 0 s')
         if not self.estimate_timeout > 0:
@@ -400,10 +402,8 @@ class ControllerNode(rclpy.node.Node):
         on a change of law, estimate use or exclusion, and again with a resent command;
         skipped when nobody listens."""
         reasons = tuple(cmd.reconfiguration_reason)
-        key = (cmd.law, cmd.estimate_used, reasons)
-        if not (resent or k % self._state_every == 0 or key != self._state_key):
+        if not self._state_rule.due(k, (cmd.law, cmd.estimate_used, reasons), force=resent):
             return
-        self._state_key = key
         if self.pub_state.get_subscription_count():
             st = cmd.state
             values = {'header.stamp.sec': stamp[0], 'header.stamp.nanosec': stamp[1], 'step': k,

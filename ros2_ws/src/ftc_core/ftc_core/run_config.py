@@ -31,6 +31,7 @@ from ftc_core.drive_loop import CLOCK_MODES, DriveLoop
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet
 from ftc_core.gains import PRESETS_FILE, GainPreset, load_preset, with_overrides
+from ftc_core.publication import period_steps
 from ftc_core.robot_model import ModelError, load_robot
 
 __all__ = ['RunConfig', 'RunConfigError', 'EncoderSettings', 'LoopSettings', 'build_drive',
@@ -187,7 +188,7 @@ class LoopSettings:
 
     def every(self, name: str, dt: float) -> int:
         """A publication period (clock_period, status_period) in whole control periods >= 1."""
-        return max(1, round(getattr(self, name) / dt))
+        return period_steps(getattr(self, name), dt)
 
     def final_step(self, dt: float) -> int | None:
         """The step at which the run is finished (None: never)."""
