@@ -451,6 +451,8 @@ def test_sigkill_leaves_every_closed_chunk_recoverable(tmp_path, ros_env):
     ('storage_preset:=fastest', 'storage_preset:'),
     ('chunk_interval:=0.0', 'chunk_interval:'),
     ("topics:=['bad name!']", "topics: 'bad name!' is not a topic name"),
+    ('take_period:=0.0', 'take_period: must be > 0 s'),
+    ('take_period:=1.0', 'take_period: 1.0 s of a topic at up to 2000 messages/s'),
 ])
 def test_bad_configuration_exits_2(tmp_path, ros_env, param, needle):
     bag = tmp_path / 'bag'

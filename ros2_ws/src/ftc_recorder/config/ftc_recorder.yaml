@@ -28,5 +28,6 @@ ftc_recorder:
     # s of wall time between two polls of the graph for new topics.
     discovery_period: 0.2
     # s of wall time between two takes of what waits on the recording subscriptions (the
-    # recorder wakes at this rate, not once per message).
+    # recorder wakes at this rate, not once per message); take_period x 2000 messages/s must fit
+    # in queue_depth (refused otherwise).
     take_period: 0.02

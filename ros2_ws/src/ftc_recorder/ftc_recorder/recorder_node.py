@@ -81,6 +81,9 @@ from ftc_ros_common.rclpy_internals import clock_now, raw_taker
 
 NODE_NAME = 'ftc_recorder'
 TAKER_NODE = f'{NODE_NAME}_taker'   # owns the recording subscriptions (module docstring)
+# messages/s of the fastest topic a take must hold: a lockstep graph runs up to about 2,000
+# steps/s (docs/performance.md), one message per step on each loop topic
+MAX_TOPIC_RATE = 2000
 
 
 def _descriptor(description, kind, **extra):
@@ -159,6 +162,11 @@ class RecorderNode(Node):
         for period in ('discovery_period', 'take_period'):
             if p[period] is None or not p[period] > 0:
                 raise ConfigurationError(f'{period}: must be > 0 s, got {p[period]}')
+        if p['take_period'] * MAX_TOPIC_RATE > p['queue_depth']:
+            raise ConfigurationError(
+                f"take_period: {p['take_period']} s of a topic at up to {MAX_TOPIC_RATE} "
+                f"messages/s (a lockstep graph) is more than queue_depth = {p['queue_depth']} "
+                'messages hold between two takes: lower take_period or raise queue_depth')
         listed = []
         for topic in filter(None, p['topics']):
             try:   # resolved in the recorder's namespace, as a subscription's name would be
@@ -291,8 +299,8 @@ class RecorderNode(Node):
 
     # -- ~/flush -----------------------------------------------------------------------------
     def _on_flush(self, request, response):
-        """~/flush: the open chunk closed and handed to the OS, then the figures per topic. The
-        executor has written every message that arrived before the request (module docstring)."""
+        """~/flush: every message waiting on the recording subscriptions taken and written, the
+        open chunk closed and handed to the OS, then the figures per topic (module docstring)."""
         writer = self._writer
         if writer.is_open:
             self._take()
