@@ -1,0 +1,110 @@
+"""A campaign's rows against a reference table of the same cases (docs/campaigns.md, "Reference").
+
+The reference is a campaign's ``results.csv`` kept in the repository (the default preset's:
+``tests/core/data/campaign_default_reference.csv.gz``; a name ending in .gz is gzipped), computed before the core is rewritten, so
+that a new implementation of the core can show it computes the same campaign. The rule, per
+case (matched by case id):
+
+* the same verdict (``status``: ok, diverged or error);
+* a diverged case: ``divergence_time`` within one sample time (``dt``) of the reference's;
+* a bounded case: every metric and outcome column equal, a REAL within ``REL_TOL`` relative
+  (``ABS_TOL`` absolute near 0: Pinocchio's batched and single calls differ by about 1e-12),
+  an INTEGER or TEXT exactly; the timing columns (``OUTCOME_TIMING``) and the ``scenario`` text
+  (the inputs, which the case id already stands for) are not compared.
+
+Columns the reference does not have (added after it was made) are not compared either. A
+reference row holds its case's resolved scenario, so `payload` runs it again even after the
+campaign preset has changed.
+"""
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import json
+import math
+import os
+from collections.abc import Mapping
+from typing import IO, Any
+
+from ftc_core.campaign.columns import COLUMNS, INPUT_COLUMNS, OUTCOME_TIMING
+
+__all__ = ['REL_TOL', 'ABS_TOL', 'read_reference', 'write_reference', 'payload', 'differences']
+
+REL_TOL = 1e-9
+ABS_TOL = 1e-12
+_TYPES = dict(COLUMNS)
+_SKIP = {*OUTCOME_TIMING, 'scenario'}
+
+
+def _parse(name: str, text: str) -> Any:
+    if text == '':
+        return None
+    kind = _TYPES.get(name, 'TEXT')
+    return int(text) if kind == 'INTEGER' else float(text) if kind == 'REAL' else text
+
+
+def _open(path: str | os.PathLike[str], mode: str) -> IO[str]:
+    """Text file `path` for 'r' or 'w'; gzipped if its name ends in .gz (written with mtime 0,
+    so the same table gives the same bytes)."""
+    if not os.fspath(path).endswith('.gz'):
+        return open(path, mode, newline='', encoding='utf-8')
+    return io.TextIOWrapper(gzip.GzipFile(path, mode + 'b', mtime=0), encoding='utf-8',
+                            newline='')
+
+
+def read_reference(path: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
+    """The reference rows by case id, each with the columns the file has (typed as COLUMNS)."""
+    with _open(path, 'r') as fh:
+        return {rec['case_id']: {k: _parse(k, v) for k, v in rec.items()}
+                for rec in csv.DictReader(fh)}
+
+
+def write_reference(rows: list[Mapping[str, Any]], path: str | os.PathLike[str]) -> None:
+    """Write campaign rows (``ResultTable.rows()``, in case order) as a reference: every
+    column but the timing ones, floats as repr (exact)."""
+    names = [name for name, _ in COLUMNS if name not in OUTCOME_TIMING]
+    with _open(path, 'w') as fh:
+        writer = csv.writer(fh, lineterminator='\n')
+        writer.writerow(names)
+        for row in rows:
+            writer.writerow('' if row[n] is None else repr(row[n]) if isinstance(row[n], float)
+                            else row[n] for n in names)
+
+
+def payload(reference: Mapping[str, Any]) -> dict[str, Any]:
+    """The worker payload (`Case.payload`, for `run_case`) of a reference row."""
+    return {'id': reference['case_id'],
+            'inputs': {name: reference[name] for name, _ in INPUT_COLUMNS if name in reference},
+            'scenario': json.loads(reference['scenario']), 'settle': reference['settle']}
+
+
+def _close(want: Any, got: Any) -> bool:
+    if want is None or got is None:
+        return want is None and got is None
+    if isinstance(want, float) or isinstance(got, float):
+        if math.isnan(want) or math.isnan(got):
+            return math.isnan(want) and math.isnan(got)
+        return math.isclose(want, got, rel_tol=REL_TOL, abs_tol=ABS_TOL)
+    return bool(want == got)
+
+
+def differences(reference: Mapping[str, Any], row: Mapping[str, Any]) -> list[str]:
+    """What in `row` breaks the rule against its `reference` row (module docstring); [] if
+    nothing. Each entry names the column and both values."""
+    if reference['status'] != row['status']:
+        return [f'status: {row["status"]} (reference {reference["status"]})']
+    if row['status'] == 'diverged':
+        want, got = reference['divergence_time'], row['divergence_time']
+        if want is None or got is None or abs(got - want) > row['dt'] * (1 + 1e-9):
+            return [f'divergence_time: {got} s (reference {want} s, within one step '
+                    f'{row["dt"]} s)']
+        return []
+    out = []
+    for name, want in reference.items():
+        if name in _SKIP or name not in row:
+            continue
+        got = row[name]
+        if not _close(want, got):
+            out.append(f'{name}: {got!r} (reference {want!r})')
+    return out

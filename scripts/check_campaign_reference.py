@@ -1,0 +1,65 @@
+#!/usr/bin/env python3
+"""Compare a campaign's table with a reference table of the same cases (ftc_core.campaign.reference).
+
+    .venv/bin/python scripts/check_campaign_reference.py RUN_DIR [--reference FILE]
+    .venv/bin/python scripts/check_campaign_reference.py RUN_DIR --write [--reference FILE]
+
+RUN_DIR is a campaign's --out directory (its results.sqlite). The reference defaults to the
+default preset's, tests/core/data/campaign_default_reference.csv.gz (docs/campaigns.md,
+"Reference"), made with
+
+    .venv/bin/python scripts/campaign.py default --out runs/reference --jobs 2
+    .venv/bin/python scripts/check_campaign_reference.py runs/reference --write
+
+Prints one line per case that breaks the rule (or is missing from RUN_DIR) and a count; exits 0
+if every reference case is in RUN_DIR and agrees, 1 if not (EXIT_RUN_FAILED), 2 for bad
+arguments.
+"""
+import argparse
+import pathlib
+import sys
+
+from ftc_core.campaign import ResultTable
+from ftc_core.campaign.reference import differences, read_reference, write_reference
+from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE
+
+DEFAULT_REFERENCE = (pathlib.Path(__file__).resolve().parent.parent / 'tests' / 'core' / 'data'
+                     / 'campaign_default_reference.csv.gz')
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('run_dir', type=pathlib.Path, help='a campaign\'s --out directory')
+    parser.add_argument('--reference', type=pathlib.Path, default=DEFAULT_REFERENCE,
+                        help=f'reference CSV (default {DEFAULT_REFERENCE})')
+    parser.add_argument('--write', action='store_true',
+                        help='write RUN_DIR\'s table as the reference instead of comparing')
+    args = parser.parse_args(argv)
+    if not (args.run_dir / ResultTable.SQLITE).is_file():
+        print(f'error: {args.run_dir} holds no {ResultTable.SQLITE}', file=sys.stderr)
+        return EXIT_USAGE
+    with ResultTable(args.run_dir) as table:
+        rows = table.rows()
+    if args.write:
+        write_reference(rows, args.reference)
+        print(f'wrote {len(rows)} cases to {args.reference}')
+        return EXIT_OK
+    if not args.reference.is_file():
+        print(f'error: no reference {args.reference}', file=sys.stderr)
+        return EXIT_USAGE
+    reference = read_reference(args.reference)
+    got = {row['case_id']: row for row in rows}
+    bad = 0
+    for cid, want in reference.items():
+        problems = differences(want, got[cid]) if cid in got else ['not in RUN_DIR']
+        if problems:
+            bad += 1
+            print(f'{cid} ({want["fault_kind"]} {want["fault_joint"]} {want["controller"]}): '
+                  + '; '.join(problems))
+    print(f'{len(reference)} reference cases: {len(reference) - bad} agree, {bad} do not '
+          f'({len(set(got) - set(reference))} cases of RUN_DIR are not in the reference)')
+    return EXIT_OK if bad == 0 else EXIT_RUN_FAILED
+
+
+if __name__ == '__main__':
+    sys.exit(main())
