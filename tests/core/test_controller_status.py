@@ -68,11 +68,11 @@ def test_a_joint_out_of_the_law_warns_with_when_why_and_its_policy():
     level, message, values = report(cmd).reconfiguration_status()
     assert level == WARN
     assert message == ('joint_2 out of the law since t = 1.234 s (stuck, hold policy); '
-                       'joint_3 out of the law since t = 2.000 s (total_failure, zero policy)')
+                       'joint_3 out of the law since t = 2.000 s (total_failure, own policy)')
     assert values == {'reconfiguration': True, 'excluded': 'joint_2,joint_3',
                       'joint_2.time': 1.2345, 'joint_2.reason': 'stuck',
                       'joint_2.policy': 'hold', 'joint_3.time': 2.0,
-                      'joint_3.reason': 'total_failure', 'joint_3.policy': 'zero'}
+                      'joint_3.reason': 'total_failure', 'joint_3.policy': 'own'}
 
 
 def test_the_key_changes_with_law_preset_estimates_and_reconfiguration_not_with_the_step():

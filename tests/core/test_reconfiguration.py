@@ -20,6 +20,7 @@ DT = 0.002
 RNG = np.random.default_rng(12)
 PSI = np.array([1.2, 0.7, 0.9])
 GAMMA = np.array([0.8, 1.1, 1.3])
+PHI = np.array([0.5, -2.0, 1.0])      # the fault estimate given to the controllers below
 
 
 def test_the_ring_over_two_of_three_joints_is_eq_18_and_20_written_for_them():
@@ -53,10 +54,13 @@ def robot():
     return load_robot()
 
 
-def test_the_shrunk_law_gives_the_healthy_joints_the_torque_of_the_law_written_for_them(robot):
+@pytest.mark.parametrize('locked', [True, False], ids=['stuck', 'failed'])
+def test_the_shrunk_law_gives_the_healthy_joints_the_torque_of_the_law_written_for_them(robot,
+                                                                                      locked):
     gains = dataclasses.replace(load_preset('paper_experiment').controllers['aftc_ssmc'],
                                 psi=tuple(PSI), gamma=tuple(GAMMA))
-    law = SlidingModeLaw(gains, DT, 3, excluded=[False, True, False])
+    law = SlidingModeLaw(gains, DT, 3, excluded=[False, True, False],
+                         locked=[False, locked, False])
     law.reset([0.01, 0.5, -0.02])
     q, dq = np.array([0.3, -0.2, 0.4]), np.array([0.1, 0.2, -0.3])
     qd, dqd, qdd = np.array([0.31, 0.1, 0.38]), np.array([0.12, 0.0, -0.25]), np.array(
@@ -76,18 +80,28 @@ def test_the_shrunk_law_gives_the_healthy_joints_the_torque_of_the_law_written_f
     xi, dxi = ring(e), ring(de)
     s = de + c * e + alpha * xi + kappa * np.array([0.01, 0.5, -0.02])
     acc = qdd + c * de + alpha * dxi
-    acc[1] = 0.0                                      # the locked joint does not accelerate
+    if locked:
+        acc[1] = 0.0                                  # a locked joint does not accelerate
     m = robot.mass_matrix(q)
     direct = (m @ acc + robot.bias(q, dq) + k1 * np.array([sat(x, y) for x, y in zip(s, lam)])
               + k2 * s + k3 * xi - m @ phi)
-    np.testing.assert_allclose(tau[[0, 2]], direct[[0, 2]], rtol=1e-12)
+    # a stuck joint's torque is the controller's policy; a failed one keeps its own SMC row
+    rows = [0, 2] if locked else [0, 1, 2]
+    np.testing.assert_allclose(tau[rows], direct[rows], rtol=1e-12)
     np.testing.assert_allclose(st.xi, xi, atol=1e-15)
     assert law.xi_integral[1] == 0.5                  # joint 2's integral has stopped
-    # nothing of joint 2's error or desired motion enters the others
+    # nothing of joint 2's error enters the others (nor, locked, its desired motion)
     law.reset([0.01, 0.5, -0.02])
-    tau2, _ = law.compute(q, dq, qd + [0, 0.3, 0], dqd + [0, -1.0, 0], qdd + [0, 5.0, 0], phi,
-                          robot)
+    moved = ((qd + [0, 0.3, 0], dqd + [0, -1.0, 0], qdd + [0, 5.0, 0]) if locked
+             else (qd + [0, 0.3, 0], dqd, qdd))
+    tau2, _ = law.compute(q, dq, *moved, phi, robot)
     np.testing.assert_allclose(tau2[[0, 2]], tau[[0, 2]], rtol=1e-12)
+
+
+def test_a_locked_joint_must_be_excluded():
+    gains = load_preset('paper_experiment').controllers['aftc_ssmc']
+    with pytest.raises(ValueError, match='a locked joint must be excluded'):
+        SlidingModeLaw(gains, DT, 3, excluded=[False, False, False], locked=[False, True, False])
 
 
 def controller(robot, law='aftc_ssmc', **kwargs):
@@ -100,7 +114,7 @@ def drive_both(robot, classes_at, steps=60, at=20, **kwargs):
     (noisy) inputs; returns both command lists."""
     a, b = controller(robot, **kwargs), controller(robot, **kwargs)
     rng = np.random.default_rng(3)
-    phi = np.array([0.5, -2.0, 1.0])
+    phi = PHI
     out_a, out_b = [], []
     for k in range(steps):
         t = k * DT
@@ -111,7 +125,7 @@ def drive_both(robot, classes_at, steps=60, at=20, **kwargs):
     return out_a, out_b, a
 
 
-@pytest.mark.parametrize('kind, policy', [(STUCK, 'hold'), (TOTAL_FAILURE, 'zero')])
+@pytest.mark.parametrize('kind, policy', [(STUCK, 'hold'), (TOTAL_FAILURE, 'own')])
 def test_a_failed_joint_gets_its_policy_and_the_healthy_joints_no_bump(robot, kind, policy):
     at = 20
     cmds, twin, ctrl = drive_both(robot, (NONE, kind, NONE), at=at)
@@ -121,10 +135,16 @@ def test_a_failed_joint_gets_its_policy_and_the_healthy_joints_no_bump(robot, ki
     assert first.reconfiguration_reason == ('', kind, '')
     # bumpless: at the change the healthy joints get what the old law commands
     np.testing.assert_allclose(first.tau[[0, 2]], twin[at].tau[[0, 2]], rtol=1e-12)
-    for cmd in cmds[at:]:
-        q = cmd.qd - cmd.state.e
-        want = robot.gravity(q)[1] if policy == 'hold' else 0.0
-        assert cmd.tau[1] == pytest.approx(want, abs=1e-12)
+    alone = SlidingModeLaw(ctrl.preset.controllers['aftc_ssmc'], DT, 3,
+                           excluded=[False, True, False])   # its row has no integral
+    for k, cmd in enumerate(cmds[at:], start=at):
+        q, dq = cmd.qd - cmd.state.e, cmd.dqd - cmd.state.de
+        if policy == 'hold':
+            want = robot.gravity(q)[1]
+        else:           # its own SMC law outside the ring, compensated like the others
+            qdd = ctrl.trajectory.evaluate(k * DT)[2]
+            want = alone.compute(q, dq, cmd.qd, cmd.dqd, qdd, PHI, robot)[0][1]
+        assert cmd.tau[1] == pytest.approx(want, abs=1e-9)
         assert cmd.state.xi[1] == 0.0
     assert cmds[-1].state.xi_integral[1] == first.state.xi_integral[1]     # stopped
     # the offset decays: later the healthy torques are the new law's, not the old one's

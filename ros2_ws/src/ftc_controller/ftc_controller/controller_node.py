@@ -133,7 +133,8 @@ class ControllerNode(rclpy.node.Node):
             'step')).value
         reconfiguration = self.declare_parameter('reconfiguration', True, _descriptor(
             B, 'take a joint the observer classifies stuck or total_failure out of the law '
-            '(hold / zero-torque policy, ring over the other joints); false: the paper\'s law'
+            '(hold: its gravity torque / own: its own SMC law; the ring over the other joints); '
+            'false: the paper\'s law'
         )).value
 
         try:

@@ -29,9 +29,13 @@ psi_a' e_a' with a' the next joint of A, xi_a = gamma_a eps_a - gamma_a'' eps_a'
 previous one. With the paper's unit weights the diagonal of X stays 2 psi_a gamma_a, so the
 shrunk law keeps the per-joint gains Theorem 2's condition k3 > kappa is about; for m = 2 the
 ring is eps_a = -eps_a' and xi_a = 2 eps_a, for m = 1 it vanishes (xi = 0: AFTC-SMC). An
-excluded joint's row of X is zero (its xi integral stops), its e, de and desired acceleration
-enter no other joint's terms (M (qdd_d + c de + alpha dxi) takes 0 for it: a locked joint does not
-accelerate), and its torque is left to the controller's policy.
+excluded joint's rows of S and X are zero (its xi integral stops), so its e and de enter no other
+joint's synchronisation terms, and its own row is its SMC law outside the ring (Eq. 46 for that
+joint: s_i = de_i + c_i e_i + kappa_i int(xi_i)). `locked` marks the excluded joints that do not
+move (stuck): the model's acceleration M (qdd_d + c de + alpha dxi) takes 0 for them in every
+row, since a locked joint does not accelerate, and their torque is left to the controller's
+policy. A failed joint that still moves keeps its acceleration term (the inertia coupling of
+Eq. 1 that the computed-torque part of the law cancels).
 """
 
 from __future__ import annotations
@@ -103,12 +107,13 @@ class SlidingModeLaw:
 
     gains: an object with law, c, alpha, kappa, k1, k2, k3, lam, psi, gamma (e.g.
     ftc_core.gains.ControllerGains); for the SMC laws alpha, kappa and k3 are ignored (taken 0).
-    excluded: (n,) bool, joints out of the law (module docstring; default none).
+    excluded: (n,) bool, joints out of the ring; locked: (n,) bool, those of them that do not
+    move (module docstring; default none).
     All the terms linear in (e, de, int xi) come from one precomputed matrix product.
     """
 
     def __init__(self, gains: ControllerGains, dt: float, n: int,
-                 excluded: ArrayLike | None = None) -> None:
+                 excluded: ArrayLike | None = None, locked: ArrayLike | None = None) -> None:
         if gains.law not in LAWS:
             raise ValueError(f'unknown law {gains.law!r}; expected one of {LAWS}')
         self.law, self.dt, self.n = gains.law, float(dt), n
@@ -122,6 +127,11 @@ class SlidingModeLaw:
         self.excluded = np.zeros(n, dtype=bool) if excluded is None else np.array(excluded,
                                                                                    dtype=bool)
         self.excluded_index = np.flatnonzero(self.excluded)
+        self.locked = np.zeros(n, dtype=bool) if locked is None else np.array(locked, dtype=bool)
+        if (self.locked & ~self.excluded).any():
+            raise ValueError(f'a locked joint must be excluded: locked {self.locked.tolist()}, '
+                             f'excluded {self.excluded.tolist()}')
+        self.locked_index = np.flatnonzero(self.locked)
         if self.excluded_index.size:
             sync, cross = ring_matrices(vec(gains.psi), vec(gains.gamma), self.excluded)
         else:
@@ -148,8 +158,8 @@ class SlidingModeLaw:
         s, xi, lin, cacc, sync_error = y.reshape(5, n)
         m = model.mass_matrix(q)
         acc = qdd + cacc
-        if self.excluded_index.size:
-            acc[self.excluded_index] = 0.0
+        if self.locked_index.size:
+            acc[self.locked_index] = 0.0
         tau_ob = -m.dot(phi_hat) if self.use_estimate else np.zeros(n)
         # tau = M (qdd + cacc) + H + lin + tau_ob + k1 sat(s), summed per joint on Python floats
         # (for n = 3 half the time of the eight numpy calls).

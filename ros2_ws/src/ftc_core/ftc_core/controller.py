@@ -22,13 +22,16 @@ k-1, docs/architecture.md), so they compute the same torques.
   the law from step k on, latched until reset():
     * the law runs over the remaining joints (control_laws.py, "Reconfiguration": the ring of
       Eq. 18 and 20 over them with their own psi and gamma, joint i's xi integral stopped, its
-      e, de and desired acceleration in no other joint's terms); the healthy joints' xi
-      integrals carry on;
-    * joint i's command follows a bounded policy instead of the law (no windup into a joint that
-      cannot follow): `hold` for stuck, tau_i = G_i(q) of the nominal model (Eq. 1: the torque
-      that holds the joint where it is; nothing more goes into the lock, and the joint does not
-      drop if the lock releases), `zero` for total_failure, tau_i = 0 (the actuator gives no
-      torque anyway; none is waiting if it comes back);
+      e and de in no other joint's synchronisation terms; a stuck joint's acceleration is 0 in
+      every row); the new law's xi integrals start at 0, as after a switch of law;
+    * joint i's command follows a bounded policy (POLICIES; no windup into a joint that cannot
+      follow): `hold` for stuck, tau_i = G_i(q) of the nominal model (Eq. 1: the torque that
+      holds the joint where it is; nothing more goes into the lock, and the joint does not drop
+      if the lock releases); `own` for total_failure, joint i's own SMC law outside the ring
+      (no integral: memoryless, so bounded by the drive's torque limit without windup). An
+      actuator classified as failed may still give part of its torque (a loss or a bias beyond
+      its capacity, classification.py); released with zero torque such a joint falls faster
+      and its fall reaches the healthy joints (docs/core_models.md sec. 7 has the figures);
     * bumpless for the healthy joints: their torque offset takes tau_before - tau_after at the
       sample of the change and decays as for a switch of law; joint i gets its policy torque at
       once;
@@ -41,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ftc_core.classification import FAILED_CLASSES, STUCK
+from ftc_core.classification import FAILED_CLASSES, STUCK, TOTAL_FAILURE
 from ftc_core.control_laws import LAWS, LawState, SlidingModeLaw
 from ftc_core.dynamics import RobotDynamics
 from ftc_core.gains import (ControllerGains, EsoGains, GainError, GainPreset, configuration_grid,
@@ -50,8 +53,9 @@ from ftc_core.model_protocol import Vector
 from ftc_core.trajectories import Trajectory
 
 DEFAULT_SWITCH_TIME_CONSTANT = 0.05  # s: 25 samples at 500 Hz, short next to the trajectories
-# The command of a joint taken out of the law, by the class it was taken out for.
-POLICIES = {'stuck': 'hold', 'total_failure': 'zero'}
+# The command of a joint taken out of the ring, by the class it was taken out for (module
+# docstring): `hold` its gravity torque, `own` its own SMC law.
+POLICIES = {STUCK: 'hold', TOTAL_FAILURE: 'own'}
 
 
 @dataclass(frozen=True)
@@ -136,20 +140,24 @@ class Controller:
         if hasattr(self, '_law'):       # not the first law, set by the constructor
             self._pending = self._pending or self._law
         self.preset = preset
-        self._law = SlidingModeLaw(preset.controllers[law], self.dt, self.model.n,
-                                   self._excluded)
+        self._law = self._make_law(law)
 
     def reset(self) -> None:
         """Forget the integral, any bumpless offset, pending change and reconfiguration."""
         self._clear_reconfiguration()
         if self._law.excluded.any():
-            self._law = SlidingModeLaw(self.preset.controllers[self._law.law], self.dt,
-                                       self.model.n)
+            self._law = self._make_law(self._law.law)
         self._law.reset()
         self._offset[:] = 0.0
         self._bumpless = False
         self._pending = None
         self._last_used = None
+
+    def _make_law(self, law: str) -> SlidingModeLaw:
+        """`law` of the preset over the joints not excluded (integral 0)."""
+        locked = [reason == STUCK for reason in self._reconf_reason]
+        return SlidingModeLaw(self.preset.controllers[law], self.dt, self.model.n,
+                              self._excluded, locked)
 
     def _clear_reconfiguration(self) -> None:
         n = self.model.n
@@ -176,9 +184,7 @@ class Controller:
         self._reconf_reason = tuple(reason)
         self._excluded = excluded
         old = self._law
-        self._law = SlidingModeLaw(self.preset.controllers[old.law], self.dt, self.model.n,
-                                   excluded)
-        self._law.reset()
+        self._law = self._make_law(old.law)
         self._pending = self._pending or old
 
     def command(self, step: int, t: float, q_meas: Vector, dq_meas: Vector,
@@ -195,7 +201,8 @@ class Controller:
         if out.size:
             hold = self.model.gravity(q_meas)
             for j in out.tolist():
-                tau[j] = hold[j] if self._reconf_reason[j] == STUCK else 0.0
+                if self._reconf_reason[j] == STUCK:
+                    tau[j] = hold[j]
         used = state.estimate_used and phi_hat_filtered is not None
         if not used and state.estimate_used:
             tau = tau - state.tau_ob

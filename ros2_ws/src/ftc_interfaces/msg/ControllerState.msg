@@ -21,4 +21,4 @@ bool[] excluded                 # per joint: taken out of the law (reconfigured)
 float64[] reconfiguration_time  # s of graph time each joint was taken out, NaN if not
 string[] reconfiguration_reason # per joint: the class it was taken out for (stuck |
                                 # total_failure), '' if not
-string[] joint_policy           # per joint: law | hold | zero (the command of an excluded joint)
+string[] joint_policy           # per joint: law | hold | own (the command of an excluded joint)
