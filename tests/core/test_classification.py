@@ -59,8 +59,25 @@ def test_a_joint_that_does_not_move_under_a_large_estimate_is_stuck_after_window
     got = clf.update((needed - 1) * DT, still(0), u(0), z(0), (True, False, False))
     assert got.kind == (STUCK, NONE, NONE)
     assert got.time[0] == pytest.approx((needed - 1) * DT) and got.margin[0] == 1.0
-    # latched: later motion does not undo it
-    assert feed(clf, 200, moving, u, z, t0=1.0).kind[0] == STUCK
+    # held: a reading that stays within release_motion of the locked position keeps it
+    jitter = clf.settings.release_motion * 0.9
+    near = lambda k: still(k) + [jitter * (-1) ** k, 0.0, 0.0]  # noqa: E731
+    assert feed(clf, 200, near, u, z, t0=1.0).kind[0] == STUCK
+
+
+def test_a_stuck_joint_that_moves_past_release_motion_is_released_and_can_fail_later():
+    clf = classifier()
+    needed = clf.size + clf.settings.persistence
+    z = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731 - outside the band
+    u = lambda k: np.array([60.0, 0.0, 0.0])      # noqa: E731
+    assert feed(clf, needed, still, u, z).kind[0] == STUCK
+    step = clf.settings.release_motion * 1.01
+    free = lambda k: still(k) + [step + 1e-3 * k, 0.0, 0.0]     # noqa: E731 - the lock let go
+    got = clf.update(1.0, free(0), u(0), z(0), (True, False, False))
+    assert got.kind[0] == NONE and math.isnan(got.time[0]) and math.isnan(got.margin[0])
+    # it has moved since its detection: at rest again under the fault it is a total failure
+    assert feed(clf, 50, free, u, z, t0=1.002).kind[0] == NONE
+    assert feed(clf, clf.size + clf.failure_steps, still, u, z, t0=2.0).kind[0] == TOTAL_FAILURE
 
 
 def test_a_joint_that_moved_and_then_came_to_rest_is_a_total_failure():

@@ -6,10 +6,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from ftc_core import metrics
 from ftc_core.campaign import CampaignError, load_campaign
-from ftc_core.classification import NONE, STUCK, TOTAL_FAILURE
+from ftc_core.classification import CLASSES, NONE, STUCK, TOTAL_FAILURE
 from ftc_core.control_laws import SlidingModeLaw, ring_matrices, sat
-from ftc_core.controller import Controller
+from ftc_core.controller import HOLD_PUSH, Controller
 from ftc_core.gains import load_preset
 from ftc_core.robot_model import load_robot
 from ftc_core.scenario import ScenarioError, load_scenario, scenario_names
@@ -135,15 +136,21 @@ def test_a_failed_joint_gets_its_policy_and_the_healthy_joints_no_bump(robot, ki
     assert first.reconfiguration_reason == ('', kind, '')
     # bumpless: at the change the healthy joints get what the old law commands
     np.testing.assert_allclose(first.tau[[0, 2]], twin[at].tau[[0, 2]], rtol=1e-12)
+    # joint 2's own SMC law outside the ring (its row has no integral), compensated like the
+    # others; a stuck joint's acceleration is 0
     alone = SlidingModeLaw(ctrl.preset.controllers['aftc_ssmc'], DT, 3,
-                           excluded=[False, True, False])   # its row has no integral
+                           excluded=[False, True, False], locked=[False, policy == 'hold', False])
+    push = HOLD_PUSH * robot.torque_limit[1]
     for k, cmd in enumerate(cmds[at:], start=at):
         q, dq = cmd.qd - cmd.state.e, cmd.dqd - cmd.state.de
-        if policy == 'hold':
-            want = robot.gravity(q)[1]
-        else:           # its own SMC law outside the ring, compensated like the others
-            qdd = ctrl.trajectory.evaluate(k * DT)[2]
-            want = alone.compute(q, dq, cmd.qd, cmd.dqd, qdd, PHI, robot)[0][1]
+        qdd = ctrl.trajectory.evaluate(k * DT)[2]
+        own = alone.compute(q, dq, cmd.qd, cmd.dqd, qdd, PHI, robot)[0][1]
+        if policy == 'hold':    # gravity plus the own law within +-push
+            g = robot.gravity(q)[1]
+            want = g + min(max(own - g, -push), push)
+            assert abs(cmd.tau[1] - g) <= push + 1e-9
+        else:
+            want = own
         assert cmd.tau[1] == pytest.approx(want, abs=1e-9)
         assert cmd.state.xi[1] == 0.0
     assert cmds[-1].state.xi_integral[1] == first.state.xi_integral[1]     # stopped
@@ -152,6 +159,27 @@ def test_a_failed_joint_gets_its_policy_and_the_healthy_joints_no_bump(robot, ki
     ctrl.reset()
     again = ctrl.command(0, 0.0, *ctrl.trajectory.evaluate(0.0)[:2], np.zeros(3))
     assert not again.excluded.any() and np.isnan(again.reconfiguration_time).all()
+
+
+def test_a_released_lock_brings_the_joint_back_into_the_law_bumplessly(robot):
+    """The classifier releases joint 2 at step 50 (its class back to none): the controller takes
+    it back into the ring, and at that sample commands what the held configuration would."""
+    a, b = controller(robot), controller(robot)      # b: the lock never releases
+    rng = np.random.default_rng(5)
+    for k in range(80):
+        t = k * DT
+        qd, dqd, _ = a.trajectory.evaluate(t)
+        q, dq = qd + rng.normal(0, 1e-3, 3), dqd + rng.normal(0, 1e-2, 3)
+        stuck = (NONE, STUCK, NONE) if k >= 20 else None
+        got = a.command(k, t, q, dq, PHI, (NONE, NONE, NONE) if k >= 50 else stuck)
+        held = b.command(k, t, q, dq, PHI, stuck)
+        if k == 50:
+            assert got.excluded.tolist() == [False, False, False] and held.excluded[1]
+            assert got.reconfiguration_reason == ('', '', '')
+            assert np.isnan(got.reconfiguration_time).all()
+            np.testing.assert_allclose(got.tau, held.tau, rtol=1e-12)      # bumpless
+    assert got.state.xi[1] != 0.0 and held.state.xi[1] == 0.0      # back in the ring
+    assert not np.allclose(got.tau, held.tau, rtol=1e-6)
 
 
 def test_off_the_classification_is_ignored_and_one_joint_always_stays(robot):
@@ -220,3 +248,34 @@ def test_the_campaign_axis_runs_each_case_both_ways():
     assert [c.inputs['reconfiguration'] for c in both.cases] == [0, 1]
     with pytest.raises(CampaignError, match='axes.reconfiguration'):
         load_campaign(dict(base, axes=dict(base['axes'], reconfiguration=[1, 0])))
+
+
+# -- a lock that ends ---------------------------------------------------------------------------
+RELEASE_BOUND = 0.05     # s from the end of the lock until the joint is back in the law
+RECOVERED = 0.01         # rad: RMS |e| of every joint over the last 2 s
+
+
+@pytest.mark.parametrize('joint', [1, 2, 3])
+def test_a_lock_that_ends_is_released_and_the_arm_recovers(joint):
+    faults = [{'kind': 'lock_in_place', 'joint': joint, 'start': 4.0, 'duration': 1.0}]
+    rec = simulate(scenario('exp_single_fault', 'aftc_ssmc', True, duration=8.0, faults=faults))
+    assert not rec.diverged
+    out = rec.excluded[:, joint - 1]
+    during = (rec.t >= 4.2) & (rec.t < 5.0)
+    assert out[during].all()                          # held while locked
+    back = rec.t[np.flatnonzero(out)[-1] + 1]
+    assert 5.0 <= back <= 5.0 + RELEASE_BOUND
+    assert not rec.excluded[rec.t > back].any()
+    assert (rec.fault_class[rec.t > back, joint - 1] == CLASSES.index(NONE)).all()
+    fault = metrics.compute(rec)['faults'][0]     # classified at the fault's last sample
+    assert fault['fault_class'] == STUCK and fault['class_correct']
+    last = rec.t >= 6.0
+    e = rec.qd[last] - rec.q[last]
+    assert np.sqrt(np.mean(e ** 2, axis=0)).max() < RECOVERED
+
+
+def test_a_lock_that_lasts_stays_held_to_the_end():
+    faults = [{'kind': 'lock_in_place', 'joint': 1, 'start': 2.0}]
+    rec = simulate(scenario('exp_single_fault', 'aftc_ssmc', True, duration=6.0, faults=faults))
+    first = np.flatnonzero(rec.excluded[:, 0])[0]
+    assert rec.excluded[first:, 0].all()

@@ -6,7 +6,8 @@ Lockstep run of exp_single_fault (Eq. 53, paper_experiment gains, 2048-line enco
 error), RUN s with AFTC-SSMC and reconfiguration on, no scheduled fault; joint 2 is locked from
 ONSET s by a request to the injector while the run goes. Offline (ftc_core.simulator, the same
 scenario with the lock scheduled): detected after 0.042 s, classified stuck after 0.078 s, taken
-out of the law one step later.
+out of the law one step later. A lock that ends (LOCKED s): the classifier releases the joint
+and the controller takes it back into the law, in the graph at the step it does offline.
 """
 import dataclasses
 import math
@@ -28,25 +29,28 @@ DT = 0.002
 WAIT = 60.0          # s of wall time for the run to get past the reconfiguration
 
 
-def scenario(faults=()):
+def scenario(faults=(), run=RUN):
     base = load_scenario('exp_single_fault')
-    return dataclasses.replace(base, duration=RUN, faults=tuple(faults),
+    return dataclasses.replace(base, duration=run, faults=tuple(faults),
                                faults_label='custom' if faults else 'none',
                                laws=('aftc_ssmc',), reconfiguration=True)
 
 
-def offline_reconfiguration_time():
+def offline_exclusion(run=RUN, duration=math.inf):
+    """(first, last) t at which the offline simulator has joint 2 out of the law."""
     raw = {k: v for k, v in load_scenario('exp_single_fault').raw.items() if k != 'variants'}
-    raw.update(duration=RUN, controllers=['aftc_ssmc'], reconfiguration=True,
-               faults=[{'kind': 'lock_in_place', 'joint': 2, 'start': ONSET}])
+    lock = {'kind': 'lock_in_place', 'joint': 2, 'start': ONSET}
+    if math.isfinite(duration):
+        lock['duration'] = duration
+    raw.update(duration=run, controllers=['aftc_ssmc'], reconfiguration=True, faults=[lock])
     rec = simulate(raw)
     hits = np.flatnonzero(rec.excluded[:, 1])
     assert hits.size, 'offline: joint 2 was never taken out of the law'
-    return rec.t[hits[0]]
+    return rec.t[hits[0]], rec.t[hits[-1]]
 
 
 def test_an_injected_lock_is_classified_and_reconfigured_as_offline(start_graph, tmp_path):
-    expected = offline_reconfiguration_time()
+    expected = offline_exclusion()[0]
     params = graph_parameters(scenario(), 'aftc_ssmc', workdir=tmp_path)
     params['driver']['duration'] = RUN
     assert params['controller']['reconfiguration'] is True
@@ -96,3 +100,41 @@ def test_an_injected_lock_is_classified_and_reconfigured_as_offline(start_graph,
     classified = [m for m in estimates if list(m.fault_class) == ['none', 'stuck', 'none']]
     assert classified and min(m.step for m in classified) == first.step - 1
     assert min(classified, key=lambda m: m.step).classification_time[1] == (first.step - 1) * DT
+
+
+RUN_RELEASE = 3.0    # s of graph time
+LOCKED = 0.4         # s, how long the lock lasts
+
+
+def test_an_injected_lock_that_ends_is_released_as_offline(start_graph, tmp_path):
+    """A lock of LOCKED s: the joint comes back into the law when the classifier releases it,
+    at the step the offline simulator does."""
+    first_off, last_off = offline_exclusion(RUN_RELEASE, LOCKED)
+    assert last_off < ONSET + LOCKED + 0.05 < RUN_RELEASE - 0.2, (first_off, last_off)
+    params = graph_parameters(scenario(run=RUN_RELEASE), 'aftc_ssmc', workdir=tmp_path)
+    params['driver']['duration'] = RUN_RELEASE
+    graph = start_graph(clock_mode='lockstep', params=params, autostart=False)
+    graph.wait_ready(timeout=60)
+    states = graph.collect(ControllerState, '/ftc/controller_state')
+    graph.begin()
+    graph.wait_for_status(lambda s: s.step >= 50, 30, 'step 50')
+    response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
+                                  InjectFault.Request(fault=FaultSpec(
+                                      joint='joint_2', kind='lock_in_place', start=ONSET,
+                                      duration=LOCKED)))
+    assert response.success, response.message
+    graph.wait_for_status(lambda s: s.finished, WAIT, f'the end of the {RUN_RELEASE} s run')
+    back = round((last_off + DT) / DT)           # the first step with joint 2 in the law again
+    wait_until(lambda: max(by_step(states, DT), default=-1) >= back, 30,
+               'the probe to take the state of the release')
+    ordered = sorted(states, key=lambda m: m.step)
+    out = [m.step for m in ordered if m.excluded[1]]
+    assert out, 'no ControllerState with joint 2 excluded'
+    assert math.isclose(min(out) * DT, first_off, abs_tol=DT / 2)
+    released = [m for m in ordered if m.step > max(out)]
+    assert released, 'joint 2 was never taken back into the law'
+    again = released[0]
+    assert again.step == back, f'graph released at step {again.step}, offline at {back}'
+    assert list(again.excluded) == [False, False, False]
+    assert list(again.joint_policy) == ['law', 'law', 'law']
+    assert math.isnan(again.reconfiguration_time[1]) and again.reconfiguration_reason[1] == ''

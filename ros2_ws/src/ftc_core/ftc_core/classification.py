@@ -68,9 +68,17 @@ Rule, per joint and per control step:
      candidate neither counts nor breaks the run; another candidate starts a new one); an at-rest
      total_failure must hold for `failure_persistence` seconds (a joint with friction sticks at
      the reversal of its motion, and a weak one, rho = 0.95, for 0.35 s: a failed joint stays at
-     rest). additive and multiplicative may be revised later by the same rule; stuck and
-     total_failure are latched until reset(), because the controller reconfigures on them
-     (controller.py).
+     rest). additive and multiplicative may be revised later by the same rule; total_failure is
+     latched until reset(), because the controller reconfigures on it (controller.py).
+  4. Release: a stuck joint whose measured q leaves the position it was decided stuck at by
+     more than `release_motion` is free again (a lock with an end: the plant holds a locked
+     joint exactly, so its reading does not change at all): its class goes back to none (time
+     and margin NaN) and its motion window starts again, so the controller takes it back into
+     the law. Its detection stays latched (detection.py), but it was the lock's: the joint's
+     recovery (its error from the time it was held) would read as a bias or a loss, so after a
+     release only the motion tests run (a second lock of it, having moved since its detection,
+     is called total_failure after failure_persistence at rest, not stuck), and a bias or a
+     loss that comes later on that joint is not classified (it stays none).
 
 Degraded loop (late, held or braked periods: a loop fault, not an actuator fault): a step given
 with period_valid=False or with a non-finite effort (a braked period), and the `settle` seconds
@@ -87,7 +95,9 @@ less than 5e-6 rad in it (under one count of the encoders, 6.4e-6 rad on joints 
 locked joint's reading does not change at all; a tracking joint at the turn of the slowest
 preset trajectory, 0.5 sin(t / 2), still moves A w^2 W^2 / 8 = 1.4e-5 rad in W = 0.03 s, one of
 Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz), 1 s for an at-rest total_failure;
-settle 0.2 s (five filter time constants of 40 ms). A healthy window of 3 s ending 2 s before
+settle 0.2 s (five filter time constants of 40 ms); release 1e-4 rad (about 15 counts of the
+encoders: far above a locked joint's reading, which does not change, and reached within tens of
+milliseconds by a released joint, held only by the nominal model's gravity torque). A healthy window of 3 s ending 2 s before
 the detection (half the Eq. 53 period: the command sweeps its range; the fitted slopes of the
 experiment setting are 0.05-0.3; over the 18 bias and loss cases of docs/core_models.md a window
 of 2 s right up to the detection gave 10 right, this one 14). No response: saturation 0.99 and a
@@ -130,6 +140,7 @@ class ClassificationSettings:
     failure_persistence: float = 1.0       # s at rest before total_failure
     settle: float = 0.2
     stuck_motion: float = 5e-6             # rad over the motion window
+    release_motion: float = 1e-4           # rad from where a stuck joint was held: released
     healthy_window: float = 3.0            # s of samples for the line z = a0 + b0 u
     healthy_lag: float = 2.0               # s between the end of those samples and the detection
     max_model_slope: float = 0.5           # |b0| clipped to it
@@ -140,8 +151,8 @@ class ClassificationSettings:
     model_margin: float = 0.5              # S_winner <= margin x S_other
 
     def __post_init__(self) -> None:
-        for name in ('window', 'failure_persistence', 'stuck_motion', 'healthy_window',
-                     'compare_window'):
+        for name in ('window', 'failure_persistence', 'stuck_motion', 'release_motion',
+                     'healthy_window', 'compare_window'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'classification.{name} must be a finite number > 0, '
@@ -227,6 +238,8 @@ class FaultClassifier:
         self._run = [0] * n
         self._moved = [False] * n        # a full window since the detection had motion
         self._kind: list[str] = [NONE] * n
+        self._held = [math.nan] * n      # q where a stuck joint was decided stuck
+        self._released = [False] * n     # a stuck joint that moved again (rule 4)
         self._time = [math.nan] * n
         self._margin = [math.nan] * n
         self._settling = 0
@@ -239,6 +252,15 @@ class FaultClassifier:
         self._sums = [[0.0] * 6 for _ in range(self.n)]
         self._candidate = [NONE] * self.n
         self._run = [0] * self.n
+
+    def _release(self, j: int) -> None:
+        """Joint j, stuck, has moved: the lock released (module docstring). Its decision goes
+        back to none and its windows start again; it has moved since its detection."""
+        self._kind[j], self._time[j], self._margin[j] = NONE, math.nan, math.nan
+        self._motion[j].clear()
+        self._since[j], self._sums[j] = 0, [0.0] * 6
+        self._candidate[j], self._run[j] = NONE, 0
+        self._moved[j] = self._released[j] = True
 
     def _candidate_of(self, j: int, a0: float, b0: float) -> tuple[str | None, float, int]:
         """(kind, margin, steps needed) of joint j's windows, or (None, nan, 0) for none;
@@ -263,7 +285,7 @@ class FaultClassifier:
                 if worst <= s.failure_tolerance:
                     return TOTAL_FAILURE, s.failure_tolerance - worst, s.persistence
         count, sx, sxx, su, suu, sxu = self._sums[j]
-        if count < self.compare_size:
+        if count < self.compare_size or self._released[j]:
             return None, math.nan, 0
         s_off = max(0.0, sxx - sx * sx / count)
         s_gain = max(0.0, sxx - sxu * sxu / suu) if suu > 0 else s_off
@@ -296,7 +318,12 @@ class FaultClassifier:
             if not det:
                 self._healthy[j].append((u, z))
                 continue
-            if self._kind[j] in FAILED_CLASSES:
+            if self._kind[j] == STUCK:
+                if abs(q - self._held[j]) > self.settings.release_motion:
+                    self._release(j)
+                    changed = True
+                continue
+            if self._kind[j] == TOTAL_FAILURE:
                 continue
             line = self._line[j]
             if line is None:
@@ -319,6 +346,7 @@ class FaultClassifier:
             self._candidate[j] = kind
             if self._run[j] >= needed and kind != self._kind[j]:
                 self._kind[j], self._time[j], self._margin[j] = kind, float(t), float(margin)
+                self._held[j] = q
                 changed = True
         if changed:
             self._result = Classification(tuple(self._kind), tuple(self._time),

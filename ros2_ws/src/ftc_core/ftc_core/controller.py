@@ -19,15 +19,18 @@ k-1, docs/architecture.md), so they compute the same torques.
 - Reconfiguration (`reconfiguration=True`, the default; the paper's scenario presets set it off):
   when the classification that comes with the estimate (the observer's, of step k-1,
   classification.py) names joint i stuck or total_failure, the controller takes joint i out of
-  the law from step k on, latched until reset():
+  the law from step k on, until reset() or, for stuck, until the classifier releases the joint
+  (its lock ended: classification.py, rule 4), when it comes back into the law the same way:
     * the law runs over the remaining joints (control_laws.py, "Reconfiguration": the ring of
       Eq. 18 and 20 over them with their own psi and gamma, joint i's xi integral stopped, its
       e and de in no other joint's synchronisation terms; a stuck joint's acceleration is 0 in
       every row); the new law's xi integrals start at 0, as after a switch of law;
     * joint i's command follows a bounded policy (POLICIES; no windup into a joint that cannot
       follow): `hold` for stuck, tau_i = G_i(q) of the nominal model (Eq. 1: the torque that
-      holds the joint where it is; nothing more goes into the lock, and the joint does not drop
-      if the lock releases); `own` for total_failure, joint i's own SMC law outside the ring
+      holds the joint where it is) plus the joint's own SMC law limited to +-HOLD_PUSH of its
+      torque limit (a bounded push toward its reference: little goes into the lock, and a lock
+      that releases lets the joint move at once, which is how the classifier sees the release;
+      with G_i alone a joint without gravity, joint 1, stays where friction holds it); `own` for total_failure, joint i's own SMC law outside the ring
       (no integral: memoryless, so bounded by the drive's torque limit without windup). An
       actuator classified as failed may still give part of its torque (a loss or a bias beyond
       its capacity, classification.py); released with zero torque such a joint falls faster
@@ -56,6 +59,7 @@ DEFAULT_SWITCH_TIME_CONSTANT = 0.05  # s: 25 samples at 500 Hz, short next to th
 # The command of a joint taken out of the ring, by the class it was taken out for (module
 # docstring): `hold` its gravity torque, `own` its own SMC law.
 POLICIES = {STUCK: 'hold', TOTAL_FAILURE: 'own'}
+HOLD_PUSH = 0.05    # of the torque limit: 11.5 N m on joints 1 and 2, 4.75 N m on joint 3
 
 
 @dataclass(frozen=True)
@@ -166,19 +170,25 @@ class Controller:
         self._reconf_reason = ('',) * n
 
     def _reconfigure(self, t: float, fault_class: Sequence[str]) -> None:
-        """Take the joints newly classified as failed out of the law (module docstring)."""
+        """Take the joints newly classified as failed out of the law, and a stuck joint whose
+        lock released back in (module docstring)."""
+        released = [j for j, kind in enumerate(fault_class)
+                    if self._reconf_reason[j] == STUCK and kind != STUCK]
         newly = [j for j, kind in enumerate(fault_class)
                  if kind in FAILED_CLASSES and not self._excluded[j]]
-        if not newly:
+        if not newly and not released:
             return
         excluded = self._excluded.copy()
+        excluded[released] = False
         for j in newly:
             if excluded.sum() + 1 >= self.model.n:
                 break                       # the last joint stays in the law
             excluded[j] = True
-        if not excluded.any() or (excluded == self._excluded).all():
+        if (excluded == self._excluded).all():
             return
         reason = list(self._reconf_reason)
+        for j in released:
+            self._reconf_time[j], reason[j] = np.nan, ''
         for j in np.flatnonzero(excluded & ~self._excluded).tolist():
             self._reconf_time[j], reason[j] = t, fault_class[j]
         self._reconf_reason = tuple(reason)
@@ -186,6 +196,15 @@ class Controller:
         old = self._law
         self._law = self._make_law(old.law)
         self._pending = self._pending or old
+
+    def _hold(self, tau: Vector, law: SlidingModeLaw, q_meas: Vector) -> None:
+        """The `hold` policy in place on the law's torque `tau`, for the stuck (locked) joints
+        of `law`: G_i(q) plus the joint's own law limited to HOLD_PUSH of its torque limit."""
+        j = law.locked_index
+        if j.size:
+            hold = self.model.gravity(q_meas)[j]
+            push = HOLD_PUSH * np.asarray(self.model.torque_limit, dtype=float)[j]
+            tau[j] = hold + np.clip(tau[j] - hold, -push, push)
 
     def command(self, step: int, t: float, q_meas: Vector, dq_meas: Vector,
                 phi_hat_filtered: Vector | None,
@@ -198,11 +217,7 @@ class Controller:
         phi = np.zeros(self.model.n) if phi_hat_filtered is None else phi_hat_filtered
         tau, state = self._law.compute(q_meas, dq_meas, qd, dqd, qdd, phi, self.model)
         out = self._law.excluded_index
-        if out.size:
-            hold = self.model.gravity(q_meas)
-            for j in out.tolist():
-                if self._reconf_reason[j] == STUCK:
-                    tau[j] = hold[j]
+        self._hold(tau, self._law, q_meas)
         used = state.estimate_used and phi_hat_filtered is not None
         if not used and state.estimate_used:
             tau = tau - state.tau_ob
@@ -212,6 +227,7 @@ class Controller:
         if self._pending is not None:
             # With no estimate phi is 0, so the old law is evaluated uncompensated as well.
             before, _ = self._pending.compute(q_meas, dq_meas, qd, dqd, qdd, phi, self.model)
+            self._hold(before, self._pending, q_meas)
             self._offset += before - tau
             self._pending, self._bumpless = None, True
         elif self._last_used is not None and used != self._last_used:

@@ -26,7 +26,9 @@ onset t_o and on its own joint j:
   isolated                 of the flags that rose at or after t_o, j's rose first (ties: lower
                            index); None if j's did not rise at or after t_o      (bool)
   expected_class           the class that names the kind (classification.EXPECTED_CLASS)
-  fault_class              j's class at the end of the record (None without fault_class)
+  fault_class              j's class at the fault's last sample: the end of the record, or
+                           of the fault's window if it ends before (a lock that ends is then
+                           released: docs/core_models.md sec. 6) (None without fault_class)
   class_correct            fault_class == expected_class                          (bool)
   classification_delay     first t >= t_o with a class other than none on j, minus t_o   [s]
   reconfiguration_delay    first t >= t_o with j excluded from the law, minus t_o
@@ -162,7 +164,8 @@ def _fault_metrics(record: RunRecord, spec: FaultSpec) -> dict[str, Any]:
            'expected_class': expected, 'fault_class': None, 'class_correct': None,
            'classification_delay': None, 'reconfiguration_delay': None}
     if record.fault_class is not None and t.size:
-        final = CLASSES[int(record.fault_class[-1, j])]
+        last = max(0, int(np.searchsorted(t, spec.end)) - 1)     # the fault's last sample
+        final = CLASSES[int(record.fault_class[last, j])]
         out.update(fault_class=final, class_correct=final == expected,
                    classification_delay=_first_at_or_after(
                        t, record.fault_class[:, j] != CLASSES.index(NONE), onset))
