@@ -49,12 +49,18 @@ class RobotDynamics:
     torque_limit : joint torque limits [N m] (peak motor torque x gear ratio), for Eq. 49 saturation.
     coulomb, viscous : F_c [N m] and F_v [N m s/rad] of Eq. 44 (after any ModelError scaling).
     armature : reflected rotor inertia on the diagonal of M [kg m^2].
+    aba_convention : Pinocchio's frame convention of the ABA (class attribute, LOCAL, pin.aba's
+        default); pin.abaInParallel computes in WORLD, equal within about 3e-13, bit for bit
+        with WORLD here (scripts/bench/bench_reference_sensitivity.py measures what that
+        changes in a campaign, docs/campaigns.md "default: the reference table").
     drive_train : the :class:`~ftc_core.robot_model.DriveTrain`.
     model_error : the :class:`~ftc_core.robot_model.ModelError` applied (nominal if no error).
     model, data : the Pinocchio model and this instance's private data (not thread-safe; one
         RobotDynamics per user).
     All array attributes are read-only copies.
     """
+
+    aba_convention = pin.Convention.LOCAL
 
     def __init__(self, model: pin.Model, drive_train: 'DriveTrain',
                  model_error: 'ModelError | None' = None) -> None:
@@ -125,14 +131,16 @@ class RobotDynamics:
         Articulated-body algorithm with friction folded into the joint torque (ABA itself has no
         friction; it does include the armature)."""
         return pin.aba(self.model, self.data, q, dq,
-                       np.array(self._friction_free_torque(tau.tolist(), dq.tolist())))
+                       np.array(self._friction_free_torque(tau.tolist(), dq.tolist())),
+                       self.aba_convention)
 
     def forward_dynamics_list(self, q: list[float], dq: list[float],
                               tau: list[float]) -> list[float]:
         """`forward_dynamics` on lists of Python floats, returning a list: the plant's RK4
         stages are list arithmetic, and this saves the conversions in between."""
         return pin.aba(self.model, self.data, np.array(q), np.array(dq),
-                       np.array(self._friction_free_torque(tau, dq))).tolist()
+                       np.array(self._friction_free_torque(tau, dq)),
+                       self.aba_convention).tolist()
 
     def _friction_free_torque(self, tau: list[float], dq: list[float]) -> list[float]:
         """tau - F_f(dq) on Python floats, the torque ABA sees."""
