@@ -90,6 +90,27 @@ def test_a_joint_that_moved_and_then_came_to_rest_is_a_total_failure():
     assert feed(clf, 1, still, u, z, t0=2.0).kind[0] == TOTAL_FAILURE
 
 
+def test_a_failed_joint_whose_command_reaches_it_again_is_released():
+    clf = classifier()
+    u = lambda k: np.array([40.0, 0.0, 0.0])      # noqa: E731 - outside the band
+    lost = lambda k: np.array([40.0, 0.0, 0.0])   # noqa: E731 - all of the command lost
+    feed(clf, 100, moving, u, lost)
+    assert feed(clf, clf.size + clf.failure_steps, still, u, lost, t0=0.2).kind[0] == \
+        TOTAL_FAILURE
+    needed = clf.size + clf.settings.persistence
+    # still failed: under `response` of the command reaches the joint, or the command is small
+    part = lambda k: np.array([40.0 * (1 - 0.9 * clf.settings.response), 0.0, 0.0])  # noqa: E731
+    assert feed(clf, 3 * needed, moving, u, part, t0=2.0).kind[0] == TOTAL_FAILURE
+    small = lambda k: np.array([0.5 * BAND, 0.0, 0.0])                             # noqa: E731
+    assert feed(clf, 3 * needed, moving, small, lambda k: 0.0 * small(k), t0=3.0).kind[0] == \
+        TOTAL_FAILURE
+    # the actuator responds again: the estimate drops to 0 under a large command
+    healthy = lambda k: np.zeros(3)               # noqa: E731
+    assert feed(clf, needed - 1, moving, u, healthy, t0=4.0).kind[0] == TOTAL_FAILURE
+    got = clf.update(5.0, moving(0), u(0), healthy(0), (True, False, False))
+    assert got.kind[0] == NONE and math.isnan(got.time[0])
+
+
 def test_a_failed_joint_at_rest_stays_a_candidate_while_the_command_passes_through_the_band():
     clf = classifier()
     z = lambda k: np.array([40.0 if k < 300 or k > 340 else 2.0, 0.0, 0.0])  # noqa: E731

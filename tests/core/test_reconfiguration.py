@@ -274,8 +274,23 @@ def test_a_lock_that_ends_is_released_and_the_arm_recovers(joint):
     assert np.sqrt(np.mean(e ** 2, axis=0)).max() < RECOVERED
 
 
-def test_a_lock_that_lasts_stays_held_to_the_end():
+def test_a_total_failure_that_ends_is_released():
+    faults = [{'kind': 'total_failure', 'joint': 2, 'start': 4.0, 'duration': 0.5}]
+    rec = simulate(scenario('exp_single_fault', 'aftc_ssmc', True, duration=8.0, faults=faults))
+    assert not rec.diverged
+    out = np.flatnonzero(rec.excluded[:, 1])
+    assert out.size and 4.0 < rec.t[out[0]] < 4.5                 # taken out while failed
+    back = rec.t[out[-1] + 1]
+    assert 4.5 < back < 6.0 and not rec.excluded[rec.t >= back].any()
+    assert (rec.fault_class[rec.t >= back, 1] == CLASSES.index(NONE)).all()
+
+
+def test_a_lock_or_a_failure_that_lasts_stays_out_to_the_end():
     faults = [{'kind': 'lock_in_place', 'joint': 1, 'start': 2.0}]
     rec = simulate(scenario('exp_single_fault', 'aftc_ssmc', True, duration=6.0, faults=faults))
     first = np.flatnonzero(rec.excluded[:, 0])[0]
     assert rec.excluded[first:, 0].all()
+    faults = [{'kind': 'total_failure', 'joint': 1, 'start': 4.0}]   # joint 1 does not fall
+    rec = simulate(scenario('exp_single_fault', 'aftc_ssmc', True, duration=9.0, faults=faults))
+    first = np.flatnonzero(rec.excluded[:, 0])[0]
+    assert not rec.diverged and rec.excluded[first:, 0].all()

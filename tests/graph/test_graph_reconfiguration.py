@@ -49,10 +49,12 @@ def offline_exclusion(run=RUN, duration=math.inf):
     return rec.t[hits[0]], rec.t[hits[-1]]
 
 
-def test_an_injected_lock_is_classified_and_reconfigured_as_offline(start_graph, tmp_path):
-    expected = offline_exclusion()[0]
-    params = graph_parameters(scenario(), 'aftc_ssmc', workdir=tmp_path)
-    params['driver']['duration'] = RUN
+def run_with_lock(start_graph, tmp_path, run, duration):
+    """Start a lockstep graph of `run` s (AFTC-SSMC, reconfiguration on) and, once it runs,
+    ask the injector for a lock of joint 2 from ONSET for `duration` s (0: for good). Returns
+    the graph and the ControllerState and FaultEstimate messages it collects."""
+    params = graph_parameters(scenario(run=run), 'aftc_ssmc', workdir=tmp_path)
+    params['driver']['duration'] = run
     assert params['controller']['reconfiguration'] is True
     graph = start_graph(clock_mode='lockstep', params=params, autostart=False)
     graph.wait_ready(timeout=60)
@@ -63,8 +65,14 @@ def test_an_injected_lock_is_classified_and_reconfigured_as_offline(start_graph,
     response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
                                   InjectFault.Request(fault=FaultSpec(
                                       joint='joint_2', kind='lock_in_place', start=ONSET,
-                                      duration=0.0)))
+                                      duration=duration)))
     assert response.success, response.message
+    return graph, states, estimates
+
+
+def test_an_injected_lock_is_classified_and_reconfigured_as_offline(start_graph, tmp_path):
+    expected = offline_exclusion()[0]
+    graph, states, estimates = run_with_lock(start_graph, tmp_path, RUN, 0.0)
     faults = graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
                                 ListFaults.Request()).faults
     assert len(faults) == 1 and faults[0].start == ONSET, f'not held as requested: {faults}'
@@ -111,18 +119,7 @@ def test_an_injected_lock_that_ends_is_released_as_offline(start_graph, tmp_path
     at the step the offline simulator does."""
     first_off, last_off = offline_exclusion(RUN_RELEASE, LOCKED)
     assert last_off < ONSET + LOCKED + 0.05 < RUN_RELEASE - 0.2, (first_off, last_off)
-    params = graph_parameters(scenario(run=RUN_RELEASE), 'aftc_ssmc', workdir=tmp_path)
-    params['driver']['duration'] = RUN_RELEASE
-    graph = start_graph(clock_mode='lockstep', params=params, autostart=False)
-    graph.wait_ready(timeout=60)
-    states = graph.collect(ControllerState, '/ftc/controller_state')
-    graph.begin()
-    graph.wait_for_status(lambda s: s.step >= 50, 30, 'step 50')
-    response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',
-                                  InjectFault.Request(fault=FaultSpec(
-                                      joint='joint_2', kind='lock_in_place', start=ONSET,
-                                      duration=LOCKED)))
-    assert response.success, response.message
+    graph, states, _ = run_with_lock(start_graph, tmp_path, RUN_RELEASE, LOCKED)
     graph.wait_for_status(lambda s: s.finished, WAIT, f'the end of the {RUN_RELEASE} s run')
     back = round((last_off + DT) / DT)           # the first step with joint 2 in the law again
     wait_until(lambda: max(by_step(states, DT), default=-1) >= back, 30,

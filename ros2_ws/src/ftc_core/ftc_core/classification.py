@@ -68,8 +68,9 @@ Rule, per joint and per control step:
      candidate neither counts nor breaks the run; another candidate starts a new one); an at-rest
      total_failure must hold for `failure_persistence` seconds (a joint with friction sticks at
      the reversal of its motion, and a weak one, rho = 0.95, for 0.35 s: a failed joint stays at
-     rest). additive and multiplicative may be revised later by the same rule; total_failure is
-     latched until reset(), because the controller reconfigures on it (controller.py).
+     rest). additive and multiplicative may be revised later by the same rule; stuck and
+     total_failure hold until the joint is released (rules 4, 5) or reset(), because the
+     controller reconfigures on them (controller.py).
   4. Release: a stuck joint whose measured q leaves the position it was decided stuck at by
      more than `release_motion` is free again (a lock with an end: the plant holds a locked
      joint exactly, so its reading does not change at all): its class goes back to none (time
@@ -79,6 +80,12 @@ Rule, per joint and per control step:
      release only the motion tests run (a second lock of it, having moved since its detection,
      is called total_failure after failure_persistence at rest, not stuck), and a bias or a
      loss that comes later on that joint is not classified (it stays none).
+  5. Release of a failed joint: a total_failure joint whose command reaches it again, 1 - x / u
+     >= `response` with u outside the detection band, on every step of a motion window and the
+     persistence in a row (the actuator came back: x, the fault torque, drops to 0 while the
+     law still commands), is released as in rule 4. Motion alone does not tell: a free joint is
+     moved by the other joints' reaction. A loss beyond capacity (rho = 0.95: 1 - x / u = 0.05)
+     or a bias the saturated command cannot beat (x / u > 1) stays failed.
 
 Degraded loop (late, held or braked periods: a loop fault, not an actuator fault): a step given
 with period_valid=False or with a non-finite effort (a braked period), and the `settle` seconds
@@ -96,8 +103,10 @@ locked joint's reading does not change at all; a tracking joint at the turn of t
 preset trajectory, 0.5 sin(t / 2), still moves A w^2 W^2 / 8 = 1.4e-5 rad in W = 0.03 s, one of
 Eq. 53 5.7e-5 rad); persistence 5 steps (10 ms at 500 Hz), 1 s for an at-rest total_failure;
 settle 0.2 s (five filter time constants of 40 ms); release 1e-4 rad (about 15 counts of the
-encoders: far above a locked joint's reading, which does not change, and reached within tens of
-milliseconds by a released joint, held only by the nominal model's gravity torque). A healthy window of 3 s ending 2 s before
+encoders: far above a locked joint's reading, which does not change, and reached within a few
+milliseconds by a released joint under the hold policy's push, controller.py); response 0.5 (a
+failed actuator passes under 7 % of the command, failure_tolerance, a healthy one all of it). A
+healthy window of 3 s ending 2 s before
 the detection (half the Eq. 53 period: the command sweeps its range; the fitted slopes of the
 experiment setting are 0.05-0.3; over the 18 bias and loss cases of docs/core_models.md a window
 of 2 s right up to the detection gave 10 right, this one 14). No response: saturation 0.99 and a
@@ -141,6 +150,7 @@ class ClassificationSettings:
     settle: float = 0.2
     stuck_motion: float = 5e-6             # rad over the motion window
     release_motion: float = 1e-4           # rad from where a stuck joint was held: released
+    response: float = 0.5                  # of the command reaching a failed joint: released
     healthy_window: float = 3.0            # s of samples for the line z = a0 + b0 u
     healthy_lag: float = 2.0               # s between the end of those samples and the detection
     max_model_slope: float = 0.5           # |b0| clipped to it
@@ -162,7 +172,8 @@ class ClassificationSettings:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f'classification.{name} must be a finite number >= 0 s, '
                                  f'got {value!r}')
-        for name in ('max_model_slope', 'saturation', 'failure_tolerance', 'model_margin'):
+        for name in ('max_model_slope', 'saturation', 'failure_tolerance', 'model_margin',
+                     'response'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value < 1):
                 raise ValueError(f'classification.{name} must be in (0, 1), got {value!r}')
@@ -239,7 +250,8 @@ class FaultClassifier:
         self._moved = [False] * n        # a full window since the detection had motion
         self._kind: list[str] = [NONE] * n
         self._held = [math.nan] * n      # q where a stuck joint was decided stuck
-        self._released = [False] * n     # a stuck joint that moved again (rule 4)
+        self._released = [False] * n     # a stuck or failed joint freed again (rules 4, 5)
+        self._responding = [0] * n       # steps in a row a failed joint responded (rule 5)
         self._time = [math.nan] * n
         self._margin = [math.nan] * n
         self._settling = 0
@@ -252,14 +264,28 @@ class FaultClassifier:
         self._sums = [[0.0] * 6 for _ in range(self.n)]
         self._candidate = [NONE] * self.n
         self._run = [0] * self.n
+        self._responding = [0] * self.n
+
+    def _responds(self, j: int, u: float, z: float) -> bool:
+        """Rule 5 for failed joint j at this step: whether it has responded to its command for
+        a motion window and the persistence in a row."""
+        line = self._line[j]
+        assert line is not None        # fitted at the detection, before any decision
+        a0, b0 = line
+        x = (z - a0 - b0 * u) / (1.0 - b0)
+        significant = u < self.lower[j] or u > self.upper[j]
+        reaching = significant and 1.0 - x / u >= self.settings.response
+        self._responding[j] = self._responding[j] + 1 if reaching else 0
+        return self._responding[j] >= self.size + self.settings.persistence
 
     def _release(self, j: int) -> None:
-        """Joint j, stuck, has moved: the lock released (module docstring). Its decision goes
-        back to none and its windows start again; it has moved since its detection."""
+        """Joint j, stuck or failed, is free again (rules 4 and 5 of the module docstring). Its
+        decision goes back to none and its windows start again; it has moved since its
+        detection."""
         self._kind[j], self._time[j], self._margin[j] = NONE, math.nan, math.nan
         self._motion[j].clear()
         self._since[j], self._sums[j] = 0, [0.0] * 6
-        self._candidate[j], self._run[j] = NONE, 0
+        self._candidate[j], self._run[j], self._responding[j] = NONE, 0, 0
         self._moved[j] = self._released[j] = True
 
     def _candidate_of(self, j: int, a0: float, b0: float) -> tuple[str | None, float, int]:
@@ -324,6 +350,9 @@ class FaultClassifier:
                     changed = True
                 continue
             if self._kind[j] == TOTAL_FAILURE:
+                if self._responds(j, u, z):
+                    self._release(j)
+                    changed = True
                 continue
             line = self._line[j]
             if line is None:

@@ -19,8 +19,9 @@ k-1, docs/architecture.md), so they compute the same torques.
 - Reconfiguration (`reconfiguration=True`, the default; the paper's scenario presets set it off):
   when the classification that comes with the estimate (the observer's, of step k-1,
   classification.py) names joint i stuck or total_failure, the controller takes joint i out of
-  the law from step k on, until reset() or, for stuck, until the classifier releases the joint
-  (its lock ended: classification.py, rule 4), when it comes back into the law the same way:
+  the law from step k on, until reset() or until the classifier releases the joint (its lock
+  ended, or its actuator responds again: classification.py, rules 4 and 5), when it comes back
+  into the law the same way:
     * the law runs over the remaining joints (control_laws.py, "Reconfiguration": the ring of
       Eq. 18 and 20 over them with their own psi and gamma, joint i's xi integral stopped, its
       e and de in no other joint's synchronisation terms; a stuck joint's acceleration is 0 in
@@ -170,10 +171,10 @@ class Controller:
         self._reconf_reason = ('',) * n
 
     def _reconfigure(self, t: float, fault_class: Sequence[str]) -> None:
-        """Take the joints newly classified as failed out of the law, and a stuck joint whose
-        lock released back in (module docstring)."""
+        """Take the joints newly classified as failed out of the law, and those the classifier
+        released back in (module docstring)."""
         released = [j for j, kind in enumerate(fault_class)
-                    if self._reconf_reason[j] == STUCK and kind != STUCK]
+                    if self._excluded[j] and kind not in FAILED_CLASSES]
         newly = [j for j, kind in enumerate(fault_class)
                  if kind in FAILED_CLASSES and not self._excluded[j]]
         if not newly and not released:
