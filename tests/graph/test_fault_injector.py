@@ -158,8 +158,9 @@ class GraphSide:
                                             qos.LATCHED)
         try:
             return wait_for(lambda: received, what='latched /ftc/active_faults')[0]
-        finally:
-            self.node.destroy_subscription(sub)
+        finally:   # in the spinning thread: destroyed from here, it can kill that thread
+            task = self.executor.create_task(self.node.destroy_subscription, sub)
+            wait_for(task.done, what='the subscription destroyed')
 
     def close(self):
         self.executor.remove_node(self.node)  # stops the spin thread's work first

@@ -179,7 +179,7 @@ def test_a_burst_of_1000_inject_requests_gets_1000_replies(start_graph):
     assert sorted(r.id for r in accepted) == sorted(f.id for f in held)   # no fault without a reply
     assert len(held) == min(BURST, MAX_FAULTS)
     assert all('the maximum' in r.message for r in refused), refused[:3]
-    graph.probe.destroy_client(client)
+    graph.destroy_in_probe(client)
 
 
 # -- network exposure -----------------------------------------------------------------------------

@@ -338,7 +338,7 @@ def test_a_second_commander_answering_first_does_not_drive_the_arm(start_graph, 
             # the probe's executor runs this: destroying the publisher from the test's thread
             # could race a publish here, and the exception would end the probe's executor
             if not destroyed.is_set():
-                graph.probe.destroy_publisher(rogue)
+                graph.destroy_in_probe(rogue)
                 destroyed.set()
             return
         msg = JointState(name=NAMES, effort=[500.0, 500.0, 500.0])
@@ -434,7 +434,7 @@ def test_active_faults_come_from_the_injector_only(start_graph):
     assert loop.level == diagnostics.WARN, loop.message
     assert graph.call_service(ListFaults, '/ftc_fault_injector/list_faults',
                               ListFaults.Request()).faults == []
-    graph.probe.destroy_publisher(rogue)
+    graph.destroy_in_probe(rogue)
     # the injector alone again: the loop diagnostic no longer names another publisher
     graph.wait_for_diagnostic(LOOP_DIAG, lambda st: 'active faults from' not in st.message, 10)
     response = graph.call_service(InjectFault, '/ftc_fault_injector/inject_fault',

@@ -36,7 +36,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
+from rclpy.client import Client
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
 
 from fara_bringup.domain import apply_network, graph_environment, reserve_domain
 from fara_bringup.processes import ManagedProcess, forward_line, stop_all
@@ -309,6 +312,29 @@ class Graph:
         rclpy.try_shutdown(context=self._context)
         self._executor = None
 
+    def destroy_in_probe(self, entity, timeout=2.0):
+        """Destroy a subscription, publisher or client of the probe in the probe's own thread.
+
+        rclpy's entities are not safe to destroy from another thread while an executor waits
+        on them: the spinning thread then meets the destroyed handle and dies
+        (`InvalidHandle: cannot use Destroyable because destruction was requested`), and with
+        it every message the probe would take. A task of the executor runs between two waits.
+        """
+        destroy = {Subscription: self.probe.destroy_subscription,
+                   Publisher: self.probe.destroy_publisher,
+                   Client: self.probe.destroy_client}[type(entity)]
+        if getattr(self, '_executor', None) is None or threading.current_thread() is self._spinner:
+            destroy(entity)        # no executor, or called from one of its callbacks
+            return
+        done = threading.Event()
+
+        def task():
+            destroy(entity)
+            done.set()
+        self._executor.create_task(task)
+        if not done.wait(timeout):
+            raise TimeoutError(f'the probe did not destroy {entity!r} within {timeout} s')
+
     def _on_status(self, msg):
         with self._status_event:
             self._status = msg
@@ -508,4 +534,4 @@ class Graph:
                 raise TimeoutError(f'service {name} did not answer within {timeout} s')
             return future.result()
         finally:
-            self.probe.destroy_client(client)
+            self.destroy_in_probe(client)

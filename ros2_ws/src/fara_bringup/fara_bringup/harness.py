@@ -100,7 +100,7 @@ class HarnessGraph(Graph):
                                        f'{timeout} s ({len(seen)} received; last: {last})')
                 return found[0]
         finally:
-            self.probe.destroy_subscription(sub)
+            self.destroy_in_probe(sub)
 
     def wait_for_diagnostic(self, name, predicate=lambda status: True, timeout=10.0):
         """The first DiagnosticStatus named `name` on the graph's /diagnostics (from now on)
