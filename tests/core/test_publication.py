@@ -1,7 +1,8 @@
 """The publication rule of the monitoring topics (ftc_core.publication)."""
 import pytest
 
-from ftc_core.publication import Publication, period_steps
+from ftc_core.diagnostic_levels import ERROR, OK, WARN
+from ftc_core.publication import Publication, WorstSince, period_steps
 
 
 def test_period_steps_rounds_to_whole_periods_and_zero_is_every_step():
@@ -23,3 +24,20 @@ def test_a_key_back_to_an_earlier_value_is_a_change_too():
 def test_a_period_below_one_step_is_refused():
     with pytest.raises(ValueError, match='0 steps'):
         Publication(0)
+
+
+def test_worst_since_keeps_the_worst_and_publishes_at_once_only_when_worse():
+    diag = WorstSince()
+    assert diag.offer(OK, 'running')                       # nothing published yet
+    diag.sent(OK)
+    assert not diag.offer(OK, 'running', OK)
+    assert diag.offer(WARN, 'brakes engaged', OK)          # worse than published: at once
+    assert diag.window == (WARN, 'brakes engaged')
+    diag.sent(WARN)
+    assert not diag.offer(WARN, 'brakes engaged')          # as bad, not worse: at the period
+    assert not diag.offer(OK, 'running')
+    assert diag.window == (WARN, 'brakes engaged')         # the worst of the window is kept
+    assert diag.offer(OK, 'running', ERROR)                # a status sent with it got worse
+    diag.sent(OK)
+    assert diag.window == (OK, '') and not diag.offer(OK, 'running')
+    assert diag.window == (OK, 'running')

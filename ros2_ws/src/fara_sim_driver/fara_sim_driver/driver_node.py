@@ -60,7 +60,7 @@ from ftc_core.drive_loop import (FAULTS_RETRY_NS, PENDING, REFUSE, REJECTED, REP
                                  ActiveFaultsGate, LoopHealth, next_deadline, start_refusal,
                                  unexpected_publishers)
 from ftc_core.faults import FaultSet, FaultSpecError
-from ftc_core.publication import Publication
+from ftc_core.publication import Publication, WorstSince
 from ftc_core.run_config import (DRIVER_PARAMETERS, LoopSettings, RunConfig, RunConfigError,
                                  build_drive, build_loop, driver_parameters)
 from ftc_ros_common import diagnostics, names, qos, stamps
@@ -145,8 +145,7 @@ class DriverNode(Node):
         self._timing = LoopTiming(self._dt)
         self._health = LoopHealth(round(LOOP_HEALTH_WINDOW / self._dt))
         self._steps_per_second = max(1, round(1.0 / self._dt))
-        self._diag_window = (DiagnosticStatus.OK, '')   # worst since the last publication
-        self._diag_published = None                     # level last published
+        self._diag = WorstSince()        # what /diagnostics publishes (ftc_core.publication)
         self._last_diag_ns = 0
 
     def _init_messages(self):
@@ -552,12 +551,8 @@ class DriverNode(Node):
         """Publish at 1 Hz of graph time (the worst status since the last one) and at once when
         the drive's or the loop's status gets worse than the one last published."""
         level, message = self._loop.drive_status(self._failed, self._armed)
-        if level > self._diag_window[0] or not self._diag_window[1]:
-            self._diag_window = (level, message)
-        loop_level = self._health.level()[0]
-        worst = max(level, loop_level)
-        if periodic or self._diag_published is None or worst > self._diag_published:
-            self._publish_diagnostics(self._diag_window)
+        if self._diag.offer(level, message, self._health.level()[0]) or periodic:
+            self._publish_diagnostics(self._diag.window)
 
     def _publish_diagnostics(self, level_message):
         """Two statuses: `fara_sim_driver: drive` (the plant and actuators) and
@@ -576,8 +571,7 @@ class DriverNode(Node):
                                            brakes_engaged=bool(drive.brakes)))
         self._pub_diag.publish(diagnostics.array(stamps.step_stamp(loop.step, self._dt_ns),
                                                  statuses))
-        self._diag_published = max(level, loop_level)
-        self._diag_window = (DiagnosticStatus.OK, '')
+        self._diag.sent(max(level, loop_level))
         self._last_diag_ns = time.monotonic_ns()
 
     # -- shutdown ----------------------------------------------------------------------------------

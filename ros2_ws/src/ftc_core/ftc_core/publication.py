@@ -7,8 +7,15 @@ state publishers do: every `period` of graph time in whole control periods, at o
 the message reports changed since the last one sent (its key: the driver's counters and flags,
 the controller's law, estimate use and exclusions), and when the caller forces one (the last
 step, a resent state).
+
+The driver's /diagnostics follows a rule of its own (`WorstSince`): once a second of graph
+time with the worst status offered since the last array, and at once when the statuses get
+worse than the ones last published, so a fault is seen within a period and a short one is not
+lost between two arrays.
 """
 from collections.abc import Hashable
+
+from ftc_core.diagnostic_levels import OK
 
 
 def period_steps(period: float, dt: float) -> int:
@@ -31,3 +38,24 @@ class Publication:
             self._sent = key
             return True
         return False
+
+
+class WorstSince:
+    """The worst (level, message) offered since the last publication, and whether a status
+    that got worse is to be published at once (module docstring). Levels are
+    diagnostic_levels' bytes, which order as the levels do."""
+
+    def __init__(self) -> None:
+        self.window: tuple[bytes, str] = (OK, '')   # the worst offered since the last one sent
+        self.published: bytes | None = None         # the worst level last published
+
+    def offer(self, level: bytes, message: str, *others: bytes) -> bool:
+        """Offer the status of a step (`others`: the levels of the statuses sent with it);
+        True if it is to be published now: nothing published yet, or worse than the last."""
+        if level > self.window[0] or not self.window[1]:
+            self.window = (level, message)
+        return self.published is None or max((level, *others)) > self.published
+
+    def sent(self, level: bytes) -> None:
+        """The array was published with `level` as its worst: a new window starts."""
+        self.published, self.window = level, (OK, '')
