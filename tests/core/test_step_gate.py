@@ -100,3 +100,17 @@ def test_estimate_buffer_says_why_a_state_has_no_estimate():
     assert buf.choose(7) is None
     assert buf.why_none(7) == ('newest fault estimate is of step 2, 5 steps before state 7 '
                                '(max_estimate_age 3)')
+
+
+def test_estimate_buffer_notes_when_the_estimate_goes_missing_and_comes_back():
+    from ftc_core.step_gate import EstimateBuffer
+    buf = EstimateBuffer(wait=True, max_age=3)
+    assert not buf.note(1, True) and buf.available and buf.fallback_steps == 0
+    assert buf.note(2, False) and not buf.available      # lost: the buffer says why
+    assert buf.why == 'no fault estimate yet' and buf.fallback_steps == 1
+    assert not buf.note(3, False) and buf.fallback_steps == 2
+    assert buf.note(4, True) and buf.available           # back
+    assert buf.note(9, False, why='no estimate of step 8 within 0.5 s')   # a timed-out wait's
+    assert buf.why == 'no estimate of step 8 within 0.5 s' and buf.fallback_steps == 3
+    buf.reset()                                          # a new run: available again
+    assert buf.available and buf.fallback_steps == 3

@@ -192,10 +192,8 @@ class ControllerNode(rclpy.node.Node):
         # when a state is answered: at once, or once its estimate of k-1 came or the wait timed
         # out (ftc_core.estimate_wait); the state is (stamp, q, dq)
         self._wait = EstimateWait(self._estimates, self.estimate_timeout, (self._zero, None))
-        self._fallback_steps = 0         # steps answered without an estimate so far
         self._last_command = None
         self._switch_message = ''
-        self._why = None                 # why the estimate is missing (for diagnostics)
         self._reported = None            # ControllerReport.key of the diagnostics last sent
         self._joints = JointOrder(self.joint_names)
         zeros = [0.0] * self.n
@@ -379,21 +377,14 @@ class ControllerNode(rclpy.node.Node):
         self.pub_torque.publish(out)        # first: the driver waits for it
         self._cached, self._last_step, self._last_command = (out, stamp), k, cmd
         self._publish_extras(k, stamp, cmd)
-        available = estimate is not None
-        if not available:
-            self._fallback_steps += 1
-        if available != self._estimates.available:
-            self._estimates.available = available
-            if available:
+        if self._estimates.note(k, estimate is not None, why):
+            if self._estimates.available:
                 self.get_logger().info(f'fault estimates are back at step {k}: '
                                        f'{cmd.law} compensates again (bumpless)')
             else:
-                if why is None:             # not a timed-out wait: ask the buffer
-                    why = self._estimates.why_none(k)
-                self._why = why
                 self.get_logger().warning(
-                    f'step {k}: {why}; {cmd.law} runs without compensation (PFTC-SMC '
-                    'behaviour, bumpless) until estimates return')
+                    f'step {k}: {self._estimates.why}; {cmd.law} runs without compensation '
+                    '(PFTC-SMC behaviour, bumpless) until estimates return')
         self._publish_diagnostics_on_change()
 
     def _publish_extras(self, k, stamp, cmd, resent=False):
@@ -432,7 +423,8 @@ class ControllerNode(rclpy.node.Node):
     def _report(self) -> ControllerReport:
         return ControllerReport(
             self.controller.law, self.preset_name, self._last_command,
-            self._estimates.available, self._why, self._fallback_steps, self.wait_for_estimate,
+            self._estimates.available, self._estimates.why, self._estimates.fallback_steps,
+            self.wait_for_estimate,
             self.controller.reconfiguration, self.joint_names)
 
     def _publish_diagnostics_on_change(self) -> None:

@@ -116,6 +116,8 @@ class EstimateBuffer:
         if int(max_age) != max_age or max_age < 1:
             raise ValueError(f'max_age must be an integer >= 1 steps, got {max_age}')
         self.wait, self.max_age, self.kept = bool(wait), int(max_age), int(kept)
+        self.fallback_steps = 0     # steps commanded without an estimate, over its whole life
+        self.why: str | None = None  # why the estimate went missing the last time it did
         self.reset()
 
     def reset(self) -> None:
@@ -127,6 +129,19 @@ class EstimateBuffer:
     def newest(self) -> int | None:
         """Step of the newest estimate kept, or None."""
         return self._steps[-1] if self._steps else None
+
+    def note(self, k: int, used: bool, why: str | None = None) -> bool:
+        """Record whether the command of step k had an estimate: counts the steps without one
+        and, when that changes (`available`), keeps the reason it went missing (`why`: the
+        timed-out wait's, else why_none(k)). Returns True on a change (lost or back)."""
+        if not used:
+            self.fallback_steps += 1
+        if used == self.available:
+            return False
+        self.available = used
+        if not used:
+            self.why = why if why is not None else self.why_none(k)
+        return True
 
     def why_none(self, k: int) -> str:
         """Why there is no estimate for state k (`choose` gave None): none came yet, or the
