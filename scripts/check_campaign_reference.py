@@ -16,15 +16,22 @@ if every reference case is in RUN_DIR and agrees, 1 if not (EXIT_RUN_FAILED), 2 
 arguments.
 """
 import argparse
+import csv
 import pathlib
+import sqlite3
 import sys
 
-from ftc_core.campaign import ResultTable
+from ftc_core.campaign import CampaignError, ResultTable
 from ftc_core.campaign.reference import differences, read_reference, write_reference
 from ftc_ros_common.exit_codes import EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE
 
 DEFAULT_REFERENCE = (pathlib.Path(__file__).resolve().parent.parent / 'tests' / 'core' / 'data'
                      / 'campaign_default_reference.csv.gz')
+
+
+def _usage(text):
+    print(f'error: {text}', file=sys.stderr)
+    return EXIT_USAGE
 
 
 def main(argv=None):
@@ -36,18 +43,25 @@ def main(argv=None):
                         help='write RUN_DIR\'s table as the reference instead of comparing')
     args = parser.parse_args(argv)
     if not (args.run_dir / ResultTable.SQLITE).is_file():
-        print(f'error: {args.run_dir} holds no {ResultTable.SQLITE}', file=sys.stderr)
-        return EXIT_USAGE
-    with ResultTable(args.run_dir) as table:
-        rows = table.rows()
+        return _usage(f'{args.run_dir} holds no {ResultTable.SQLITE}')
+    try:
+        with ResultTable(args.run_dir) as table:
+            rows = table.rows()
+    except (CampaignError, sqlite3.Error) as err:
+        return _usage(f'{args.run_dir}: {err}')
     if args.write:
-        write_reference(rows, args.reference)
+        try:
+            write_reference(rows, args.reference)
+        except OSError as err:
+            return _usage(f'cannot write {args.reference}: {err}')
         print(f'wrote {len(rows)} cases to {args.reference}')
         return EXIT_OK
     if not args.reference.is_file():
-        print(f'error: no reference {args.reference}', file=sys.stderr)
-        return EXIT_USAGE
-    reference = read_reference(args.reference)
+        return _usage(f'no reference {args.reference}')
+    try:
+        reference = read_reference(args.reference)
+    except (OSError, EOFError, ValueError, csv.Error) as err:   # gzip's errors are OSErrors
+        return _usage(f'{args.reference}: not a reference table ({err})')
     got = {row['case_id']: row for row in rows}
     bad = 0
     for cid, want in reference.items():

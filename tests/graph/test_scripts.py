@@ -59,6 +59,7 @@ def test_a_domain_out_of_range_is_one_usage_line(script, args):
     ('launch_graph.py', ('--namespace', '/2arm'), "namespace '/2arm': '2arm' is not a ROS name"),
     ('run_scenario.py', ('exp_single_fault', '--namespace', 'a//b'), "'' is not a ROS name"),
     ('inject_fault.py', ('--namespace', 'arm-1', 'list'), "'arm-1' is not a ROS name token"),
+    ('check_campaign_reference.py', ('/no/such/run',), '/no/such/run holds no results.sqlite'),
 ])
 def test_bad_input_exits_2_with_one_line(script, args, said):
     proc = run(script, *args)
@@ -230,3 +231,15 @@ def test_launch_graph_fails_a_run_whose_brakes_engaged_and_130_when_interrupted(
         assert 'Traceback' not in launcher.output()
     finally:
         launcher.stop()
+
+
+@pytest.mark.parametrize('content', [b'not a table', b'\x1f\x8b\x08 truncated',
+                                     b'case_id,campaign\nabc,default\n'])
+def test_a_reference_that_is_not_one_exits_2_with_one_line(tmp_path, content):
+    from ftc_core.campaign import ResultTable
+    ResultTable(tmp_path / 'run').close()                 # an empty campaign table
+    bad = tmp_path / 'reference.csv.gz'
+    bad.write_bytes(content)
+    proc = run('check_campaign_reference.py', tmp_path / 'run', '--reference', bad)
+    assert proc.returncode == EXIT_USAGE, proc.stderr
+    assert 'not a reference table' in one_line(proc)

@@ -54,10 +54,15 @@ def _open(path: str | os.PathLike[str], mode: str) -> IO[str]:
 
 
 def read_reference(path: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
-    """The reference rows by case id, each with the columns the file has (typed as COLUMNS)."""
+    """The reference rows by case id, each with the columns the file has (typed as COLUMNS).
+    ValueError (a missing column or a bad number), OSError or EOFError for a file that is not
+    one."""
     with _open(path, 'r') as fh:
-        return {rec['case_id']: {k: _parse(k, v) for k, v in rec.items()}
-                for rec in csv.DictReader(fh)}
+        reader = csv.DictReader(fh)
+        missing = {'case_id', 'status', 'dt', 'scenario'} - set(reader.fieldnames or ())
+        if missing:
+            raise ValueError(f'no column {", ".join(sorted(missing))}')
+        return {rec['case_id']: {k: _parse(k, v) for k, v in rec.items()} for rec in reader}
 
 
 def write_reference(rows: list[Mapping[str, Any]], path: str | os.PathLike[str]) -> None:
