@@ -1,7 +1,6 @@
 """The default campaign against its reference table (ftc_core.campaign.reference): the rule
 itself, and a sample of the reference's cases run again with today's core, which must agree
 (the whole table: scripts/check_campaign_reference.py, docs/campaigns.md "Reference")."""
-import dataclasses
 import itertools
 import pathlib
 
@@ -54,20 +53,7 @@ def test_the_rule_flags_a_changed_verdict_metric_or_divergence_time(reference):
     assert differences(gone, dict(gone, divergence_time=gone['divergence_time'] + 2 * dt))
 
 
-@dataclasses.dataclass(frozen=True)
-class Picked:
-    row: dict
-
-    def __repr__(self):       # the test id
-        r = self.row
-        return f'{r["fault_kind"]}-{r["status"]}-{r["controller"]}-{r["case_id"]}'
-
-
-def pytest_generate_tests(metafunc):
-    if 'picked' in metafunc.fixturenames:
-        cases = [Picked(r) for r in sample(read_reference(REFERENCE))]
-        metafunc.parametrize('picked', cases, ids=repr)
-
-
-def test_a_reference_case_run_again_agrees(picked):
-    assert differences(picked.row, run_case(payload(picked.row))) == []
+@pytest.mark.parametrize('row', sample(read_reference(REFERENCE)),
+                         ids=lambda r: f'{r["fault_kind"]}-{r["status"]}-{r["controller"]}')
+def test_a_reference_case_run_again_agrees(row):
+    assert differences(row, run_case(payload(row))) == []
