@@ -28,7 +28,7 @@ import pinocchio as pin
 if TYPE_CHECKING:  # pragma: no cover - typing only, avoids an import cycle
     from ftc_core.robot_model import DriveTrain, ModelError
 
-__all__ = ['RobotDynamics']
+__all__ = ['RobotDynamics', 'BatchDynamics']
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -49,10 +49,11 @@ class RobotDynamics:
     torque_limit : joint torque limits [N m] (peak motor torque x gear ratio), for Eq. 49 saturation.
     coulomb, viscous : F_c [N m] and F_v [N m s/rad] of Eq. 44 (after any ModelError scaling).
     armature : reflected rotor inertia on the diagonal of M [kg m^2].
-    aba_convention : Pinocchio's frame convention of the ABA (class attribute, LOCAL, pin.aba's
-        default); pin.abaInParallel computes in WORLD, equal within about 3e-13, bit for bit
-        with WORLD here (scripts/bench/bench_reference_sensitivity.py measures what that
-        changes in a campaign, docs/campaigns.md "default: the reference table").
+    aba_convention : Pinocchio's frame convention of the ABA (class attribute): WORLD, what
+        pin.abaInParallel computes, so that a run alone and the same run inside a batch
+        (BatchDynamics) are equal bit for bit. pin.aba's default, LOCAL, differs by about
+        3e-13 (scripts/bench/bench_reference_sensitivity.py measures what that changes in a
+        campaign, docs/campaigns.md "default: the reference table").
     drive_train : the :class:`~ftc_core.robot_model.DriveTrain`.
     model_error : the :class:`~ftc_core.robot_model.ModelError` applied (nominal if no error).
     model, data : the Pinocchio model and this instance's private data (not thread-safe; one
@@ -60,7 +61,7 @@ class RobotDynamics:
     All array attributes are read-only copies.
     """
 
-    aba_convention = pin.Convention.LOCAL
+    aba_convention = pin.Convention.WORLD
 
     def __init__(self, model: pin.Model, drive_train: 'DriveTrain',
                  model_error: 'ModelError | None' = None) -> None:
@@ -164,3 +165,65 @@ class RobotDynamics:
     def __repr__(self) -> str:
         return (f'RobotDynamics(n={self.n}, joints={self.joint_names}, '
                 f'model_error={self.model_error!r})')
+
+
+class BatchDynamics:
+    """The terms of Eq. 1 for a batch of N runs of one model: arrays (N, n) in, (N, n) out.
+
+    Pinocchio's batched algorithms (one ``pin.ModelPool`` per instance, `threads` threads per
+    call) compute N cases per call; for N = 1 the single-case algorithms are called instead,
+    which give the same bits (ABA in the WORLD convention, RNEA in either) at a fifth of the
+    cost (about 1 us against 5 us per call). The mass matrix enters only as a product, through
+    RNEA (there is no batched CRBA):
+
+        M(q) a          = RNEA(q, 0, a) - G(q)                     (Eq. 1 at dq = 0)
+        M(q) a + H      = RNEA(q, dq, a) + F_f(dq)                 (Eq. 1, 8)
+        M(q)^-1 (tau - H) = ABA(q, dq, tau - F_f(dq))              (Eq. 1)
+
+    `dynamics` is the RobotDynamics whose model, friction and limits the batch shares.
+    """
+
+    def __init__(self, dynamics: RobotDynamics, threads: int = 1) -> None:
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise ValueError(f'threads must be an integer >= 1, got {threads!r}')
+        self.dynamics = dynamics
+        self.model, self.data = dynamics.model, dynamics.data
+        self.n, self.threads = dynamics.n, threads
+        self.pool = pin.ModelPool(dynamics.model, threads)
+        # (1, n): broadcast against (N, n)
+        self.coulomb = dynamics.coulomb.reshape(1, -1)
+        self.viscous = dynamics.viscous.reshape(1, -1)
+
+    def friction(self, dq: np.ndarray) -> np.ndarray:
+        """F_f(dq) = F_c sgn(dq) + F_v dq of Eq. 44 (the operations of RobotDynamics.friction)."""
+        return np.sign(dq) * self.coulomb + self.viscous * dq
+
+    def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """ddq = M(q)^-1 (tau - H(q, dq)) of Eq. 1, per run."""
+        u = tau - self.friction(dq)
+        if q.shape[0] == 1:
+            return pin.aba(self.model, self.data, q[0], dq[0], u[0],
+                           RobotDynamics.aba_convention).reshape(1, -1)
+        return pin.abaInParallel(self.threads, self.pool, q.T, dq.T, u.T).T
+
+    def _rnea(self, q: np.ndarray, dq: np.ndarray, a: np.ndarray) -> np.ndarray:
+        if q.shape[0] == 1:
+            return pin.rnea(self.model, self.data, q[0], dq[0], a[0]).reshape(1, -1)
+        return pin.rneaInParallel(self.threads, self.pool, q.T, dq.T, a.T).T
+
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """tau = M(q) ddq + H(q, dq) of Eq. 1, per run."""
+        return self._rnea(q, dq, ddq) + self.friction(dq)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q) of Eq. 1, per run."""
+        zero = np.zeros_like(q)
+        return self._rnea(q, zero, zero)
+
+    def mass_times(self, q: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """M(q) a, per run (the armature included)."""
+        zero = np.zeros_like(q)
+        return self._rnea(q, zero, a) - self._rnea(q, zero, zero)
+
+    def __repr__(self) -> str:
+        return f'BatchDynamics({self.dynamics!r}, threads={self.threads})'
