@@ -195,25 +195,26 @@ def test_a_dask_local_cluster_gives_the_same_table(local_run, tmp_path):
 
 def test_an_interrupted_campaign_resumes_where_it_stopped(local_run, tmp_path, monkeypatch):
     out, _run = local_run
-    calls = []
+    batches = []
     real = runner._simulate
 
-    def interrupted_at_the_fourth(scenario):
-        if len(calls) == 3:
+    def interrupted_in_the_second_batch(scenarios):
+        if len(batches) == 1:
             raise KeyboardInterrupt
-        calls.append(scenario['name'])
-        return real(scenario)
+        batches.append([sc['name'] for sc in scenarios])
+        return real(scenarios)
 
-    monkeypatch.setattr(runner, '_simulate', interrupted_at_the_fourth)
-    first = run_campaign(tiny(), tmp_path, jobs=1, progress=False)
+    monkeypatch.setattr(runner, '_simulate', interrupted_in_the_second_batch)
+    first = run_campaign(tiny(), tmp_path, jobs=1, progress=False, batch_size=3)
     first.table.close()
-    assert first.interrupted and first.ran == 3
+    assert first.interrupted and first.ran == 3 and len(batches[0]) == 3
     before = {r['case_id']: r for r in sqlite_rows(tmp_path)}
     assert len(before) == 3
     assert len(read_csv(tmp_path / 'results.csv')) == 3
 
-    calls.clear()
-    monkeypatch.setattr(runner, '_simulate', lambda sc: calls.append(sc['name']) or real(sc))
+    calls = []
+    monkeypatch.setattr(runner, '_simulate',
+                        lambda scs: calls.extend(sc['name'] for sc in scs) or real(scs))
     second = run_campaign(tiny(), tmp_path, jobs=1, progress=False)
     second.table.close()
     assert (second.ran, second.skipped, second.interrupted) == (5, 3, False)

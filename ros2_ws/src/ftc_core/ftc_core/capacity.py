@@ -25,7 +25,6 @@ the joint) and has no ratio (None), as a joint without a fault.
 """
 from __future__ import annotations
 
-import functools
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -36,7 +35,7 @@ from numpy.typing import ArrayLike
 
 from ftc_core.faults import FaultSet, FaultSpec
 
-__all__ = ['capacity_ratio', 'beyond_capacity', 'needed_torque', 'NeededTorque',
+__all__ = ['capacity_ratio', 'beyond_capacity', 'needed_torque', 'needed_torques', 'NeededTorque',
            'FaultFreeDiverged', 'TORQUE_KINDS', 'fault_free_twin']
 
 TORQUE_KINDS = ('bias', 'loss_of_effectiveness', 'total_failure')   # the kinds r applies to
@@ -99,10 +98,28 @@ def beyond_capacity(ratios: Sequence[float | None]) -> list[bool | None]:
 def needed_torque(scenario: Mapping[str, Any]) -> NeededTorque:
     """The torque the scenario mapping `scenario` (a resolved one, as load_scenario takes it)
     needs: its fault-free twin (the same mapping with `faults: none`) run by the offline
-    simulator. Cached per process on the twin (a campaign's cases share a few). Raises
-    FaultFreeDiverged if the twin diverges."""
-    return _fault_free_run(json.dumps(fault_free_twin(scenario), sort_keys=True,
-                                      default=_plain))
+    simulator. Raises FaultFreeDiverged if the twin diverges. See `needed_torques`."""
+    (needed,) = needed_torques([scenario])
+    if isinstance(needed, Exception):
+        raise needed
+    return needed
+
+
+def needed_torques(scenarios: Sequence[Mapping[str, Any]]) -> list[NeededTorque | Exception]:
+    """`needed_torque` of each scenario mapping, the twins not yet known run together as one
+    batch of the offline simulator (`simulate_many`); a twin that diverged gives its
+    FaultFreeDiverged, one that failed its exception, in place of the NeededTorque. Cached per
+    process on the twin (a campaign's cases share a few: the law, the gains and the model error
+    make a twin)."""
+    texts = [json.dumps(fault_free_twin(sc), sort_keys=True, default=_plain) for sc in scenarios]
+    todo = list(dict.fromkeys(t for t in texts if t not in _TWINS))
+    if todo:
+        from ftc_core.simulator import simulate_many   # the simulator imports the whole core
+        for text, rec in zip(todo, simulate_many([json.loads(t) for t in todo])):
+            while len(_TWINS) >= _TWINS_KEPT:
+                del _TWINS[next(iter(_TWINS))]           # the oldest first
+            _TWINS[text] = rec if isinstance(rec, Exception) else _needed(rec)
+    return [_TWINS[t] for t in texts]
 
 
 def fault_free_twin(scenario: Mapping[str, Any]) -> dict[str, Any]:
@@ -116,11 +133,13 @@ def _plain(value: ArrayLike) -> Any:
     return np.asarray(value).tolist()
 
 
-@functools.lru_cache(maxsize=32)
-def _fault_free_run(text: str) -> NeededTorque:
-    from ftc_core.simulator import simulate   # the simulator imports the whole core
-    rec = simulate(json.loads(text))
+_TWINS: dict[str, NeededTorque | Exception] = {}     # twin text -> its needed torque
+_TWINS_KEPT = 256
+
+
+def _needed(rec: Any) -> NeededTorque | FaultFreeDiverged:
+    """The NeededTorque of a fault-free twin's SimulationRecord."""
     if rec.diverged:
-        raise FaultFreeDiverged(f'the fault-free twin of a case diverged '
-                                f'({rec.divergence_reason}): no needed torque')
+        return FaultFreeDiverged(f'the fault-free twin of a case diverged '
+                                 f'({rec.divergence_reason}): no needed torque')
     return NeededTorque(rec.t, rec.tau_applied, np.asarray(rec.torque_limit, dtype=float))

@@ -41,7 +41,9 @@ return. See scripts/bench/bench_simulator.py for the figures.
 """
 from __future__ import annotations
 
+import json
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -58,7 +60,12 @@ from ftc_core.run_config import build_drive
 from ftc_core.scenario import Scenario, ScenarioError, ScenarioSource, load_scenario
 from ftc_core.trajectories import trajectory as make_trajectory
 
-__all__ = ['simulate', 'build_components', 'Components', 'SimulationRecord']
+__all__ = ['simulate', 'simulate_many', 'batch_key', 'build_components', 'Components',
+           'SimulationRecord']
+
+# What the runs of one batch share (the scenario keys, as written): the sample time and the
+# number of steps, the plant (its model error, integration, encoder and actuators).
+_SHARED = ('dt', 'duration', 'substeps', 'model_error', 'encoder', 'actuator_limits')
 
 
 @dataclass(eq=False)
@@ -190,3 +197,22 @@ def simulate(scenario: ScenarioSource, law: str | None = None,
         saturation_count=tuple(int(c) for c in drive.saturation_count),
         position_limit_hit=tuple(bool(h) for h in drive.position_limit_hit),
         torque_limit=tuple(float(x) for x in drive.plant.torque_limit), **arrays)
+
+
+def batch_key(scenario: Mapping[str, Any]) -> str:
+    """The key of a scenario mapping under which `simulate_many` runs it with others: the
+    scenarios with the same key can share a batch (their _SHARED keys, as written)."""
+    return json.dumps({k: scenario.get(k) for k in _SHARED}, sort_keys=True, default=str)
+
+
+def simulate_many(scenarios: Sequence[ScenarioSource]) -> list[SimulationRecord | Exception]:
+    """Run each scenario (as `simulate` with its first law and no variant); in place of the
+    record of a scenario that fails (a bad scenario, an unstable loop) its exception, so that
+    one case never stops the others."""
+    out: list[SimulationRecord | Exception] = []
+    for sc in scenarios:
+        try:
+            out.append(simulate(sc))
+        except Exception as err:  # noqa: BLE001 - the case's failure is its result
+            out.append(err)
+    return out
