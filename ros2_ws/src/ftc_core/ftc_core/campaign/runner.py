@@ -212,7 +212,7 @@ def _run_dask(batches: Sequence[list[dict[str, Any]]], scheduler: Any,
                     timespec='milliseconds')
                 rows = []
                 for payload in by_key[future.key]:
-                    row = {name: None for name in COLUMN_NAMES}
+                    row: dict[str, Any] = {name: None for name in COLUMN_NAMES}
                     row.update(payload['inputs'], status='error', diverged=0,
                                error=f'on the cluster: {_error_text(err)}',
                                finished_at=finished)
