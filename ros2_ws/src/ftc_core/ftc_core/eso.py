@@ -39,6 +39,13 @@ The price is that phi_hat_k estimates the mean of phi over the last sample, so i
 continuous ESO by a fraction of a sample: on a 10 sin(pi t) disturbance the two differ by less
 than |dphi/dt| dt/2 (0.023 rad/s^2 at eps = 0.01, 0.025 at eps = 0.001, tested), small next to
 the 40 ms lag of the Eq. 54 filter. No sub-steps are needed. f_hat over [t_{k-1}, t_k) is evaluated at (q_meas_{k-1}, x2_hat_{k-1}, tau_{k-1}).
+
+The batch axis. `BatchEso` and `BatchLowPassFilter` compute N runs of n joints at once: every
+state, input and output is a float array (N, n) (run i in row i), and the per-run parameters
+broadcast to it (eps (N, n), alpha (N, 3) or (3,), v (N, 1)); N is fixed when they are built.
+They are the one implementation of Eq. 10 and 54. `ExtendedStateObserver` and `LowPassFilter`,
+which the nodes, the single-case simulator and the gain check use on (n,) vectors, are their
+N = 1 case: each holds a batch of one and only reshapes (n,) <-> (1, n).
 """
 
 import numpy as np
@@ -46,6 +53,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike, NDArray
 
+from ftc_core.dynamics import BatchDynamics
 from ftc_core.model_protocol import Matrix, RobotModel, Vector
 
 
@@ -64,97 +72,194 @@ def eso_gain(alpha: ArrayLike, eps: float, dt: float) -> Vector:
     return p_of_f @ np.linalg.solve(obs, np.array([0.0, 0.0, 1.0]))
 
 
+class BatchEso:
+    """Discrete ESO of Eq. 10 for N runs of n joints (module docstring: the discretisation).
+
+    alpha: (a1, a2, a3), or one row per run (N, 3); eps: broadcastable to (N, n); dt: sample
+    time [s]. The state is public and updated in place: `state` (3, N, n) with the views x1
+    (x1_hat), x2 (x2_hat) and phi (phi_hat), and q_prev (N, n), the measurement of the previous
+    step; `gain` (3, N, n) holds each joint's current-estimator gain K (eso_gain).
+    Inputs of shape (n,) broadcast to every run.
+    """
+
+    def __init__(self, alpha: ArrayLike, eps: ArrayLike, dt: float, n: int, batch: int) -> None:
+        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+            raise ValueError(f'batch must be an integer >= 1 (the number of runs), got {batch!r}')
+        self.n, self.batch, self.dt = n, batch, float(dt)
+        alpha = np.broadcast_to(np.asarray(alpha, dtype=float), (batch, 3))
+        eps = np.broadcast_to(np.asarray(eps, dtype=float), (batch, n))
+        gains: dict[tuple[float, ...], Vector] = {}     # one eso_gain per distinct (alpha, eps)
+        self.gain = np.empty((3, batch, n))
+        for i in range(batch):
+            for j in range(n):
+                key = (*alpha[i].tolist(), float(eps[i, j]))
+                if key not in gains:
+                    gains[key] = eso_gain(alpha[i], eps[i, j], dt)
+                self.gain[:, i, j] = gains[key]
+        # The prediction F z + G acc of the module docstring as two columns over the state rows
+        # (x1, x2, phi): z + (dt, 0, 0) x2 + (dt^2/2, dt, 0) acc, the operations in the order of
+        # the equations; with K r it is four products on the whole (3, N, n) state per step.
+        self._f_x2 = np.array([self.dt, 0.0, 0.0]).reshape(3, 1, 1)
+        self._g_acc = np.array([0.5 * self.dt * self.dt, self.dt, 0.0]).reshape(3, 1, 1)
+        self.state = np.zeros((3, batch, n))
+        self.x1, self.x2, self.phi = self.state
+        self.q_prev = np.zeros((batch, n))
+        self._acc, self._r = np.empty((batch, n)), np.empty((batch, n))
+        self._tmp = np.empty((3, batch, n))
+
+    def reset(self, q0: ArrayLike, dq0: ArrayLike | None = None) -> None:
+        """Start every run at x1_hat = q0, x2_hat = dq0 (default 0), phi_hat = 0 (N, n)."""
+        self.x1[...] = q0
+        self.x2[...] = 0.0 if dq0 is None else dq0
+        self.phi[...] = 0.0
+        self.q_prev[...] = self.x1
+
+    def rehome(self, runs: NDArray[np.bool_], q: ArrayLike, dq: ArrayLike) -> None:
+        """Re-home the runs where `runs` (N,) is True at x1_hat = q, x2_hat = dq (N, n), keeping
+        their phi_hat (after a period the observer did not see, fault_observer.py)."""
+        self.x1[runs] = np.asarray(q, dtype=float)[runs]
+        self.x2[runs] = np.asarray(dq, dtype=float)[runs]
+        self.q_prev[runs] = self.x1[runs]
+
+    def update(self, q_meas: NDArray[np.floating[Any]], tau: NDArray[np.floating[Any]],
+               dynamics: BatchDynamics) -> Matrix:
+        """Advance every run from step k-1 to k with q_meas = q_k and tau = tau_{k-1} (N, n) on
+        the nominal model `dynamics`; return phi_hat_k (N, n), the state's row itself."""
+        return self.advance(q_meas, dynamics.forward_dynamics(self.q_prev, self.x2, tau))
+
+    def advance(self, q_meas: NDArray[np.floating[Any]],
+                f_hat: NDArray[np.floating[Any]]) -> Matrix:
+        """The step of Eq. 10 given f_hat = M^-1 (tau_{k-1} - H(q_{k-1}, x2_hat_{k-1})) (N, n):
+
+            prediction  x1_p = x1_hat + dt x2_hat + dt^2/2 (f_hat + phi_hat)
+                        x2_p = x2_hat + dt (f_hat + phi_hat),   phi_p = phi_hat
+            correction  (x1_hat, x2_hat, phi_hat) = (x1_p, x2_p, phi_p) + K (q_k - x1_p)
+
+        Returns phi_hat_k, the state's row itself (N, n)."""
+        z, tmp, acc = self.state, self._tmp, self._acc
+        np.add(f_hat, self.phi, out=acc)                 # f_hat + phi_hat
+        np.multiply(self._f_x2, self.x2, out=tmp)
+        z += tmp
+        np.multiply(self._g_acc, acc, out=tmp)
+        z += tmp                                         # the prediction (x1_p, x2_p, phi_p)
+        np.subtract(q_meas, self.x1, out=self._r)        # the innovation q_k - x1_p
+        np.multiply(self.gain, self._r, out=tmp)
+        z += tmp
+        self.q_prev[...] = q_meas
+        return self.phi
+
+
 class ExtendedStateObserver:
-    """Discrete ESO of Eq. 10 for n joints (see the module docstring for the discretisation).
+    """Discrete ESO of Eq. 10 for n joints: the N = 1 case of BatchEso on (n,) vectors.
 
     alpha: (a1, a2, a3) shared by the joints; eps: scalar or (n,); dt: sample time [s].
     The state is public so that it can be saved and restored: `state` (3, n) with rows
     (x1_hat, x2_hat, phi_hat) and `q_prev` (n,), the measurement of the previous step.
-    `state` and its rows are copies: set `state` to change them.
+    `state`, its rows and `q_prev` are copies: set them to change them.
     """
 
     def __init__(self, alpha: ArrayLike, eps: ArrayLike, dt: float, n: int) -> None:
         eps = np.broadcast_to(np.asarray(eps, dtype=float), (n,))
         self.n, self.dt = n, float(dt)
-        self.gain = np.array([eso_gain(alpha, e, dt) for e in eps]).T          # (3, n)
-        self._gain = self.gain.T.tolist()                                       # per joint K
-        self._half_dt2 = 0.5 * self.dt * self.dt
+        self.batch = BatchEso(alpha, eps, dt, n, 1)
+        self.gain = self.batch.gain[:, 0]                                      # (3, n)
         self.reset(np.zeros(n))
 
-    # Per joint the update is a scalar recurrence (F and K act joint by joint): for n = 3 a loop
-    # on Python floats is cheaper than the ten numpy calls of the (3, n) products, so the state
-    # is kept as three lists.
     @property
     def state(self) -> Matrix:
-        return np.array([self._x1, self._x2, self._phi])
+        return self.batch.state[:, 0].copy()
 
     @state.setter
     def state(self, value: ArrayLike) -> None:
-        self._x1, self._x2, self._phi = np.asarray(value, dtype=float).reshape(3, self.n).tolist()
+        self.batch.state[:, 0] = np.asarray(value, dtype=float).reshape(3, self.n)
 
-    x1_hat = property(lambda self: np.array(self._x1))
-    x2_hat = property(lambda self: np.array(self._x2))
-    phi_hat = property(lambda self: np.array(self._phi))
+    x1_hat = property(lambda self: self.batch.x1[0].copy())
+    x2_hat = property(lambda self: self.batch.x2[0].copy())
+    phi_hat = property(lambda self: self.batch.phi[0].copy())
+
+    @property
+    def q_prev(self) -> Vector:
+        return self.batch.q_prev[0].copy()
+
+    @q_prev.setter
+    def q_prev(self, value: ArrayLike) -> None:
+        self.batch.q_prev[0] = value
 
     def reset(self, q0: ArrayLike, dq0: Vector | None = None) -> None:
         """Start at x1_hat = q0, x2_hat = dq0 (default 0), phi_hat = 0."""
-        zero = np.zeros(self.n)
-        self.state = (np.broadcast_to(q0, (self.n,)), zero if dq0 is None else dq0, zero)
-        self.q_prev = np.array(self._x1)
+        self.batch.reset(q0, dq0)
 
     def update(self, q_meas: ArrayLike, tau: Vector, model: RobotModel) -> Vector:
         """Advance from step k-1 to k with q_meas = q_k and tau = tau_{k-1}; return phi_hat_k."""
-        f_hat = model.forward_dynamics(self.q_prev, np.array(self._x2), tau).tolist()
-        dt, half_dt2 = self.dt, self._half_dt2
-        x1, x2, phi = [], [], []
-        # (g1, g2, g3): the joint's current-estimator gain K (eso_gain)
-        for y, f, z1, z2, z3, (g1, g2, g3) in zip(np.asarray(q_meas, dtype=float).tolist(),
-                                                  f_hat, self._x1, self._x2, self._phi,
-                                                  self._gain):
-            acc = f + z3
-            p1 = z1 + dt * z2 + half_dt2 * acc    # prediction F z + G acc
-            r = y - p1                            # innovation x1_k - x1_p
-            x1.append(p1 + g1 * r)
-            x2.append(z2 + dt * acc + g2 * r)
-            phi.append(z3 + g3 * r)
-        self._x1, self._x2, self._phi = x1, x2, phi
-        self.q_prev = np.array(q_meas, dtype=float)
-        return np.array(phi)
+        b = self.batch
+        f_hat = model.forward_dynamics(b.q_prev[0], b.x2[0], tau)
+        return b.advance(np.asarray(q_meas, dtype=float), f_hat)[0].copy()
 
 
-def torque_equivalent(model: RobotModel, q: Vector, phi_hat: Vector) -> Vector:
-    """tau_ob = -M(q) phi_hat [N m] of Eq. 25, the estimate of zeta = rho tau + psi - f (Eq. 8)."""
-    return -model.mass_matrix(q).dot(phi_hat)
+def torque_equivalent(model: RobotModel | BatchDynamics, q: Vector, phi_hat: Vector) -> Vector:
+    """tau_ob = -M(q) phi_hat [N m] of Eq. 25, the estimate of zeta = rho tau + psi - f (Eq. 8).
+
+    model: a BatchDynamics, with q and phi_hat (N, n) (M a through RNEA, mass_times), or a
+    RobotModel, with q and phi_hat (n,)."""
+    if isinstance(model, BatchDynamics):
+        m_phi = model.mass_times(q, phi_hat)
+    else:
+        m_phi = model.mass_matrix(q).dot(phi_hat)
+    return -m_phi
+
+
+class BatchLowPassFilter:
+    """First-order filter of Eq. 54 for N runs of n joints: y_k = (1 - v) y_{k-1} + v x_k.
+
+    v: in (0, 1] (v = 1: none), a scalar or one per run (N,) or (N, 1). The state y (N, n),
+    updated in place, is y_{-1} = 0 at reset (no fault estimate before the first sample,
+    matching the ESO's phi_hat = 0) unless reset(y0) sets it. Time constant about
+    -dt / ln(1 - v) (v = 0.05 at 2 ms: 39 ms).
+    """
+
+    def __init__(self, v: ArrayLike, n: int, batch: int) -> None:
+        v = np.asarray(v, dtype=float)
+        if v.size not in (1, batch) or not np.all((v > 0.0) & (v <= 1.0)):
+            raise ValueError(f'filter coefficient v must be in (0, 1], one or one per run '
+                             f'({batch}), got {v}')
+        self.n, self.batch = n, batch
+        self.v = np.broadcast_to(v.reshape(-1, 1), (batch, 1)).copy()
+        self._a = 1.0 - self.v
+        self.y = np.zeros((batch, n))
+        self._tmp = np.empty((batch, n))
+
+    def reset(self, y0: ArrayLike = 0.0) -> None:
+        self.y[...] = y0
+
+    def update(self, x: NDArray[np.floating[Any]]) -> Matrix:
+        """Feed x_k (N, n); return y_k, the state array itself (N, n)."""
+        np.multiply(self._a, self.y, out=self.y)
+        np.multiply(self.v, x, out=self._tmp)
+        self.y += self._tmp
+        return self.y
 
 
 class LowPassFilter:
-    """First-order filter of Eq. 54: y_k = (1 - v) y_{k-1} + v x_k, v in (0, 1] (v = 1: none).
-
-    The initial value y_{-1} is 0 (no fault estimate before the first sample, matching the ESO's
-    phi_hat = 0 at reset) unless reset(y0) sets it. Time constant about -dt / ln(1 - v)
-    (v = 0.05 at 2 ms: 39 ms).
-    """
+    """First-order filter of Eq. 54 for n joints, v in (0, 1]: the N = 1 case of
+    BatchLowPassFilter on (n,) vectors (its docstring: the initial value, the time constant)."""
 
     def __init__(self, v: float, n: int) -> None:
         if not 0.0 < v <= 1.0:
             raise ValueError(f'filter coefficient v must be in (0, 1], got {v}')
         self.v, self.n = float(v), n
-        self.reset()
+        self.batch = BatchLowPassFilter(v, n, 1)
 
-    # y is kept as a list: for n = 3 one comprehension on Python floats beats three numpy calls
     @property
     def y(self) -> Vector:
         """The filter state y_{k-1} (n,), a copy."""
-        return np.array(self._y)
+        return self.batch.y[0].copy()
 
     @y.setter
     def y(self, value: ArrayLike) -> None:
-        self._y = np.array(np.broadcast_to(np.asarray(value, dtype=float), (self.n,))).tolist()
+        self.batch.y[0] = np.broadcast_to(np.asarray(value, dtype=float), (self.n,))
 
     def reset(self, y0: ArrayLike = 0.0) -> None:
         self.y = y0
 
     def update(self, x: ArrayLike) -> Vector:
-        a, v = 1.0 - self.v, self.v
-        self._y = [a * y + v * u for y, u in zip(self._y, np.asarray(x, dtype=float).tolist())]
-        return np.array(self._y)
+        return self.batch.update(np.asarray(x, dtype=float))[0].copy()

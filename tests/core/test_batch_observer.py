@@ -1,0 +1,87 @@
+"""The observer side over a batch of runs: each batched component on a batch of mixed runs
+(different per-run parameters, inputs and faults) equals each member run alone at N = 1."""
+import numpy as np
+import pytest
+
+from ftc_core.dynamics import BatchDynamics
+from ftc_core.eso import BatchEso, BatchLowPassFilter, ExtendedStateObserver, LowPassFilter, \
+    torque_equivalent
+from ftc_core.robot_model import load_robot
+
+DT = 0.002
+STEPS = 400
+ALPHAS = [(8.0, 28.0, 7.0), (2.0, 3.0, 0.3), (8.0, 28.0, 7.0), (6.0, 11.0, 6.0)]
+EPS = [(0.01, 0.01, 0.01), (0.01, 0.02, 0.05), (0.1, 0.001, 0.01), (0.005, 0.005, 0.005)]
+V = [0.05, 0.2, 1.0, 0.05]
+N = len(V)
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return load_robot()
+
+
+def inputs(k):
+    """Per run (N, 3): a measured q and a torque that differ between the runs (run 3 with a
+    -8 N m bias on joint 2 from step 150)."""
+    t = k * DT
+    i = np.arange(N).reshape(-1, 1)
+    q = 0.3 * np.sin((1.0 + 0.2 * i) * t + np.array([0.0, 0.5, 1.0])) + 0.05 * i
+    tau = 10.0 * np.cos((1.0 + 0.3 * i) * t + np.array([0.2, 0.1, 0.0]))
+    if k >= 150:
+        tau[3, 1] -= 8.0
+    return q, tau
+
+
+def test_a_mixed_batch_of_esos_and_filters_equals_each_run_alone(robot):
+    dyn = BatchDynamics(robot)
+    eso, filt = BatchEso(ALPHAS, EPS, DT, 3, N), BatchLowPassFilter(V, 3, N)
+    alone = [(ExtendedStateObserver(ALPHAS[i], EPS[i], DT, 3), LowPassFilter(V[i], 3))
+             for i in range(N)]
+    q0, _ = inputs(0)
+    eso.reset(q0)
+    for i, (e, _) in enumerate(alone):
+        e.reset(q0[i])
+    worst = 0.0
+    for k in range(1, STEPS):
+        q, tau = inputs(k)
+        phi = eso.update(q, tau, dyn)
+        phi_f = filt.update(phi)
+        z = torque_equivalent(dyn, q, phi_f)
+        for i, (e, f) in enumerate(alone):
+            phi_i = e.update(q[i], tau[i], robot)
+            phi_f_i = f.update(phi_i)
+            np.testing.assert_array_equal(phi[i], phi_i)       # one implementation, same bits
+            np.testing.assert_array_equal(phi_f[i], phi_f_i)
+            z_i = torque_equivalent(robot, q[i], phi_f_i)
+            worst = max(worst, float(np.max(np.abs(z[i] - z_i) / (1.0 + np.abs(z_i)))))
+    assert worst < 1e-12        # M a through RNEA against crba M times a
+    assert len({tuple(row) for row in phi.tolist()}) == N    # the runs are not copies
+
+
+def test_rehome_resets_only_the_chosen_runs_and_keeps_their_estimate(robot):
+    dyn = BatchDynamics(robot)
+    eso = BatchEso(ALPHAS, EPS, DT, 3, N)
+    q, tau = inputs(0)
+    eso.reset(q)
+    for k in range(1, 50):
+        q, tau = inputs(k)
+        eso.update(q, tau, dyn)
+    before = eso.state.copy()
+    runs = np.array([False, True, False, True])
+    dq = np.full((N, 3), 0.25)
+    eso.rehome(runs, q + 1.0, dq)
+    np.testing.assert_array_equal(eso.state[:, ~runs], before[:, ~runs])
+    np.testing.assert_array_equal(eso.x1[runs], q[runs] + 1.0)
+    np.testing.assert_array_equal(eso.x2[runs], dq[runs])
+    np.testing.assert_array_equal(eso.phi, before[2])
+    np.testing.assert_array_equal(eso.q_prev[runs], q[runs] + 1.0)
+
+
+def test_bad_batch_arguments_are_refused_with_the_thing_named():
+    with pytest.raises(ValueError, match='batch'):
+        BatchEso(ALPHAS[0], 0.01, DT, 3, 0)
+    with pytest.raises(ValueError, match='filter coefficient v'):
+        BatchLowPassFilter([0.05, 0.0], 3, 2)
+    with pytest.raises(ValueError, match='filter coefficient v'):
+        BatchLowPassFilter([0.05, 0.1, 0.2], 3, 2)
