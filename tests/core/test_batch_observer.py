@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from ftc_core.detection import BatchDetector, FaultDetector
 from ftc_core.dynamics import BatchDynamics
 from ftc_core.eso import BatchEso, BatchLowPassFilter, ExtendedStateObserver, LowPassFilter, \
     torque_equivalent
@@ -85,3 +86,24 @@ def test_bad_batch_arguments_are_refused_with_the_thing_named():
         BatchLowPassFilter([0.05, 0.0], 3, 2)
     with pytest.raises(ValueError, match='filter coefficient v'):
         BatchLowPassFilter([0.05, 0.1, 0.2], 3, 2)
+
+
+def test_a_mixed_batch_of_detectors_equals_each_run_alone():
+    rng = np.random.default_rng(7)
+    lower = -np.array([[1.0, 2.0, 1.0], [3.0, 3.0, 3.0], [0.5, 4.0, 2.0], [1.0, 1.0, 1.0]])
+    upper = -0.5 * lower
+    persistence = [1, 3, 5, 2]
+    batch = BatchDetector(lower, upper, 3, N, np.reshape(persistence, (N, 1)))
+    alone = [FaultDetector(lower[i], upper[i], persistence[i]) for i in range(N)]
+    for k in range(300):
+        x = rng.normal(0.0, 1.5, (N, 3))
+        x[1, 2] = np.nan if k % 7 == 0 else x[1, 2]
+        hold = np.array([False, k % 11 < 3, False, 40 <= k < 60])
+        got = batch.update(k * DT, x, hold=hold)
+        for i, det in enumerate(alone):
+            want = det.hold() if hold[i] else det.update(k * DT, x[i])
+            np.testing.assert_array_equal(got[i], want)
+            np.testing.assert_array_equal(batch.run[i], det.run)
+            np.testing.assert_array_equal(batch.detection_time[i], det.detection_time)
+            assert batch.isolated[i] == det.isolated
+    assert len(set(batch.isolated.tolist())) > 1     # the runs detected differently

@@ -7,6 +7,11 @@ estimate lies outside [lower_i, upper_i] for `persistence` consecutive samples (
 40 ms filter time constant). The flag is latched until reset(); the detection time is the time of
 the sample that completes the run; a NaN estimate counts as outside. The isolated joint is the first joint detected (lowest index
 on a tie), -1 while none is.
+
+The batch axis. `BatchDetector` is the one implementation, for N runs of n joints at once: the
+estimates, the runs, the flags and the detection times are arrays (N, n) (run i in row i), the
+bands broadcast to (N, n) and the persistence to (N, 1), so each run has its own; `isolated` is
+(N,). `FaultDetector`, which the single-case code uses on (n,) vectors, is its N = 1 case.
 """
 
 import numpy as np
@@ -15,8 +20,81 @@ from numpy.typing import ArrayLike, NDArray
 DEFAULT_PERSISTENCE = 5
 
 
+def _persistence(value: ArrayLike, batch: int, name: str = 'persistence') -> NDArray[np.int64]:
+    """`value` as integer samples >= 1 per run (N, 1), or ValueError naming it."""
+    p = np.asarray(value)
+    if p.dtype == bool or p.size not in (1, batch) or not np.all(p == np.round(p)) \
+            or not np.all(p >= 1):
+        raise ValueError(f'{name} must be an integer >= 1, one or one per run ({batch}), '
+                         f'got {value!r}')
+    return np.broadcast_to(p.astype(np.int64).reshape(-1, 1), (batch, 1)).copy()
+
+
+class BatchDetector:
+    """Per-joint band detector on torque-equivalent estimates [N m] of N runs (N, n).
+
+    lower, upper: the band, broadcastable to (N, n); persistence: samples, a scalar or one per
+    run. The state is public, arrays updated in place: run (N, n) int (consecutive samples
+    outside up to now), detected (N, n) bool (latched), detection_time (N, n) [s] (NaN while not
+    detected) and isolated (N,) int (the first joint detected, -1 while none).
+    """
+
+    def __init__(self, lower: ArrayLike, upper: ArrayLike, n: int, batch: int,
+                 persistence: ArrayLike = DEFAULT_PERSISTENCE) -> None:
+        shape = (batch, n)
+        self.lower = np.array(np.broadcast_to(np.asarray(lower, dtype=float), shape))
+        self.upper = np.array(np.broadcast_to(np.asarray(upper, dtype=float), shape))
+        if np.any(~(self.lower < self.upper)):
+            raise ValueError(f'need per-joint lower < upper, got {self.lower} and {self.upper}')
+        self.persistence = _persistence(persistence, batch)
+        self.n, self.batch = n, batch
+        self.run = np.zeros(shape, dtype=np.int64)
+        self.detected = np.zeros(shape, dtype=bool)
+        self.detection_time = np.full(shape, np.nan)
+        self.isolated = np.full(batch, -1)
+        self._inside, self._upper_ok = np.empty(shape, dtype=bool), np.empty(shape, dtype=bool)
+        self.reset()
+
+    def reset(self) -> None:
+        self.run.fill(0)
+        self.detected.fill(False)
+        self.detection_time.fill(np.nan)
+        self.isolated.fill(-1)
+
+    def update(self, t: float, estimate: NDArray[np.floating],
+               persistence: int | NDArray[np.int64] | None = None,
+               hold: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
+        """Feed the estimates (N, n) of the sample at time t [s]; return the latched flags (N, n),
+        the state array itself.
+
+        persistence: the run that detects at this sample, per run (N, 1) or one for all
+        (default: self.persistence); hold: (N,) bool, the runs whose sample must not count
+        (detection suspended): their runs restart and none of their joints is newly detected.
+        """
+        inside = self._inside
+        np.less_equal(self.lower, estimate, out=inside)            # NaN counts as outside
+        np.less_equal(estimate, self.upper, out=self._upper_ok)
+        np.logical_and(inside, self._upper_ok, out=inside)
+        if np.count_nonzero(inside) == inside.size:                # the common case: all inside
+            self.run.fill(0)
+            return self.detected
+        self.run += 1
+        self.run[inside] = 0
+        if hold is not None:
+            self.run[hold] = 0
+        newly = (self.run >= (self.persistence if persistence is None else persistence)) \
+            & ~self.detected
+        if np.count_nonzero(newly):
+            self.detection_time[newly] = t
+            self.detected |= newly
+            first = newly.any(axis=1) & (self.isolated < 0)
+            self.isolated[first] = np.argmax(newly[first], axis=1)   # lowest index on a tie
+        return self.detected
+
+
 class FaultDetector:
-    """Per-joint band detector on a torque-equivalent estimate [N m]."""
+    """Per-joint band detector on a torque-equivalent estimate [N m]: the N = 1 case of
+    BatchDetector on (n,) vectors (`detected`, `detection_time` (n,) are views of its state)."""
 
     def __init__(self, lower: ArrayLike, upper: ArrayLike,
                  persistence: int = DEFAULT_PERSISTENCE) -> None:
@@ -27,41 +105,30 @@ class FaultDetector:
         if int(persistence) != persistence or persistence < 1:
             raise ValueError(f'persistence must be an integer >= 1, got {persistence}')
         self.persistence = int(persistence)
-        self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
-        self.reset()
+        self.batch = BatchDetector(self.lower, self.upper, self.lower.size, 1, self.persistence)
+        self.detected = self.batch.detected[0]
+        self.detection_time = self.batch.detection_time[0]
 
     def reset(self) -> None:
-        n = self.lower.size
-        self._run = [0] * n
-        self.detected = np.zeros(n, dtype=bool)
-        self.detection_time = np.full(n, np.nan)
-        self.isolated = -1
+        self.batch.reset()
+
+    @property
+    def isolated(self) -> int:
+        return int(self.batch.isolated[0])
 
     @property
     def run(self) -> NDArray[np.int64]:
         """Per joint, the consecutive samples outside the band up to now (n,) int."""
-        return np.array(self._run)
+        return self.batch.run[0].copy()
 
     def update(self, t: float, estimate: ArrayLike,
                persistence: int | None = None) -> NDArray[np.bool_]:
         """Feed the estimate of the sample at time t [s]; return the latched flags (n,) bool.
         persistence: the run that detects at this sample (default: self.persistence)."""
-        persistence = self.persistence if persistence is None else persistence
-        # Per joint on Python floats (n = 3: far cheaper than ten numpy calls on 3 elements).
-        self._run = run = [0 if lo <= x <= hi else r + 1  # NaN counts as outside
-                           for x, lo, hi, r in zip(np.asarray(estimate, dtype=float).tolist(),
-                                                   self._lower, self._upper, self._run)]
-        if max(run) >= persistence:
-            new = [j for j, r in enumerate(run) if r >= persistence and not self.detected[j]]
-            if new:
-                self.detection_time[new] = t
-                self.detected[new] = True
-                if self.isolated < 0:
-                    self.isolated = new[0]
-        return self.detected.copy()
+        return self.batch.update(t, np.asarray(estimate, dtype=float), persistence)[0].copy()
 
     def hold(self) -> NDArray[np.bool_]:
         """A sample that must not count (detection suspended): the runs restart
         and no joint is newly detected; return the latched flags (n,) bool."""
-        self._run = [0] * self.lower.size
+        self.batch.run.fill(0)
         return self.detected.copy()
