@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from ftc_core.classification import CLASSES, BatchClassifier, FaultClassifier
 from ftc_core.detection import BatchDetector, FaultDetector
 from ftc_core.dynamics import BatchDynamics
 from ftc_core.eso import BatchEso, BatchLowPassFilter, ExtendedStateObserver, LowPassFilter, \
@@ -107,3 +108,49 @@ def test_a_mixed_batch_of_detectors_equals_each_run_alone():
             np.testing.assert_array_equal(batch.detection_time[i], det.detection_time)
             assert batch.isolated[i] == det.isolated
     assert len(set(batch.isolated.tolist())) > 1     # the runs detected differently
+
+
+def classifier_inputs(k):
+    """Per run (N, 3) at step k: q, the command u, the estimate z, the detection flags and
+    period_valid. Run 0: joint 1 locked (q still, z outside) from step 2700; run 1: a bias on
+    joint 2 (z offset) from 2600 over a swept command, with an unobserved period at 2800;
+    run 2: a loss of effectiveness on joint 1 (z a gain on u) from 300 (a detection before
+    any healthy fit), braked (NaN effort) at 3000; run 3: healthy, never detected."""
+    t = k * DT
+    i = np.arange(N).reshape(-1, 1)
+    u = 20.0 * np.sin((2.0 + 0.5 * i) * t + np.array([0.0, 1.0, 2.0])) + 3.0 * i
+    q = 0.3 * np.sin((1.0 + 0.1 * i) * t + np.array([0.0, 0.5, 1.0]))
+    z = 0.5 + 0.1 * u                                       # the healthy line z = a0 + b0 u
+    detected = np.zeros((N, 3), dtype=bool)
+    valid = np.ones(N, dtype=bool)
+    if k >= 2700:
+        q[0, 0], z[0, 0] = 0.2, 40.0
+        detected[0, 0] = k >= 2720
+    if k >= 2600:
+        z[1, 1] += 15.0
+        detected[1, 1] = k >= 2620
+    valid[1] = k != 2800
+    if k >= 300:
+        z[2, 0] += 0.6 * u[2, 0] + 10.0 * np.sign(u[2, 0])
+        detected[2, 0] = k >= 310
+    if k == 3000:
+        u[2] = np.nan
+    return q, u, z, detected, valid
+
+
+def test_a_mixed_batch_of_classifiers_equals_each_run_alone():
+    band = np.array([[5.0] * 3, [6.0, 4.0, 5.0], [5.0] * 3, [8.0] * 3])
+    limit = np.array([[60.0, 60.0, 30.0], [60.0, 60.0, 30.0], [45.0, 45.0, 20.0],
+                      [60.0, 60.0, 30.0]])
+    batch = BatchClassifier(-band, band, DT, 3, N, torque_limit=limit)
+    alone = [FaultClassifier(-band[i], band[i], DT, torque_limit=limit[i]) for i in range(N)]
+    for k in range(3600):
+        q, u, z, detected, valid = classifier_inputs(k)
+        codes = batch.update(k * DT, q, u, z, detected, valid)
+        for i, clf in enumerate(alone):
+            got = clf.update(k * DT, q[i], u[i], z[i], detected[i], bool(valid[i]))
+            assert [CLASSES[c] for c in codes[i]] == list(got.kind)
+            np.testing.assert_array_equal(batch.time[i], got.time)
+            np.testing.assert_array_equal(batch.margin[i], got.margin)
+    decided = {CLASSES[c] for c in codes.ravel()} - {'none'}
+    assert len(decided) >= 2, decided          # the runs were classified differently

@@ -94,6 +94,15 @@ no sample, and the windows (healthy, motion, comparison) and persistence runs ar
 decision and no healthy fit uses a sample from or right after a degraded period; the decisions
 taken before stay.
 
+The batch axis. `BatchClassifier` is the one implementation, for N runs of n joints at once:
+its inputs are arrays (N, n) (run i in row i; period_valid (N,)), the bands and torque limits
+broadcast to (N, n), and its decisions are arrays (N, n): `codes` (indices into CLASSES),
+`time` and `margin`. The healthy history of every (run, joint) before its detection is a ring
+buffer (H, N, n), H = healthy_window + healthy_lag samples, filled with one array assignment per
+step; the rules above run in Python only for the detected (run, joint) pairs. `FaultClassifier`,
+which the single-case code uses on (n,) vectors, is its N = 1 case and returns a Classification
+of strings.
+
 Defaults (ClassificationSettings): a motion window of 0.03 s (15 samples at 500 Hz: the time to
 reconfigure, detection + window + persistence, about 0.04 + 0.03 + 0.01 s after a lock, is what
 lets the synchronised law drag the healthy joints; with 0.05 s and 20 ms the healthy joints'
@@ -127,7 +136,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ftc_core.model_protocol import Vector
 
@@ -191,13 +200,11 @@ class Classification(NamedTuple):
     margin: tuple[float, ...]   # margin of the deciding test at the decision, NaN while none
 
 
-def healthy_line(samples: Sequence[tuple[float, float]],
-                 max_slope: float) -> tuple[float, float]:
-    """(a0, b0) of the least-squares line z = a0 + b0 u through `samples` [(u, z), ...] [N m],
+def healthy_line(u: Vector, z: Vector, max_slope: float) -> tuple[float, float]:
+    """(a0, b0) of the least-squares line z = a0 + b0 u through the samples (u_k, z_k) [N m],
     b0 clipped to +-max_slope; (mean z, 0) when u takes a single value, (0, 0) without samples."""
-    if not samples:
+    if not u.size:
         return 0.0, 0.0
-    u, z = (np.array(x) for x in zip(*samples))
     du = u - u.mean()
     spread = float(du.dot(du))
     b0 = float(np.clip(du.dot(z - z.mean()) / spread, -max_slope, max_slope)) if spread > 0 \
@@ -205,26 +212,34 @@ def healthy_line(samples: Sequence[tuple[float, float]],
     return float(z.mean()) - b0 * float(u.mean()), b0
 
 
-class FaultClassifier:
-    """The rule of the module docstring for n joints at sample time dt [s], on the detection
-    band [lower, upper] [N m] of the observer; torque_limit (n,) [N m] is the drive's limit on
-    the command (None: no limit, so the no-response test never runs)."""
+class BatchClassifier:
+    """The rule of the module docstring for N runs of n joints at sample time dt [s], on the
+    detection bands [lower, upper] [N m] of the observer (broadcastable to (N, n));
+    torque_limit (broadcastable to (N, n)) [N m] is the drive's limit on the command (None: no
+    limit, so the no-response test never runs).
 
-    def __init__(self, lower: Sequence[float] | Vector, upper: Sequence[float] | Vector,
-                 dt: float, settings: ClassificationSettings | None = None,
-                 torque_limit: Sequence[float] | Vector | None = None) -> None:
+    Per (run, joint) pair the state of the rule is kept in flat lists indexed s = i n + j; the
+    decisions are also the arrays (N, n) `codes`, `time` and `margin`, and `changed` says
+    whether the last update changed any of them.
+    """
+
+    def __init__(self, lower: ArrayLike, upper: ArrayLike, dt: float, n: int, batch: int,
+                 settings: ClassificationSettings | None = None,
+                 torque_limit: ArrayLike | None = None) -> None:
         self.settings = s = settings or ClassificationSettings()
-        self.lower = [float(x) for x in lower]
-        self.upper = [float(x) for x in upper]
-        self.n = len(self.lower)
+        self.n, self.batch = n, batch
+        shape = (batch, n)
+        self.lower = np.broadcast_to(np.asarray(lower, dtype=float), shape).ravel().tolist()
+        self.upper = np.broadcast_to(np.asarray(upper, dtype=float), shape).ravel().tolist()
         if torque_limit is None:
-            self.saturated = [math.inf] * self.n
+            self.saturated = [math.inf] * (batch * n)
         else:
-            limit = [float(x) for x in torque_limit]
-            if len(limit) != self.n or not all(x > 0 for x in limit):
-                raise ValueError(f'torque_limit must be {self.n} numbers > 0 N m, '
+            limit = np.asarray(torque_limit, dtype=float)
+            if limit.shape[-1:] != (n,) or not np.all(limit > 0):
+                raise ValueError(f'torque_limit must be {n} numbers > 0 N m per run, '
                                  f'got {torque_limit!r}')
-            self.saturated = [s.saturation * x for x in limit]
+            self.saturated = [s.saturation * x
+                              for x in np.broadcast_to(limit, shape).ravel().tolist()]
         self.size = max(2, int(round(s.window / dt)))
         self.healthy_size = max(2, int(round(s.healthy_window / dt)))
         self.healthy_lag_steps = int(round(s.healthy_lag / dt))
@@ -232,94 +247,222 @@ class FaultClassifier:
         self.compare_size = max(2, int(round(s.compare_window / dt)))
         self.settle_steps = int(round(s.settle / dt))
         self.failure_steps = max(1, int(round(s.failure_persistence / dt)))
+        h = self.healthy_size + self.healthy_lag_steps
+        self._healthy_u, self._healthy_z = np.zeros((h, *shape)), np.zeros((h, *shape))
+        self.codes = np.zeros(shape, dtype=np.int64)
+        self.time, self.margin = np.full(shape, math.nan), np.full(shape, math.nan)
         self.reset()
 
     def reset(self) -> None:
         """No decisions, empty windows."""
-        n = self.n
-        self._healthy: list[deque[tuple[float, float]]] = [
-            deque(maxlen=self.healthy_size + self.healthy_lag_steps) for _ in range(n)]
-        self._line: list[tuple[float, float] | None] = [None] * n   # (a0, b0), fitted at the
-        #                                                             detection
+        slots = self.batch * self.n
+        self._pos = 0                      # the healthy ring's next slot (shared by the runs)
+        self._count = np.zeros(self.batch, dtype=np.int64)   # valid samples in a row, per run
+        self._line: list[tuple[float, float] | None] = [None] * slots   # (a0, b0), fitted at
+        #                                                                  the detection
         self._motion: list[deque[tuple[float, float, float]]] = [deque(maxlen=self.size)
-                                                                 for _ in range(n)]
-        self._since = [0] * n            # samples since the detection
-        self._sums = [[0.0] * 6 for _ in range(n)]   # count, x, x^2, u, u^2, x u
-        self._candidate: list[str] = [NONE] * n
-        self._run = [0] * n
-        self._moved = [False] * n        # a full window since the detection had motion
-        self._kind: list[str] = [NONE] * n
-        self._held = [math.nan] * n      # q where a stuck joint was decided stuck
-        self._released = [False] * n     # a stuck or failed joint freed again (rules 4, 5)
-        self._responding = [0] * n       # steps in a row a failed joint responded (rule 5)
-        self._time = [math.nan] * n
-        self._margin = [math.nan] * n
-        self._settling = 0
-        self._result = Classification(tuple(self._kind), tuple(self._time), tuple(self._margin))
+                                                                 for _ in range(slots)]
+        self._since = [0] * slots          # samples since the detection
+        self._sums = [[0.0] * 6 for _ in range(slots)]   # count, x, x^2, u, u^2, x u
+        self._candidate: list[str] = [NONE] * slots
+        self._run = [0] * slots
+        self._moved = [False] * slots      # a full window since the detection had motion
+        self._kind: list[str] = [NONE] * slots
+        self._held = [math.nan] * slots    # q where a stuck joint was decided stuck
+        self._released = [False] * slots   # a stuck or failed joint freed again (rules 4, 5)
+        self._responding = [0] * slots     # steps in a row a failed joint responded (rule 5)
+        self._settling = np.zeros(self.batch, dtype=np.int64)
+        self._settling_runs = 0            # runs with settling > 0
+        self.codes.fill(0)
+        self.time.fill(math.nan)
+        self.margin.fill(math.nan)
+        self.changed = True
 
-    def _clear(self) -> None:
-        for w in self._healthy + self._motion:
-            w.clear()
-        self._since = [0] * self.n
-        self._sums = [[0.0] * 6 for _ in range(self.n)]
-        self._candidate = [NONE] * self.n
-        self._run = [0] * self.n
-        self._responding = [0] * self.n
+    def _clear(self, i: int) -> None:
+        """Run i had a degraded period: empty its windows and runs (module docstring)."""
+        self._count[i] = 0
+        for s in range(i * self.n, (i + 1) * self.n):
+            self._motion[s].clear()
+            self._since[s], self._sums[s] = 0, [0.0] * 6
+            self._candidate[s], self._run[s], self._responding[s] = NONE, 0, 0
 
-    def _responds(self, j: int, u: float, z: float) -> bool:
-        """Rule 5 for failed joint j at this step: whether it has responded to its command for
+    def _decide(self, s: int, kind: str, t: float, margin: float) -> None:
+        """Pair s's decision becomes `kind` at time t [s] with `margin` (NaN for none)."""
+        self._kind[s] = kind
+        i, j = divmod(s, self.n)
+        self.codes[i, j], self.time[i, j], self.margin[i, j] = CLASSES.index(kind), t, margin
+        self.changed = True
+
+    def _responds(self, s: int, u: float, z: float) -> bool:
+        """Rule 5 for failed pair s at this step: whether it has responded to its command for
         a motion window and the persistence in a row."""
-        line = self._line[j]
+        line = self._line[s]
         assert line is not None        # fitted at the detection, before any decision
         a0, b0 = line
         x = (z - a0 - b0 * u) / (1.0 - b0)
-        significant = u < self.lower[j] or u > self.upper[j]
+        significant = u < self.lower[s] or u > self.upper[s]
         reaching = significant and 1.0 - x / u >= self.settings.response
-        self._responding[j] = self._responding[j] + 1 if reaching else 0
-        return self._responding[j] >= self.size + self.settings.persistence
+        self._responding[s] = self._responding[s] + 1 if reaching else 0
+        return self._responding[s] >= self.size + self.settings.persistence
 
-    def _release(self, j: int) -> None:
-        """Joint j, stuck or failed, is free again (rules 4 and 5 of the module docstring). Its
+    def _release(self, s: int) -> None:
+        """Pair s, stuck or failed, is free again (rules 4 and 5 of the module docstring). Its
         decision goes back to none and its windows start again; it has moved since its
         detection."""
-        self._kind[j], self._time[j], self._margin[j] = NONE, math.nan, math.nan
-        self._motion[j].clear()
-        self._since[j], self._sums[j] = 0, [0.0] * 6
-        self._candidate[j], self._run[j], self._responding[j] = NONE, 0, 0
-        self._moved[j] = self._released[j] = True
+        self._decide(s, NONE, math.nan, math.nan)
+        self._motion[s].clear()
+        self._since[s], self._sums[s] = 0, [0.0] * 6
+        self._candidate[s], self._run[s], self._responding[s] = NONE, 0, 0
+        self._moved[s] = self._released[s] = True
 
-    def _candidate_of(self, j: int, a0: float, b0: float) -> tuple[str | None, float, int]:
-        """(kind, margin, steps needed) of joint j's windows, or (None, nan, 0) for none;
-        a0, b0: the joint's healthy line."""
-        s, lo, hi = self.settings, self.lower[j], self.upper[j]
-        motion_window = self._motion[j]
+    def _healthy_fit(self, i: int, j: int) -> tuple[float, float]:
+        """The healthy line of pair (i, j) from its history less the newest healthy_lag."""
+        h = self._healthy_u.shape[0]
+        count = min(int(self._count[i]), h)
+        older = np.arange(self._pos - count,
+                          self._pos - count + max(0, count - self.healthy_lag_steps)) % h
+        return healthy_line(self._healthy_u[older, i, j], self._healthy_z[older, i, j],
+                            self.settings.max_model_slope)
+
+    def _candidate_of(self, s: int, a0: float, b0: float) -> tuple[str | None, float, int]:
+        """(kind, margin, steps needed) of pair s's windows, or (None, nan, 0) for none;
+        a0, b0: the pair's healthy line."""
+        st, lo, hi = self.settings, self.lower[s], self.upper[s]
+        motion_window = self._motion[s]
         if len(motion_window) == self.size:
             qs = [q for q, _, _ in motion_window]
             motion = max(qs) - min(qs)
-            if motion >= s.stuck_motion:
-                self._moved[j] = True
+            if motion >= st.stuck_motion:
+                self._moved[s] = True
             elif all(z < lo or z > hi for _, _, z in motion_window):
-                if self._moved[j]:
-                    return TOTAL_FAILURE, 1.0 - motion / s.stuck_motion, self.failure_steps
-                return STUCK, 1.0 - motion / s.stuck_motion, s.persistence
-            elif self._candidate[j] == TOTAL_FAILURE and self._moved[j]:
-                return TOTAL_FAILURE, 1.0 - motion / s.stuck_motion, self.failure_steps
-            limit = self.saturated[j]
+                if self._moved[s]:
+                    return TOTAL_FAILURE, 1.0 - motion / st.stuck_motion, self.failure_steps
+                return STUCK, 1.0 - motion / st.stuck_motion, st.persistence
+            elif self._candidate[s] == TOTAL_FAILURE and self._moved[s]:
+                return TOTAL_FAILURE, 1.0 - motion / st.stuck_motion, self.failure_steps
+            limit = self.saturated[s]
             if all(abs(u) >= limit for _, u, _ in motion_window):
                 worst = max(abs(1.0 - (z - a0 - b0 * u) / ((1.0 - b0) * u))
                             for _, u, z in motion_window)
-                if worst <= s.failure_tolerance:
-                    return TOTAL_FAILURE, s.failure_tolerance - worst, s.persistence
-        count, sx, sxx, su, suu, sxu = self._sums[j]
-        if count < self.compare_size or self._released[j]:
+                if worst <= st.failure_tolerance:
+                    return TOTAL_FAILURE, st.failure_tolerance - worst, st.persistence
+        count, sx, sxx, su, suu, sxu = self._sums[s]
+        if count < self.compare_size or self._released[s]:
             return None, math.nan, 0
         s_off = max(0.0, sxx - sx * sx / count)
         s_gain = max(0.0, sxx - sxu * sxu / suu) if suu > 0 else s_off
-        if s_gain > 0 and s_off <= s.model_margin * s_gain:
-            return ADDITIVE, 1.0 - s_off / s_gain, s.persistence
-        if s_off > 0 and s_gain <= s.model_margin * s_off:
-            return MULTIPLICATIVE, 1.0 - s_gain / s_off, s.persistence
+        if s_gain > 0 and s_off <= st.model_margin * s_gain:
+            return ADDITIVE, 1.0 - s_off / s_gain, st.persistence
+        if s_off > 0 and s_gain <= st.model_margin * s_off:
+            return MULTIPLICATIVE, 1.0 - s_gain / s_off, st.persistence
         return None, math.nan, 0       # the models fit alike: wait for the command to move
+
+    def _step(self, s: int, t: float, q: float, u: float, z: float) -> None:
+        """Rules 1-5 for detected pair s = (i, j) at this step (module docstring)."""
+        if self._kind[s] == STUCK:
+            if abs(q - self._held[s]) > self.settings.release_motion:
+                self._release(s)
+            return
+        if self._kind[s] == TOTAL_FAILURE:
+            if self._responds(s, u, z):
+                self._release(s)
+            return
+        line = self._line[s]
+        if line is None:
+            line = self._line[s] = self._healthy_fit(*divmod(s, self.n))
+        self._motion[s].append((q, u, z))
+        self._since[s] += 1
+        a0, b0 = line
+        if self._since[s] > self.compare_delay_steps:
+            x = (z - a0 - b0 * u) / (1.0 - b0)
+            sums = self._sums[s]
+            for k, v in enumerate((1.0, x, x * x, u, u * u, x * u)):
+                sums[k] += v
+        kind, margin, needed = self._candidate_of(s, a0, b0)
+        if kind is None:
+            return
+        self._run[s] = self._run[s] + 1 if kind == self._candidate[s] else 1
+        self._candidate[s] = kind
+        if self._run[s] >= needed and kind != self._kind[s]:
+            self._decide(s, kind, float(t), float(margin))
+            self._held[s] = q
+
+    def update(self, t: float, q_meas: NDArray[np.floating], effort: NDArray[np.floating],
+               torque_estimate: NDArray[np.floating], detected: NDArray[np.bool_],
+               period_valid: bool | NDArray[np.bool_] = True) -> NDArray[np.int64]:
+        """Feed step k at time t [s]: measured q [rad], applied command u = sat(tau) [N m],
+        torque estimate z [N m] and the detection flags, all (N, n); period_valid (N,) or one
+        for all: False for a degraded period (module docstring). Returns `codes` (N, n)."""
+        self.changed = False
+        valid = np.isfinite(effort)
+        if np.count_nonzero(valid) < valid.size or np.count_nonzero(period_valid) < self.batch:
+            degraded = ~(valid.all(axis=1) & period_valid)
+        else:
+            degraded = None
+        active = None                         # None: every run takes this step
+        if degraded is not None or self._settling_runs:
+            settling = self._settling > 0
+            active = ~settling
+            self._settling[settling] -= 1
+            if degraded is not None:
+                active &= ~degraded
+                for i in np.flatnonzero(degraded).tolist():
+                    self._clear(i)
+                self._settling[degraded] = self.settle_steps
+            self._settling_runs = int(np.count_nonzero(self._settling))
+        pairs = detected if active is None else detected & active[:, None]
+        if np.count_nonzero(pairs):
+            rows, cols = np.nonzero(pairs)
+            for s, tq, tu, tz in zip((rows * self.n + cols).tolist(),
+                                     q_meas[rows, cols].tolist(), effort[rows, cols].tolist(),
+                                     torque_estimate[rows, cols].tolist()):
+                self._step(s, t, tq, tu, tz)
+        # the healthy history of every pair; those already detected are not read again
+        self._healthy_u[self._pos] = effort
+        self._healthy_z[self._pos] = torque_estimate
+        self._pos = (self._pos + 1) % self._healthy_u.shape[0]
+        if active is None:
+            self._count += 1
+        else:
+            self._count[active] += 1
+        return self.codes
+
+
+class FaultClassifier:
+    """The rule of the module docstring for n joints at sample time dt [s], on the detection
+    band [lower, upper] [N m] of the observer; torque_limit (n,) [N m] is the drive's limit on
+    the command (None: no limit, so the no-response test never runs). The N = 1 case of
+    BatchClassifier on (n,) vectors, returning a Classification of strings."""
+
+    def __init__(self, lower: Sequence[float] | Vector, upper: Sequence[float] | Vector,
+                 dt: float, settings: ClassificationSettings | None = None,
+                 torque_limit: Sequence[float] | Vector | None = None) -> None:
+        n = len(lower)
+        if torque_limit is not None and (len(torque_limit) != n
+                                         or not all(float(x) > 0 for x in torque_limit)):
+            raise ValueError(f'torque_limit must be {n} numbers > 0 N m, got {torque_limit!r}')
+        self.batch = b = BatchClassifier(lower, upper, dt, n, 1, settings, torque_limit)
+        self.n, self.settings = n, b.settings
+        self.size, self.healthy_size = b.size, b.healthy_size
+        self.healthy_lag_steps, self.compare_delay_steps = b.healthy_lag_steps, \
+            b.compare_delay_steps
+        self.compare_size, self.settle_steps = b.compare_size, b.settle_steps
+        self.failure_steps = b.failure_steps
+        self.reset()
+
+    @property
+    def _line(self) -> list[tuple[float, float] | None]:
+        return self.batch._line          # per joint: at N = 1 the pair index is the joint
+
+    def reset(self) -> None:
+        """No decisions, empty windows."""
+        self.batch.reset()
+        self._result = self._classification()
+
+    def _classification(self) -> Classification:
+        b = self.batch
+        return Classification(tuple(b._kind), tuple(b.time[0].tolist()),
+                              tuple(b.margin[0].tolist()))
 
     def update(self, t: float, q_meas: ArrayLike, effort: ArrayLike,
                torque_estimate: ArrayLike, detected: ArrayLike,
@@ -327,57 +470,11 @@ class FaultClassifier:
         """Feed step k at time t [s]: measured q [rad], applied command u = sat(tau) [N m], torque
         estimate z [N m] and the detection flags, all (n,); period_valid=False for a degraded
         period (module docstring). Returns the Classification after this step."""
-        effort = np.asarray(effort, dtype=float)
-        if not period_valid or not np.isfinite(effort).all():
-            self._clear()
-            self._settling = self.settle_steps
-            return self._result
-        if self._settling:
-            self._settling -= 1
-            return self._result
-        changed = False
-        rows = zip(np.asarray(q_meas, dtype=float).tolist(),
-                   effort.tolist(),
-                   np.asarray(torque_estimate, dtype=float).tolist(),
-                   np.asarray(detected, dtype=bool).tolist())
-        for j, (q, u, z, det) in enumerate(rows):
-            if not det:
-                self._healthy[j].append((u, z))
-                continue
-            if self._kind[j] == STUCK:
-                if abs(q - self._held[j]) > self.settings.release_motion:
-                    self._release(j)
-                    changed = True
-                continue
-            if self._kind[j] == TOTAL_FAILURE:
-                if self._responds(j, u, z):
-                    self._release(j)
-                    changed = True
-                continue
-            line = self._line[j]
-            if line is None:
-                history = list(self._healthy[j])
-                older = history[:max(0, len(history) - self.healthy_lag_steps)]
-                line = self._line[j] = healthy_line(older, self.settings.max_model_slope)
-                self._healthy[j].clear()
-            self._motion[j].append((q, u, z))
-            self._since[j] += 1
-            a0, b0 = line
-            if self._since[j] > self.compare_delay_steps:
-                x = (z - a0 - b0 * u) / (1.0 - b0)
-                sums = self._sums[j]
-                for i, v in enumerate((1.0, x, x * x, u, u * u, x * u)):
-                    sums[i] += v
-            kind, margin, needed = self._candidate_of(j, a0, b0)
-            if kind is None:
-                continue
-            self._run[j] = self._run[j] + 1 if kind == self._candidate[j] else 1
-            self._candidate[j] = kind
-            if self._run[j] >= needed and kind != self._kind[j]:
-                self._kind[j], self._time[j], self._margin[j] = kind, float(t), float(margin)
-                self._held[j] = q
-                changed = True
-        if changed:
-            self._result = Classification(tuple(self._kind), tuple(self._time),
-                                          tuple(self._margin))
+        row = (1, self.n)
+        self.batch.update(t, np.asarray(q_meas, dtype=float).reshape(row),
+                          np.asarray(effort, dtype=float).reshape(row),
+                          np.asarray(torque_estimate, dtype=float).reshape(row),
+                          np.asarray(detected, dtype=bool).reshape(row), period_valid)
+        if self.batch.changed:
+            self._result = self._classification()
         return self._result
