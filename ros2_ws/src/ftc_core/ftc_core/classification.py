@@ -256,8 +256,9 @@ class BatchClassifier:
     def reset(self) -> None:
         """No decisions, empty windows."""
         slots = self.batch * self.n
-        self._pos = 0                      # the healthy ring's next slot (shared by the runs)
-        self._count = np.zeros(self.batch, dtype=np.int64)   # valid samples in a row, per run
+        self._written = 0                  # samples written into the healthy ring (every step)
+        self._start = np.zeros(self.batch, dtype=np.int64)   # per run, the first of them in its
+        #                                         current row of valid samples (after a clear)
         self._line: list[tuple[float, float] | None] = [None] * slots   # (a0, b0), fitted at
         #                                                                  the detection
         self._motion: list[deque[tuple[float, float, float]]] = [deque(maxlen=self.size)
@@ -279,8 +280,9 @@ class BatchClassifier:
         self.changed = True
 
     def _clear(self, i: int) -> None:
-        """Run i had a degraded period: empty its windows and runs (module docstring)."""
-        self._count[i] = 0
+        """Run i had a degraded period at this step: empty its windows and runs (module
+        docstring); its healthy history restarts after the settle window."""
+        self._start[i] = self._written + 1 + self.settle_steps
         for s in range(i * self.n, (i + 1) * self.n):
             self._motion[s].clear()
             self._since[s], self._sums[s] = 0, [0.0] * 6
@@ -317,10 +319,9 @@ class BatchClassifier:
 
     def _healthy_fit(self, i: int, j: int) -> tuple[float, float]:
         """The healthy line of pair (i, j) from its history less the newest healthy_lag."""
-        h = self._healthy_u.shape[0]
-        count = min(int(self._count[i]), h)
-        older = np.arange(self._pos - count,
-                          self._pos - count + max(0, count - self.healthy_lag_steps)) % h
+        h, end = self._healthy_u.shape[0], self._written
+        count = min(end - int(self._start[i]), h)
+        older = np.arange(end - count, end - count + max(0, count - self.healthy_lag_steps)) % h
         return healthy_line(self._healthy_u[older, i, j], self._healthy_z[older, i, j],
                             self.settings.max_model_slope)
 
@@ -417,14 +418,12 @@ class BatchClassifier:
                                      q_meas[rows, cols].tolist(), effort[rows, cols].tolist(),
                                      torque_estimate[rows, cols].tolist()):
                 self._step(s, t, tq, tu, tz)
-        # the healthy history of every pair; those already detected are not read again
-        self._healthy_u[self._pos] = effort
-        self._healthy_z[self._pos] = torque_estimate
-        self._pos = (self._pos + 1) % self._healthy_u.shape[0]
-        if active is None:
-            self._count += 1
-        else:
-            self._count[active] += 1
+        # the healthy history of every pair (those already detected are not read again; a
+        # run's samples from a degraded or settling step come before its _start)
+        pos = self._written % self._healthy_u.shape[0]
+        self._healthy_u[pos] = effort
+        self._healthy_z[pos] = torque_estimate
+        self._written += 1
         return self.codes
 
 
@@ -441,14 +440,26 @@ class FaultClassifier:
         if torque_limit is not None and (len(torque_limit) != n
                                          or not all(float(x) > 0 for x in torque_limit)):
             raise ValueError(f'torque_limit must be {n} numbers > 0 N m, got {torque_limit!r}')
-        self.batch = b = BatchClassifier(lower, upper, dt, n, 1, settings, torque_limit)
-        self.n, self.settings = n, b.settings
+        self._attach(BatchClassifier(lower, upper, dt, n, 1, settings, torque_limit))
+        self.reset()
+
+    @classmethod
+    def of(cls, batch: BatchClassifier) -> 'FaultClassifier':
+        """The (n,) view of `batch`, a BatchClassifier of one run, sharing its state."""
+        if batch.batch != 1:
+            raise ValueError(f'FaultClassifier.of needs a batch of one run, got {batch.batch}')
+        clf = cls.__new__(cls)
+        clf._attach(batch)
+        clf._result = clf._classification()
+        return clf
+
+    def _attach(self, b: BatchClassifier) -> None:
+        self.batch, self.n, self.settings = b, b.n, b.settings
         self.size, self.healthy_size = b.size, b.healthy_size
         self.healthy_lag_steps, self.compare_delay_steps = b.healthy_lag_steps, \
             b.compare_delay_steps
         self.compare_size, self.settle_steps = b.compare_size, b.settle_steps
         self.failure_steps = b.failure_steps
-        self.reset()
 
     @property
     def _line(self) -> list[tuple[float, float] | None]:
@@ -464,6 +475,12 @@ class FaultClassifier:
         return Classification(tuple(b._kind), tuple(b.time[0].tolist()),
                               tuple(b.margin[0].tolist()))
 
+    def result(self) -> Classification:
+        """The Classification after the batch's last update (rebuilt only when it changed)."""
+        if self.batch.changed:
+            self._result = self._classification()
+        return self._result
+
     def update(self, t: float, q_meas: ArrayLike, effort: ArrayLike,
                torque_estimate: ArrayLike, detected: ArrayLike,
                period_valid: bool = True) -> Classification:
@@ -475,6 +492,4 @@ class FaultClassifier:
                           np.asarray(effort, dtype=float).reshape(row),
                           np.asarray(torque_estimate, dtype=float).reshape(row),
                           np.asarray(detected, dtype=bool).reshape(row), period_valid)
-        if self.batch.changed:
-            self._result = self._classification()
-        return self._result
+        return self.result()

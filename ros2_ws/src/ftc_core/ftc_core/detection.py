@@ -57,6 +57,7 @@ class BatchDetector:
 
     def reset(self) -> None:
         self.run.fill(0)
+        self._counting = False
         self.detected.fill(False)
         self.detection_time.fill(np.nan)
         self.isolated.fill(-1)
@@ -76,8 +77,11 @@ class BatchDetector:
         np.less_equal(estimate, self.upper, out=self._upper_ok)
         np.logical_and(inside, self._upper_ok, out=inside)
         if np.count_nonzero(inside) == inside.size:                # the common case: all inside
-            self.run.fill(0)
+            if self._counting:
+                self.run.fill(0)
+                self._counting = False
             return self.detected
+        self._counting = True                                      # some run may be > 0
         self.run += 1
         self.run[inside] = 0
         if hold is not None:

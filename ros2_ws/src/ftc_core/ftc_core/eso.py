@@ -159,11 +159,22 @@ class ExtendedStateObserver:
     """
 
     def __init__(self, alpha: ArrayLike, eps: ArrayLike, dt: float, n: int) -> None:
-        eps = np.broadcast_to(np.asarray(eps, dtype=float), (n,))
-        self.n, self.dt = n, float(dt)
-        self.batch = BatchEso(alpha, eps, dt, n, 1)
-        self.gain = self.batch.gain[:, 0]                                      # (3, n)
+        self._attach(BatchEso(alpha, np.broadcast_to(np.asarray(eps, dtype=float), (n,)), dt,
+                              n, 1))
         self.reset(np.zeros(n))
+
+    @classmethod
+    def of(cls, batch: BatchEso) -> 'ExtendedStateObserver':
+        """The (n,) view of `batch`, a BatchEso of one run, sharing its state."""
+        if batch.batch != 1:
+            raise ValueError(f'ExtendedStateObserver.of needs a batch of one run, got {batch.batch}')
+        eso = cls.__new__(cls)
+        eso._attach(batch)
+        return eso
+
+    def _attach(self, batch: BatchEso) -> None:
+        self.batch, self.n, self.dt = batch, batch.n, batch.dt
+        self.gain = batch.gain[:, 0]                                           # (3, n)
 
     @property
     def state(self) -> Matrix:

@@ -47,19 +47,28 @@ transients after held periods are shorter, a real fault is not.
 
 The classifier (classification.py) takes no decision on an unobserved or braked period, nor
 while detection is suspended (the loop-fault rule above), and for its own settle window after.
+
+The batch axis. `BatchFaultObserver` is the one implementation, for N runs of n joints at once
+on one shared BatchDynamics of the nominal model: its update takes q_meas and tau_prev (N, n)
+and period_valid (N,), every run has its own gains, bands and loop-fault state, and it returns a
+`BatchEstimate` of arrays (N, n) (the classes as codes into classification.CLASSES). All runs
+take their first sample at the same step. `FaultObserver`, which the observer node and the
+single-case simulator use on (n,) vectors, is its N = 1 case and returns an `Estimate`.
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
-from ftc_core.classification import ClassificationSettings, FaultClassifier
-from ftc_core.detection import FaultDetector
-from ftc_core.dynamics import RobotDynamics
-from ftc_core.eso import ExtendedStateObserver, LowPassFilter, torque_equivalent
+from ftc_core.classification import BatchClassifier, ClassificationSettings, FaultClassifier
+from ftc_core.detection import BatchDetector
+from ftc_core.dynamics import BatchDynamics, RobotDynamics
+from ftc_core.eso import BatchEso, BatchLowPassFilter, ExtendedStateObserver, torque_equivalent
 from ftc_core.gains import DetectionSettings, EsoGains
 from ftc_core.model_protocol import Vector
 
@@ -90,18 +99,46 @@ class Estimate:
     suspended: bool = False      # detection suspended: an unobserved period or its settle time
 
 
-class FaultObserver:
-    """ESO + filter + detection + classification on the nominal model.
+class BatchEstimate(NamedTuple):
+    """The observer's output for one step of N runs: arrays (N, n) unless said otherwise. They
+    are the observer's own state arrays, valid until its next update: copy what you keep."""
 
-    model: the nominal RobotDynamics; eso: ftc_core.gains.EsoGains; detection: a
-    ftc_core.gains.DetectionSettings (thresholds [N m] and persistence); dt: sample time [s];
-    classification: a classification.ClassificationSettings (default: its defaults);
+    step: int
+    t: float
+    phi_hat: np.ndarray
+    phi_hat_filtered: np.ndarray
+    torque_estimate: np.ndarray
+    detected: np.ndarray         # bool
+    detection_time: np.ndarray   # s, NaN while not detected
+    isolated_joint: np.ndarray   # (N,) 0-based, -1 if none
+    fault_class: np.ndarray      # int, indices into classification.CLASSES
+    class_time: np.ndarray       # s of each decision, NaN while none
+    class_margin: np.ndarray     # margin of that decision's test, NaN while none
+    suspended: np.ndarray        # (N,) bool: detection suspended
+
+
+def _per_run(values: object, batch: int, what: str) -> list:
+    """One settings object for every run, or a sequence of `batch` of them."""
+    if not isinstance(values, Sequence):
+        return [values] * batch
+    if len(values) != batch:
+        raise ValueError(f'{what}: need one or {batch} (one per run), got {len(values)}')
+    return list(values)
+
+
+class BatchFaultObserver:
+    """ESO + filter + detection + classification of N runs on the nominal model.
+
+    dynamics: the BatchDynamics of the nominal model (shared); eso: an EsoGains, or one per run;
+    detection: a DetectionSettings (thresholds [N m] and persistence), or one per run; dt: sample
+    time [s]; batch: N; classification: a ClassificationSettings (default: its defaults);
     actuator_limits: the drive saturates the command to the model's torque limits (the
     classification's no-response test looks for a saturated command; False: it never runs).
     """
 
-    def __init__(self, model: RobotDynamics, eso: EsoGains, detection: DetectionSettings,
-                 dt: float, settle_time: float = DEFAULT_SETTLE_TIME,
+    def __init__(self, dynamics: BatchDynamics, eso: EsoGains | Sequence[EsoGains],
+                 detection: DetectionSettings | Sequence[DetectionSettings], dt: float,
+                 batch: int, settle_time: float = DEFAULT_SETTLE_TIME,
                  suspended_persistence_time: float = DEFAULT_SUSPENDED_PERSISTENCE_TIME,
                  classification: ClassificationSettings | None = None,
                  actuator_limits: bool = True) -> None:
@@ -109,42 +146,179 @@ class FaultObserver:
                             ('suspended_persistence_time', suspended_persistence_time)):
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be finite and >= 0 s, got {value}')
-        self.suspended_persistence = max(detection.persistence,
-                                         round(suspended_persistence_time / dt))
-        n = model.n
-        self.model = model
+        n = dynamics.n
+        self.dynamics, self.n, self.batch = dynamics, n, batch
+        esos = _per_run(eso, batch, 'eso')
+        dets = _per_run(detection, batch, 'detection')
+        lower = np.array([d.lower for d in dets], dtype=float)
+        upper = np.array([d.upper for d in dets], dtype=float)
+        persistence = np.array([[d.persistence] for d in dets])
+        self.suspended_persistence = np.maximum(persistence,
+                                                round(suspended_persistence_time / dt))
         self.settle_steps = round(settle_time / dt)
-        self.eso = ExtendedStateObserver(eso.alpha, eso.eps, dt, n)
-        self.filter = LowPassFilter(eso.v, n)
-        self.detector = FaultDetector(detection.lower, detection.upper, detection.persistence)
-        self.classifier = FaultClassifier(
-            detection.lower, detection.upper, dt, classification,
-            model.drive_train.joint_peak_torque if actuator_limits else None)
+        self.eso = BatchEso([e.alpha for e in esos], [e.eps for e in esos], dt, n, batch)
+        self.filter = BatchLowPassFilter([e.v for e in esos], n, batch)
+        self.detector = BatchDetector(lower, upper, n, batch, persistence)
+        self.classifier = BatchClassifier(
+            lower, upper, dt, n, batch, classification,
+            dynamics.dynamics.drive_train.joint_peak_torque if actuator_limits else None)
+        self._suspended_until = np.full(batch, -1)   # last step of the detection hold-off
+        self._unobserved_until = np.full(batch, -1)  # last step of the hold-off after an
+        #                                              unobserved period
+        self.unobserved_periods = np.zeros(batch, dtype=np.int64)   # periods excluded
+        self.loop_faults = np.zeros(batch, dtype=np.int64)          # degraded periods noted
+        self._none_suspended = np.zeros(batch, dtype=bool)
+        self._none_suspended.setflags(write=False)
         self.reset()
 
     def reset(self, initial_error: ArrayLike | None = None) -> None:
-        """Start over: the next update is the first sample.
+        """Start over: the next update is the first sample of every run.
 
         initial_error: None (the ESO is homed at the true state of a start at rest: x1_hat = q_0,
-        x2_hat = 0), or (2, n) offsets [rad, rad/s] added to x1_hat and x2_hat at that homing, an
-        ESO that does not start at the true state (the initial observer error the high gains of
-        Eq. 10 amplify into the peaking of Fig. 2b).
+        x2_hat = 0), or offsets [rad, rad/s] (2, n) or per run (2, N, n) added to x1_hat and
+        x2_hat at that homing, an ESO that does not start at the true state (the initial observer
+        error the high gains of Eq. 10 amplify into the peaking of Fig. 2b).
         """
         self.filter.reset()
         self.detector.reset()
         self._initial_error = None if initial_error is None else np.asarray(initial_error, float)
         self.classifier.reset()
         self._started = False
-        self._suspended_until = -1      # last step of the current detection hold-off
-        self._unobserved_until = -1     # last step of the hold-off after an unobserved period
-        self.unobserved_periods = 0     # periods excluded since reset
-        self.loop_faults = 0            # degraded periods noted since reset
+        self._suspended_until.fill(-1)
+        self._unobserved_until.fill(-1)
+        self._last_suspended = -1       # max of _suspended_until: no run suspended after it
+        self.unobserved_periods.fill(0)
+        self.loop_faults.fill(0)
+
+    def note_loop_fault(self, step: int, runs: NDArray[np.bool_] | None = None) -> None:
+        """The period ending at state `step` was a loop fault (held or braked, as the drive
+        reports it) in `runs` (N,) bool (default: all): suspend their detection until
+        `settle_time` after it."""
+        runs = np.ones(self.batch, dtype=bool) if runs is None else runs
+        self.loop_faults[runs] += 1
+        self._suspend(runs, step)
+
+    def _suspend(self, runs: NDArray[np.bool_], step: int) -> None:
+        until = self._suspended_until
+        until[runs] = np.maximum(until[runs], step + self.settle_steps)
+        self._last_suspended = max(self._last_suspended, step + self.settle_steps)
+
+    def update(self, step: int, t: float, q_meas: NDArray[np.floating],
+               tau_prev: NDArray[np.floating], dq_meas: NDArray[np.floating] | None = None,
+               period_valid: bool | NDArray[np.bool_] = True) -> BatchEstimate:
+        """Advance every run to step k with q_k and the torque applied over [t_{k-1}, t_k)
+        (N, n).
+
+        period_valid (N,) or one for all, False: the period [t_{k-1}, t_k) of that run was not
+        observed (the caller missed states); a non-finite tau_prev (a braked period) counts the
+        same. dq_meas (N, n), the measured velocity, re-homes the ESO after such a period (0 if
+        not given).
+        """
+        eso, filt = self.eso, self.filter
+        phi: np.ndarray
+        phi_f: np.ndarray
+        if not self._started:
+            eso.reset(q_meas)
+            if self._initial_error is not None:
+                eso.x1 += self._initial_error[0]
+                eso.x2 += self._initial_error[1]
+            self._started = True
+            phi = eso.phi
+            phi_f = filt.update(phi)
+        else:
+            finite = np.isfinite(tau_prev)
+            if np.count_nonzero(finite) == finite.size and \
+                    (period_valid is True or np.count_nonzero(period_valid) == self.batch):
+                phi = eso.update(q_meas, tau_prev, self.dynamics)
+                phi_f = filt.update(phi)
+            else:
+                phi, phi_f = self._unobserved(step, q_meas, tau_prev, dq_meas,
+                                              ~(finite.all(axis=1) & period_valid))
+        torque = torque_equivalent(self.dynamics, q_meas, phi_f)
+        if step > self._last_suspended:          # the common case: no run suspended
+            suspended = self._none_suspended
+            detected = self.detector.update(t, torque)
+            classify = period_valid
+        else:
+            suspended = step <= self._suspended_until
+            # observed, but after a held or braked period: the longer persistence; unobserved,
+            # or re-converging after one: held
+            held = suspended & (self._unobserved_until >= step)
+            persistence = np.where(suspended[:, None], self.suspended_persistence,
+                                   self.detector.persistence)
+            detected = self.detector.update(t, torque, persistence, held)
+            classify = period_valid & ~suspended
+        codes = self.classifier.update(t, q_meas, tau_prev, torque, detected, classify)
+        c = self.classifier
+        return BatchEstimate(step, t, phi, phi_f, torque, detected,
+                             self.detector.detection_time, self.detector.isolated,
+                             codes, c.time, c.margin, suspended)
+
+    def _unobserved(self, step: int, q_meas: NDArray[np.floating], tau_prev: NDArray[np.floating],
+                    dq_meas: NDArray[np.floating] | None,
+                    unobserved: NDArray[np.bool_]) -> tuple[np.ndarray, np.ndarray]:
+        """The step of a batch in which the runs `unobserved` (N,) had a period the observer did
+        not see: the others advance; these keep phi_hat and the filter, and re-home the ESO at
+        the measurement (module docstring)."""
+        eso, filt = self.eso, self.filter
+        kept_phi, kept_y = eso.phi[unobserved], filt.y[unobserved]
+        if np.count_nonzero(unobserved) < self.batch:
+            # the others advance (the unobserved runs' efforts may be NaN: not passed on)
+            filt.update(eso.update(q_meas, np.where(unobserved[:, None], 0.0, tau_prev),
+                                   self.dynamics))
+        eso.phi[unobserved], filt.y[unobserved] = kept_phi, kept_y
+        eso.rehome(unobserved, q_meas, np.zeros_like(q_meas) if dq_meas is None else dq_meas)
+        self.unobserved_periods[unobserved] += 1
+        self._suspend(unobserved, step)
+        self._unobserved_until[unobserved] = step + self.settle_steps
+        return eso.phi, filt.y
+
+
+class FaultObserver:
+    """ESO + filter + detection + classification on the nominal model: the N = 1 case of
+    BatchFaultObserver on (n,) vectors, returning an Estimate.
+
+    model: the nominal RobotDynamics; eso: ftc_core.gains.EsoGains; detection: a
+    ftc_core.gains.DetectionSettings (thresholds [N m] and persistence); dt: sample time [s];
+    classification: a classification.ClassificationSettings (default: its defaults);
+    actuator_limits: the drive saturates the command to the model's torque limits (the
+    classification's no-response test looks for a saturated command; False: it never runs).
+    `eso` and `classifier` are (n,) views of the batch's ESO and classifier.
+    """
+
+    def __init__(self, model: RobotDynamics, eso: EsoGains, detection: DetectionSettings,
+                 dt: float, settle_time: float = DEFAULT_SETTLE_TIME,
+                 suspended_persistence_time: float = DEFAULT_SUSPENDED_PERSISTENCE_TIME,
+                 classification: ClassificationSettings | None = None,
+                 actuator_limits: bool = True) -> None:
+        self.model = model
+        self.batch = BatchFaultObserver(BatchDynamics(model), eso, detection, dt, 1,
+                                        settle_time, suspended_persistence_time,
+                                        classification, actuator_limits)
+        self.settle_steps = self.batch.settle_steps
+        self.suspended_persistence = int(self.batch.suspended_persistence[0, 0])
+        self.eso = ExtendedStateObserver.of(self.batch.eso)
+        self.classifier = FaultClassifier.of(self.batch.classifier)
+        self._row = (1, model.n)
+
+    @property
+    def unobserved_periods(self) -> int:
+        """Periods excluded since reset."""
+        return int(self.batch.unobserved_periods[0])
+
+    @property
+    def loop_faults(self) -> int:
+        """Degraded periods noted since reset."""
+        return int(self.batch.loop_faults[0])
+
+    def reset(self, initial_error: ArrayLike | None = None) -> None:
+        """Start over (BatchFaultObserver.reset; initial_error: None or (2, n))."""
+        self.batch.reset(initial_error)
 
     def note_loop_fault(self, step: int) -> None:
         """The period ending at state `step` was a loop fault (held or braked, as the drive
         reports it): suspend detection until `settle_time` after it."""
-        self.loop_faults += 1
-        self._suspended_until = max(self._suspended_until, step + self.settle_steps)
+        self.batch.note_loop_fault(step)
 
     def update(self, step: int, t: float, q_meas: Vector, tau_prev: Vector,
                dq_meas: Vector | None = None, period_valid: bool = True) -> Estimate:
@@ -154,35 +328,13 @@ class FaultObserver:
         states); a non-finite tau_prev (a braked period) counts the same. dq_meas (the measured
         velocity) re-homes the ESO after such a period (0 if not given).
         """
-        if not self._started:
-            self.eso.reset(q_meas)
-            if self._initial_error is not None:
-                self.eso.state = self.eso.state + np.vstack([self._initial_error,
-                                                             np.zeros(self.model.n)])
-            self._started = True
-            phi = self.eso.phi_hat
-            phi_f = self.filter.update(phi)
-        elif period_valid and all(map(math.isfinite, np.asarray(tau_prev, dtype=float).tolist())):
-            phi = self.eso.update(q_meas, tau_prev, self.model)
-            phi_f = self.filter.update(phi)
-        else:
-            self.unobserved_periods += 1
-            phi = self.eso.phi_hat
-            self.eso.state = (q_meas, np.zeros(self.model.n) if dq_meas is None else dq_meas, phi)
-            self.eso.q_prev = np.array(q_meas, dtype=float)
-            phi_f = self.filter.y
-            self._suspended_until = max(self._suspended_until, step + self.settle_steps)
-            self._unobserved_until = step + self.settle_steps
-        torque = torque_equivalent(self.model, q_meas, phi_f)
-        suspended = step <= self._suspended_until
-        if not suspended:
-            detected = self.detector.update(t, torque)
-        elif self._unobserved_until < step:    # observed, but after a held or braked period
-            detected = self.detector.update(t, torque, self.suspended_persistence)
-        else:                                  # unobserved, or re-converging after one
-            detected = self.detector.hold()
-        kind, when, margin = self.classifier.update(t, q_meas, tau_prev, torque, detected,
-                                                    period_valid and not suspended)
-        return Estimate(step, t, phi, phi_f, torque, detected,
-                        self.detector.detection_time.copy(), self.detector.isolated,
-                        kind, when, margin, suspended)
+        row = self._row
+        est = self.batch.update(step, t, np.asarray(q_meas, dtype=float).reshape(row),
+                                np.asarray(tau_prev, dtype=float).reshape(row),
+                                None if dq_meas is None else np.reshape(dq_meas, row),
+                                period_valid)
+        kind, when, margin = self.classifier.result()
+        return Estimate(step, t, est.phi_hat[0].copy(), est.phi_hat_filtered[0].copy(),
+                        est.torque_estimate[0], est.detected[0].copy(),
+                        est.detection_time[0].copy(), int(est.isolated_joint[0]),
+                        kind, when, margin, bool(est.suspended[0]))
