@@ -5,7 +5,12 @@ import pytest
 
 from ftc_core.classification import CLASSES, BatchClassifier, FaultClassifier
 from ftc_core.detection import BatchDetector, FaultDetector
+from ftc_core.drive import SimulatedDrive
 from ftc_core.dynamics import BatchDynamics
+from ftc_core.encoder import Encoder
+from ftc_core.fault_observer import BatchFaultObserver, FaultObserver
+from ftc_core.faults import FaultSet, FaultSpec
+from ftc_core.gains import DetectionSettings, EsoGains
 from ftc_core.eso import BatchEso, BatchLowPassFilter, ExtendedStateObserver, LowPassFilter, \
     torque_equivalent
 from ftc_core.robot_model import load_robot
@@ -154,3 +159,65 @@ def test_a_mixed_batch_of_classifiers_equals_each_run_alone():
             np.testing.assert_array_equal(batch.margin[i], got.margin)
     decided = {CLASSES[c] for c in codes.ravel()} - {'none'}
     assert len(decided) >= 2, decided          # the runs were classified differently
+
+
+def recorded_runs(robot, steps=900):
+    """(q_meas, dq_meas, effort) (N, steps, 3) of four runs of the arm held at rest against
+    gravity with light damping (ideal sensing): a -8 N m bias on joint 2 from 0.5 s, a +12 N m
+    bias on joint 1 from 0.3 s, no fault, a loss of effectiveness of 0.6 on joint 3 from 0.4 s."""
+    faults = [FaultSpec('bias', 1, 0.5, profile='constant', amplitude=-8.0),
+              FaultSpec('bias', 0, 0.3, profile='constant', amplitude=12.0), None,
+              FaultSpec('loss_of_effectiveness', 2, 0.4, profile='constant', amplitude=0.6)]
+    dtr = robot.drive_train
+    out = np.empty((3, N, steps, 3))
+    for i, fault in enumerate(faults):
+        fs = FaultSet(robot.joint_names)
+        if fault is not None:
+            fs.add(fault)
+        drive = SimulatedDrive(load_robot(), fs,
+                               Encoder(dtr.encoder_lines, dtr.gear_ratio, DT, ideal=True), DT)
+        drive.reset(np.array([0.1 * i, 0.2, -0.1]))
+        for k in range(steps):
+            smp = drive.sample()
+            out[:, i, k] = smp.q_meas, smp.dq_meas, smp.effort
+            drive.apply(robot.gravity(smp.q_meas) - 20.0 * smp.dq_meas)
+    return out
+
+
+def test_a_mixed_batch_of_fault_observers_equals_each_run_alone(robot):
+    """Per-run gains and bands, two bias faults and a loss, an unobserved gap (run 1), a braked
+    window (run 2, NaN efforts) and a loop fault (run 3): every field of every run equals that
+    run's FaultObserver alone (the same code at N = 1: bit for bit)."""
+    q, dq, effort = recorded_runs(robot)
+    effort[2, 600:620] = np.nan
+    valid = np.ones((q.shape[1], N), dtype=bool)
+    valid[400:403, 1] = False
+    eso = [EsoGains.create(3, ALPHAS[i], EPS[i], V[i]) for i in range(N)]
+    bands = [DetectionSettings.create(3, -b, b, p) for b, p in
+             ((5.0, 5), (np.array([6.0, 4.0, 5.0]), 3), (3.0, 5), (4.0, 8))]
+    batch = BatchFaultObserver(BatchDynamics(robot), eso, bands, DT, N)
+    alone = [FaultObserver(robot, eso[i], bands[i], DT) for i in range(N)]
+    error = np.array([[0.001, 0.0, -0.002], [0.1, 0.0, 0.0]])
+    batch.reset(np.stack([error * i for i in range(N)], axis=1))
+    for i, obs in enumerate(alone):
+        obs.reset(error * i)
+    for k in range(q.shape[1]):
+        if k == 500:
+            batch.note_loop_fault(k, np.array([False, False, False, True]))
+            alone[3].note_loop_fault(k)
+        got = batch.update(k, k * DT, q[:, k], effort[:, k], dq[:, k], valid[k])
+        for i, obs in enumerate(alone):
+            want = obs.update(k, k * DT, q[i, k], effort[i, k], dq[i, k], bool(valid[k, i]))
+            for name in ('phi_hat', 'phi_hat_filtered', 'torque_estimate', 'detected',
+                         'detection_time', 'class_time', 'class_margin'):
+                np.testing.assert_array_equal(getattr(got, name)[i], getattr(want, name))
+            assert got.isolated_joint[i] == want.isolated_joint
+            assert got.suspended[i] == want.suspended
+            assert [CLASSES[c] for c in got.fault_class[i]] == list(want.fault_class)
+    assert batch.unobserved_periods.tolist() == [obs.unobserved_periods for obs in alone] \
+        == [0, 3, 20, 0]
+    assert batch.loop_faults.tolist() == [0, 0, 0, 1]
+    # each fault on its joint; run 3's joint 1 is the peaking of its initial ESO error (Fig. 2b)
+    assert got.detected.tolist() == [[False, True, False], [True, False, False],
+                                     [False, False, False], [True, False, True]]
+    assert got.detection_time[3, 0] < 0.1 < 0.4 < got.detection_time[3, 2]
