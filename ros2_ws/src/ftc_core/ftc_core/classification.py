@@ -390,16 +390,21 @@ class BatchClassifier:
 
     def update(self, t: float, q_meas: NDArray[np.floating], effort: NDArray[np.floating],
                torque_estimate: NDArray[np.floating], detected: NDArray[np.bool_],
-               period_valid: bool | NDArray[np.bool_] = True) -> NDArray[np.int64]:
+               period_valid: bool | NDArray[np.bool_] = True,
+               finite: bool = False) -> NDArray[np.int64]:
         """Feed step k at time t [s]: measured q [rad], applied command u = sat(tau) [N m],
         torque estimate z [N m] and the detection flags, all (N, n); period_valid (N,) or one
-        for all: False for a degraded period (module docstring). Returns `codes` (N, n)."""
+        for all: False for a degraded period (module docstring). finite: the caller knows every
+        effort is finite (not checked again). Returns `codes` (N, n)."""
         self.changed = False
-        valid = np.isfinite(effort)
-        if np.count_nonzero(valid) < valid.size or np.count_nonzero(period_valid) < self.batch:
-            degraded = ~(valid.all(axis=1) & period_valid)
+        degraded = None
+        if finite:
+            if period_valid is not True and np.count_nonzero(period_valid) < self.batch:
+                degraded = np.broadcast_to(~np.asarray(period_valid), (self.batch,))
         else:
-            degraded = None
+            valid = np.isfinite(effort)
+            if np.count_nonzero(valid) < valid.size or np.count_nonzero(period_valid) < self.batch:
+                degraded = ~(valid.all(axis=1) & period_valid)
         active = None                         # None: every run takes this step
         if degraded is not None or self._settling_runs:
             settling = self._settling > 0

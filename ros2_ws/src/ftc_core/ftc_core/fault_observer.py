@@ -217,6 +217,7 @@ class BatchFaultObserver:
         eso, filt = self.eso, self.filter
         phi: np.ndarray
         phi_f: np.ndarray
+        finite = False                           # every tau_prev known finite
         if not self._started:
             eso.reset(q_meas)
             if self._initial_error is not None:
@@ -226,14 +227,14 @@ class BatchFaultObserver:
             phi = eso.phi
             phi_f = filt.update(phi)
         else:
-            finite = np.isfinite(tau_prev)
-            if np.count_nonzero(finite) == finite.size and \
-                    (period_valid is True or np.count_nonzero(period_valid) == self.batch):
+            known = np.isfinite(tau_prev)
+            finite = np.count_nonzero(known) == known.size
+            if finite and (period_valid is True or np.count_nonzero(period_valid) == self.batch):
                 phi = eso.update(q_meas, tau_prev, self.dynamics)
                 phi_f = filt.update(phi)
             else:
                 phi, phi_f = self._unobserved(step, q_meas, tau_prev, dq_meas,
-                                              ~(finite.all(axis=1) & period_valid))
+                                              ~(known.all(axis=1) & period_valid))
         torque = torque_equivalent(self.dynamics, q_meas, phi_f)
         if step > self._last_suspended:          # the common case: no run suspended
             suspended = self._none_suspended
@@ -248,7 +249,7 @@ class BatchFaultObserver:
                                    self.detector.persistence)
             detected = self.detector.update(t, torque, persistence, held)
             classify = period_valid & ~suspended
-        codes = self.classifier.update(t, q_meas, tau_prev, torque, detected, classify)
+        codes = self.classifier.update(t, q_meas, tau_prev, torque, detected, classify, finite)
         c = self.classifier
         return BatchEstimate(step, t, phi, phi_f, torque, detected,
                              self.detector.detection_time, self.detector.isolated,
