@@ -98,14 +98,18 @@ class BatchEso:
                 self.gain[:, i, j] = gains[key]
         # The prediction F z + G acc of the module docstring as two columns over the state rows
         # (x1, x2, phi): z + (dt, 0, 0) x2 + (dt^2/2, dt, 0) acc, the operations in the order of
-        # the equations; with K r it is four products on the whole (3, N, n) state per step.
-        self._f_x2 = np.array([self.dt, 0.0, 0.0]).reshape(3, 1, 1)
-        self._g_acc = np.array([0.5 * self.dt * self.dt, self.dt, 0.0]).reshape(3, 1, 1)
-        self.state = np.zeros((3, batch, n))
+        # the equations; with K r it is three products on the whole (3, N, n) state per step.
+        # Every operand has that full shape: on small arrays numpy's broadcasting costs more
+        # than copying the (N, n) factor into the three rows of a buffer first.
+        full = (3, batch, n)
+        self._f_x2 = np.broadcast_to([[[self.dt]], [[0.0]], [[0.0]]], full).copy()
+        self._g_acc = np.broadcast_to([[[0.5 * self.dt * self.dt]], [[self.dt]], [[0.0]]],
+                                      full).copy()
+        self.state = np.zeros(full)
         self.x1, self.x2, self.phi = self.state
         self.q_prev = np.zeros((batch, n))
         self._acc, self._r = np.empty((batch, n)), np.empty((batch, n))
-        self._tmp = np.empty((3, batch, n))
+        self._rows, self._tmp = np.empty(full), np.empty(full)
 
     def reset(self, q0: ArrayLike, dq0: ArrayLike | None = None) -> None:
         """Start every run at x1_hat = q0, x2_hat = dq0 (default 0), phi_hat = 0 (N, n)."""
@@ -136,14 +140,17 @@ class BatchEso:
             correction  (x1_hat, x2_hat, phi_hat) = (x1_p, x2_p, phi_p) + K (q_k - x1_p)
 
         Returns phi_hat_k, the state's row itself (N, n)."""
-        z, tmp, acc = self.state, self._tmp, self._acc
+        z, tmp, rows, acc = self.state, self._tmp, self._rows, self._acc
         np.add(f_hat, self.phi, out=acc)                 # f_hat + phi_hat
-        np.multiply(self._f_x2, self.x2, out=tmp)
+        rows[...] = self.x2
+        np.multiply(self._f_x2, rows, out=tmp)
         z += tmp
-        np.multiply(self._g_acc, acc, out=tmp)
+        rows[...] = acc
+        np.multiply(self._g_acc, rows, out=tmp)
         z += tmp                                         # the prediction (x1_p, x2_p, phi_p)
         np.subtract(q_meas, self.x1, out=self._r)        # the innovation q_k - x1_p
-        np.multiply(self.gain, self._r, out=tmp)
+        rows[...] = self._r
+        np.multiply(self.gain, rows, out=tmp)
         z += tmp
         self.q_prev[...] = q_meas
         return self.phi
@@ -235,7 +242,8 @@ class BatchLowPassFilter:
                              f'({batch}), got {v}')
         self.n, self.batch = n, batch
         self.v = np.broadcast_to(v.reshape(-1, 1), (batch, 1)).copy()
-        self._a = 1.0 - self.v
+        # (N, n) copies of the coefficients: no broadcasting in the per-step products
+        self._v, self._a = (np.broadcast_to(c, (batch, n)).copy() for c in (self.v, 1.0 - self.v))
         self.y = np.zeros((batch, n))
         self._tmp = np.empty((batch, n))
 
@@ -245,7 +253,7 @@ class BatchLowPassFilter:
     def update(self, x: NDArray[np.floating[Any]]) -> Matrix:
         """Feed x_k (N, n); return y_k, the state array itself (N, n)."""
         np.multiply(self._a, self.y, out=self.y)
-        np.multiply(self.v, x, out=self._tmp)
+        np.multiply(self._v, x, out=self._tmp)
         self.y += self._tmp
         return self.y
 
