@@ -66,6 +66,30 @@ def test_a_mixed_batch_of_esos_and_filters_equals_each_run_alone(robot):
     assert len({tuple(row) for row in phi.tolist()}) == N    # the runs are not copies
 
 
+def test_the_n1_eso_and_filter_step_is_eq10_and_eq54_written_out(robot):
+    """One step of ExtendedStateObserver and LowPassFilter against the pole-matched recurrence
+    of eso.py and Eq. 54 on Python floats, joint by joint."""
+    eso, filt = ExtendedStateObserver(ALPHAS[1], EPS[1], DT, 3), LowPassFilter(V[1], 3)
+    q0, q1, tau = np.array([0.1, -0.2, 0.3]), np.array([0.1003, -0.2001, 0.2998]), \
+        np.array([5.0, -20.0, 3.0])
+    eso.reset(q0, np.array([0.1, -0.05, -0.1]))
+    eso.state = eso.state + np.array([[0.0] * 3, [0.0] * 3, [1.0, -2.0, 0.5]])
+    x1, x2, phi = eso.state.tolist()
+    f_hat = robot.forward_dynamics(q0, np.array(x2), tau).tolist()
+    got = eso.update(q1, tau, robot)
+    y = filt.update(got)
+    for j in range(3):
+        g1, g2, g3 = eso.gain[:, j]
+        acc = f_hat[j] + phi[j]
+        p1 = x1[j] + DT * x2[j] + 0.5 * DT * DT * acc
+        r = q1[j] - p1
+        assert eso.x1_hat[j] == p1 + g1 * r
+        assert eso.x2_hat[j] == x2[j] + DT * acc + g2 * r
+        assert got[j] == phi[j] + g3 * r
+        assert y[j] == (1.0 - V[1]) * 0.0 + V[1] * got[j]
+    np.testing.assert_array_equal(eso.q_prev, q1)
+
+
 def test_rehome_resets_only_the_chosen_runs_and_keeps_their_estimate(robot):
     dyn = BatchDynamics(robot)
     eso = BatchEso(ALPHAS, EPS, DT, 3, N)
