@@ -116,6 +116,19 @@ def test_bad_batch_arguments_are_refused_with_the_thing_named():
         BatchLowPassFilter([0.05, 0.0], 3, 2)
     with pytest.raises(ValueError, match='filter coefficient v'):
         BatchLowPassFilter([0.05, 0.1, 0.2], 3, 2)
+    with pytest.raises(ValueError, match=r'eps must broadcast to \(2, 3\)'):
+        BatchEso(ALPHAS[0], [[0.01] * 3] * 3, DT, 3, 2)
+    with pytest.raises(ValueError, match='upper must broadcast'):
+        BatchDetector(-1.0, [1.0, 2.0], 3, 2)
+    with pytest.raises(ValueError, match='persistence must be an integer'):
+        BatchDetector(-1.0, 1.0, 3, 2, [5, 0])
+    with pytest.raises(ValueError, match='torque_limit must broadcast'):
+        BatchClassifier(-1.0, 1.0, DT, 3, 2, torque_limit=[1.0, 2.0])
+    with pytest.raises(ValueError, match='torque_limit must be > 0'):
+        BatchClassifier(-1.0, 1.0, DT, 3, 2, torque_limit=[1.0, 0.0, 2.0])
+    with pytest.raises(ValueError, match=r'detection: need one or 2'):
+        BatchFaultObserver(BatchDynamics(load_robot()), EsoGains.create(3, ALPHAS[0], 0.01, 0.05),
+                           [DetectionSettings.create(3, -1.0, 1.0)] * 3, DT, 2)
 
 
 def test_a_mixed_batch_of_detectors_equals_each_run_alone():

@@ -138,6 +138,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ftc_core.eso import per_run
 from ftc_core.model_protocol import Vector
 
 NONE, ADDITIVE, MULTIPLICATIVE, STUCK, TOTAL_FAILURE = CLASSES = (
@@ -229,17 +230,15 @@ class BatchClassifier:
         self.settings = s = settings or ClassificationSettings()
         self.n, self.batch = n, batch
         shape = (batch, n)
-        self.lower = np.broadcast_to(np.asarray(lower, dtype=float), shape).ravel().tolist()
-        self.upper = np.broadcast_to(np.asarray(upper, dtype=float), shape).ravel().tolist()
+        self.lower = per_run(lower, shape, 'lower').ravel().tolist()
+        self.upper = per_run(upper, shape, 'upper').ravel().tolist()
         if torque_limit is None:
             self.saturated = [math.inf] * (batch * n)
         else:
-            limit = np.asarray(torque_limit, dtype=float)
-            if limit.shape[-1:] != (n,) or not np.all(limit > 0):
-                raise ValueError(f'torque_limit must be {n} numbers > 0 N m per run, '
-                                 f'got {torque_limit!r}')
-            self.saturated = [s.saturation * x
-                              for x in np.broadcast_to(limit, shape).ravel().tolist()]
+            limit = per_run(torque_limit, shape, 'torque_limit')
+            if not np.all(limit > 0):
+                raise ValueError(f'torque_limit must be > 0 N m, got {torque_limit!r}')
+            self.saturated = [s.saturation * x for x in limit.ravel().tolist()]
         self.size = max(2, int(round(s.window / dt)))
         self.healthy_size = max(2, int(round(s.healthy_window / dt)))
         self.healthy_lag_steps = int(round(s.healthy_lag / dt))

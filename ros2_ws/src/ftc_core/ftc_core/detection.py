@@ -17,6 +17,8 @@ bands broadcast to (N, n) and the persistence to (N, 1), so each run has its own
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ftc_core.eso import per_run
+
 DEFAULT_PERSISTENCE = 5
 
 
@@ -42,8 +44,7 @@ class BatchDetector:
     def __init__(self, lower: ArrayLike, upper: ArrayLike, n: int, batch: int,
                  persistence: ArrayLike = DEFAULT_PERSISTENCE) -> None:
         shape = (batch, n)
-        self.lower = np.array(np.broadcast_to(np.asarray(lower, dtype=float), shape))
-        self.upper = np.array(np.broadcast_to(np.asarray(upper, dtype=float), shape))
+        self.lower, self.upper = per_run(lower, shape, 'lower'), per_run(upper, shape, 'upper')
         if np.any(~(self.lower < self.upper)):
             raise ValueError(f'need per-joint lower < upper, got {self.lower} and {self.upper}')
         self.persistence = _persistence(persistence, batch)

@@ -57,6 +57,17 @@ from ftc_core.dynamics import BatchDynamics
 from ftc_core.model_protocol import Matrix, RobotModel, Vector
 
 
+def per_run(value: ArrayLike, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
+    """`value` as a float array broadcast to `shape` (a copy): one per run, per joint or one
+    for all; ValueError naming `name` if it does not broadcast."""
+    a = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(a, shape).copy()
+    except ValueError:
+        raise ValueError(f'{name} must broadcast to {shape} (runs, joints), got shape '
+                         f'{a.shape}') from None
+
+
 def eso_poles(alpha: ArrayLike, eps: float) -> NDArray[np.inexact[Any]]:
     """Continuous ESO poles [rad/s]: roots of s^3 + a1 s^2 + a2 s + a3, divided by eps."""
     return np.roots(np.r_[1.0, np.asarray(alpha, dtype=float)]) / float(eps)
@@ -86,8 +97,8 @@ class BatchEso:
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise ValueError(f'batch must be an integer >= 1 (the number of runs), got {batch!r}')
         self.n, self.batch, self.dt = n, batch, float(dt)
-        alpha = np.broadcast_to(np.asarray(alpha, dtype=float), (batch, 3))
-        eps = np.broadcast_to(np.asarray(eps, dtype=float), (batch, n))
+        alpha = per_run(alpha, (batch, 3), 'alpha')
+        eps = per_run(eps, (batch, n), 'eps')
         gains: dict[tuple[float, ...], Vector] = {}     # one eso_gain per distinct (alpha, eps)
         self.gain = np.empty((3, batch, n))
         for i in range(batch):
