@@ -193,8 +193,10 @@ class BatchSlidingModeLaw:
             raise ValueError('a batch law needs gains for at least one run')
         self.laws = [''] * self.N
         self.compensation = np.zeros((self.N, 1))
-        for name in _GAINS:
-            setattr(self, name, np.zeros((self.N, n)))
+        shape = (self.N, n)
+        self.c, self.alpha, self.kappa = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self.k1, self.k2, self.k3 = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self.lam, self.psi, self.gamma = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         self.set_gains(np.arange(self.N), gains)
         self.excluded = np.zeros((self.N, n), dtype=bool)
         self.locked = np.zeros((self.N, n), dtype=bool)
@@ -280,7 +282,7 @@ class BatchSlidingModeLaw:
         return tau, LawState(e, de, eps[0], xi, integral, s, tau_ob, self.use_estimate)
 
 
-class _RowModel:
+class RowModel:
     """A RobotModel ((n,) arrays) seen as a batch of one run: what SlidingModeLaw hands the
     batched law. M a + H is the model's inverse_dynamics where it has one (RobotDynamics: RNEA,
     the bits of BatchDynamics at N = 1), else M(q) a + H(q, dq) from the protocol's terms."""
@@ -296,6 +298,11 @@ class _RowModel:
 
     def mass_times(self, q: np.ndarray, a: np.ndarray) -> np.ndarray:
         return self.model.mass_matrix(q[0]).dot(a[0]).reshape(1, -1)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q) of Eq. 1 (a model with gravity(q), RobotDynamics)."""
+        gravity = getattr(self.model, 'gravity')
+        return gravity(q[0]).reshape(1, -1)
 
 
 class SlidingModeLaw:
@@ -315,7 +322,7 @@ class SlidingModeLaw:
         self.excluded, self.locked = self.batch.excluded[0], self.batch.locked[0]
         self.excluded_index = np.flatnonzero(self.excluded)
         self.locked_index = np.flatnonzero(self.locked)
-        self._rows: _RowModel | None = None
+        self._rows: RowModel | None = None
 
     @property
     def xi_integral(self) -> np.ndarray:
@@ -334,7 +341,7 @@ class SlidingModeLaw:
                 phi_hat: Vector, model: RobotModel) -> tuple[Vector, LawState]:
         """Torque tau_k [N m] and its LawState from the measured and desired state at t_k."""
         if self._rows is None or self._rows.model is not model:
-            self._rows = _RowModel(model)
+            self._rows = RowModel(model)
         n = self.n
         tau, st = self.batch.compute(q.reshape(1, n), dq.reshape(1, n), qd.reshape(1, n),
                                      dqd.reshape(1, n), qdd.reshape(1, n),

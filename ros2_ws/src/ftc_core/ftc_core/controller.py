@@ -42,14 +42,25 @@ k-1, docs/architecture.md), so they compute the same torques.
     * reported in every Command (`excluded`, `reconfiguration_time`, `reconfiguration_reason`).
   At least one joint stays in the law: a classification of the last remaining joint is reported
   by the observer but not acted on. A switch of law or preset keeps the exclusion.
+
+Batch axis: `BatchController` does this for N runs at once (N fixed when it is built): the
+measured state, the estimate and the command are (N, n) arrays, each run has its own law and
+preset (`configure(..., runs)`), its own estimate availability, reconfiguration (the
+classification as an (N, n) int array of indices into classification.CLASSES), bumpless offset
+and pending change, all as per-run masks, over one BatchSlidingModeLaw and one batch dynamics
+shared by the runs (ftc_core.dynamics.BatchDynamics). `Controller` is its N = 1 case on (n,)
+arrays, with the names and strings of its Command; the nodes and the offline simulator use it.
 """
 from collections.abc import Sequence
+import copy
 from dataclasses import dataclass
+from typing import NamedTuple, Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ftc_core.classification import FAILED_CLASSES, STUCK, TOTAL_FAILURE
-from ftc_core.control_laws import LAWS, LawState, SlidingModeLaw
+from ftc_core.classification import CLASSES, FAILED_CLASSES, NONE, STUCK, TOTAL_FAILURE
+from ftc_core.control_laws import LAWS, BatchModel, BatchSlidingModeLaw, LawState, RowModel
 from ftc_core.dynamics import RobotDynamics
 from ftc_core.gains import (ControllerGains, EsoGains, GainError, GainPreset, configuration_grid,
                             mass_matrices_at, validate_closed_loop)
@@ -61,6 +72,18 @@ DEFAULT_SWITCH_TIME_CONSTANT = 0.05  # s: 25 samples at 500 Hz, short next to th
 # docstring): `hold` its gravity torque, `own` its own SMC law.
 POLICIES = {STUCK: 'hold', TOTAL_FAILURE: 'own'}
 HOLD_PUSH = 0.05    # of the torque limit: 11.5 N m on joints 1 and 2, 4.75 N m on joint 3
+_FAILED = np.array([kind in FAILED_CLASSES for kind in CLASSES])   # by class index
+_CODE = {kind: i for i, kind in enumerate(CLASSES)}
+_STUCK = _CODE[STUCK]
+
+
+class BatchControllerModel(BatchModel, Protocol):
+    """What the batch controller asks of the dynamics: the law's terms and G(q) (the hold
+    policy), on (N, n) arrays (ftc_core.dynamics.BatchDynamics)."""
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q) of Eq. 1 [N m]."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -80,49 +103,78 @@ class Command:
     reconfiguration_reason: tuple      # per joint: the class it was taken out for, or ''
 
 
-class Controller:
-    """Sliding mode controller on the nominal model following one trajectory.
+class BatchCommand(NamedTuple):
+    """What the batch controller produced for one step, per run (N, n) unless said."""
 
-    model: nominal RobotDynamics; trajectory: an object with evaluate(t) -> (qd, dqd, qdd);
-    preset: a gains.GainPreset; law: one of LAWS; dt: sample time [s]; reconfiguration: act on
-    a classified stuck or failed joint (module docstring).
+    step: int
+    t: float
+    tau: np.ndarray          # torque command [N m], bumpless offset included
+    law: tuple               # (N,) law names
+    estimate_used: np.ndarray          # (N,) bool
+    state: LawState          # (N, n) arrays, estimate_used (N,)
+    qd: np.ndarray           # desired position [rad], (n,) or (N, n) as the trajectory gives
+    dqd: np.ndarray          # desired velocity [rad/s], likewise
+    excluded: np.ndarray     # bool: joints out of the law (reconfigured)
+    reconfiguration_time: np.ndarray   # s of the step each was taken out, NaN if not
+    reconfiguration_reason: np.ndarray  # int index into CLASSES of the class it was taken
+    # out for (that of NONE for a joint in the law)
+
+
+class BatchController:
+    """Sliding mode controllers on the nominal model, one per run, following a trajectory.
+
+    model: nominal RobotDynamics (limits, gain check); dynamics: the terms of Eq. 1 on (N, n)
+    arrays (inverse_dynamics, mass_times, gravity: ftc_core.dynamics.BatchDynamics, shared);
+    trajectory: evaluate(t) -> (qd, dqd, qdd), (n,) or (N, n) each; presets, laws: one per run
+    (gains.GainPreset, one of LAWS); dt: sample time [s] shared by the runs; reconfiguration:
+    act on a classified stuck or failed joint (module docstring), one bool for all runs.
+    Each distinct gain set is checked once (`check`).
     """
 
-    preset: GainPreset
-    _law: SlidingModeLaw
-
-    def __init__(self, model: RobotDynamics, trajectory: Trajectory, preset: GainPreset, law: str,
-                 dt: float, switch_time_constant: float = DEFAULT_SWITCH_TIME_CONSTANT,
+    def __init__(self, model: RobotDynamics, dynamics: BatchControllerModel, trajectory: Trajectory,
+                 presets: Sequence[GainPreset], laws: Sequence[str], dt: float,
+                 switch_time_constant: float = DEFAULT_SWITCH_TIME_CONSTANT,
                  reconfiguration: bool = True) -> None:
         if not switch_time_constant > 0:
             raise ValueError(f'switch_time_constant must be > 0 s, got {switch_time_constant}')
-        self.model = model
-        self.trajectory = trajectory
+        if len(presets) != len(laws) or not laws:
+            raise ValueError(f'need one preset per law and at least one run, got {len(presets)} '
+                             f'presets and {len(laws)} laws')
+        self.model, self.dynamics, self.trajectory = model, dynamics, trajectory
+        self.N, self.n = len(laws), model.n
         self.dt = float(dt)
         self.switch_time_constant = float(switch_time_constant)
         self.reconfiguration = bool(reconfiguration)
-        self._clear_reconfiguration()
         self._decay = np.exp(-self.dt / self.switch_time_constant)
+        self._push = HOLD_PUSH * np.asarray(model.torque_limit, dtype=float)
         # (EsoGains, ControllerGains) that passed check() here
         self._passed: set[tuple[EsoGains, ControllerGains]] = set()
-        self.configure(preset, law)
-        self._offset = np.zeros(model.n)
+        for preset, law in zip(presets, laws):
+            self.check(preset, law)
+        self.presets = list(presets)
+        self._law = BatchSlidingModeLaw([p.controllers[law] for p, law in zip(presets, laws)],
+                                        self.dt, self.n)
+        self._clear_reconfiguration()
+        self._offset = np.zeros((self.N, self.n))
         self._bumpless = False        # an offset was taken since reset (else it is exactly 0)
-        # the law that was active before an unapplied change
-        self._pending: SlidingModeLaw | None = None
-        self._last_used: bool | None = None     # whether the last command used the estimate
-        self._last_tau_ob: Vector | None = None
+        # the law as it was before an unapplied change, and the runs that changed
+        self._pending: BatchSlidingModeLaw | None = None
+        self._pending_runs = np.zeros(self.N, dtype=bool)
+        self._last_used: np.ndarray | None = None   # (N,) whether the last command used it
+        self._last_tau_ob = np.zeros((self.N, self.n))
 
     @property
-    def law(self) -> str:
-        return self._law.law
+    def laws(self) -> tuple:
+        """The law of each run."""
+        return tuple(self._law.laws)
 
     def check(self, preset: GainPreset, law: str) -> None:
         """Raise GainError unless `law` of `preset` is a valid set for this loop at dt.
 
         The sampled-loop check takes about 0.1 s (a stall of 50 periods at 500 Hz), so a gain set
-        that passed is remembered: checking it again (switching back to it) costs nothing. The
-        result depends only on the gains, since the model, trajectory and dt are fixed.
+        that passed is remembered: checking it again (switching back to it, or another run with
+        it) costs nothing. The result depends only on the gains, since the model, trajectory and
+        dt are fixed.
         """
         if law not in LAWS:
             raise GainError(f'unknown controller {law!r}; expected one of {", ".join(LAWS)}')
@@ -133,112 +185,203 @@ class Controller:
             return
         configurations = configuration_grid(self.model.position_lower,
                                             self.model.position_upper)
-        configurations.append(self.trajectory.evaluate(0.0)[0])
+        starts = np.unique(np.atleast_2d(self.trajectory.evaluate(0.0)[0]), axis=0)
+        configurations.extend(starts)
         validate_closed_loop(preset.eso, preset.controllers[law],
                              mass_matrices_at(self.model, configurations), self.dt,
                              where=f'{preset.name}.controllers.{law}')
         self._passed.add(key)
 
-    def configure(self, preset: GainPreset, law: str) -> None:
-        """Switch to `law` of `preset` (validated first; bumpless from the next command)."""
+    def configure(self, preset: GainPreset, law: str, runs: ArrayLike | None = None) -> None:
+        """Switch runs `runs` (indices, default all) to `law` of `preset` (validated first;
+        bumpless from the next command; their xi integrals start at 0, the exclusion is kept)."""
         self.check(preset, law)
-        if hasattr(self, '_law'):       # not the first law, set by the constructor
-            self._pending = self._pending or self._law
-        self.preset = preset
-        self._law = self._make_law(law)
+        runs = np.arange(self.N) if runs is None else np.asarray(runs, dtype=int).reshape(-1)
+        self._snapshot(runs)
+        for r in runs.tolist():
+            self.presets[r] = preset
+        self._law.set_gains(runs, [preset.controllers[law]] * runs.size)
+        self._law.reset(runs=runs)
 
     def reset(self) -> None:
-        """Forget the integral, any bumpless offset, pending change and reconfiguration."""
+        """Forget the integrals, any bumpless offset, pending change and reconfiguration."""
         self._clear_reconfiguration()
-        if self._law.excluded.any():
-            self._law = self._make_law(self._law.law)
+        self._law.set_ring(np.arange(self.N), self._excluded, self._excluded)
         self._law.reset()
         self._offset[:] = 0.0
         self._bumpless = False
         self._pending = None
+        self._pending_runs[:] = False
         self._last_used = None
 
-    def _make_law(self, law: str) -> SlidingModeLaw:
-        """`law` of the preset over the joints not excluded (integral 0)."""
-        locked = [reason == STUCK for reason in self._reconf_reason]
-        return SlidingModeLaw(self.preset.controllers[law], self.dt, self.model.n,
-                              self._excluded, locked)
+    def _snapshot(self, runs: np.ndarray) -> None:
+        """Keep the law as it is before runs `runs` change (the first change since the last
+        command: the bumpless offset is taken against it)."""
+        if self._pending is None:
+            self._pending = copy.deepcopy(self._law)
+        self._pending_runs[runs] = True
 
     def _clear_reconfiguration(self) -> None:
-        n = self.model.n
-        self._excluded = np.zeros(n, dtype=bool)
-        self._reconf_time = np.full(n, np.nan)
-        self._reconf_reason = ('',) * n
+        self._excluded = np.zeros((self.N, self.n), dtype=bool)
+        self._reconf_time = np.full((self.N, self.n), np.nan)
+        self._reconf_reason = np.full((self.N, self.n), _CODE[NONE])
 
-    def _reconfigure(self, t: float, fault_class: Sequence[str]) -> None:
+    def _reconfigure(self, t: float, fault_class: np.ndarray) -> None:
         """Take the joints newly classified as failed out of the law, and those the classifier
-        released back in (module docstring)."""
-        released = [j for j, kind in enumerate(fault_class)
-                    if self._excluded[j] and kind not in FAILED_CLASSES]
-        newly = [j for j, kind in enumerate(fault_class)
-                 if kind in FAILED_CLASSES and not self._excluded[j]]
-        if not newly and not released:
+        released back in, per run (module docstring)."""
+        failed = _FAILED.take(fault_class)
+        if not np.count_nonzero(failed != self._excluded):
             return
-        excluded = self._excluded.copy()
-        excluded[released] = False
-        for j in newly:
-            if excluded.sum() + 1 >= self.model.n:
-                break                       # the last joint stays in the law
-            excluded[j] = True
-        if (excluded == self._excluded).all():
-            return
-        reason = list(self._reconf_reason)
-        for j in released:
-            self._reconf_time[j], reason[j] = np.nan, ''
-        for j in np.flatnonzero(excluded & ~self._excluded).tolist():
-            self._reconf_time[j], reason[j] = t, fault_class[j]
-        self._reconf_reason = tuple(reason)
-        self._excluded = excluded
-        old = self._law
-        self._law = self._make_law(old.law)
-        self._pending = self._pending or old
+        changed = []
+        # copy on write: the arrays handed out in earlier commands stay as they were
+        self._excluded, self._reconf_time = self._excluded.copy(), self._reconf_time.copy()
+        self._reconf_reason = self._reconf_reason.copy()
+        for r in np.flatnonzero((failed != self._excluded).any(axis=1)).tolist():
+            old = self._excluded[r].copy()
+            excluded = old & failed[r]                   # the released joints come back
+            for j in np.flatnonzero(failed[r] & ~old).tolist():
+                if np.count_nonzero(excluded) + 1 >= self.n:
+                    break                       # the last joint stays in the law
+                excluded[j] = True
+            if (excluded == old).all():
+                continue
+            released, newly = old & ~excluded, excluded & ~old
+            self._reconf_time[r, released], self._reconf_reason[r, released] = np.nan, _CODE[NONE]
+            self._reconf_time[r, newly], self._reconf_reason[r, newly] = t, fault_class[r, newly]
+            self._excluded[r] = excluded
+            changed.append(r)
+        if changed:
+            self._snapshot(np.array(changed))
+            self._law.set_ring(changed, self._excluded[changed],
+                               self._reconf_reason[changed] == _STUCK)
+            self._law.reset(runs=changed)
 
-    def _hold(self, tau: Vector, law: SlidingModeLaw, q_meas: Vector) -> None:
+    def _hold(self, tau: np.ndarray, law: BatchSlidingModeLaw, q_meas: np.ndarray) -> None:
         """The `hold` policy in place on the law's torque `tau`, for the stuck (locked) joints
         of `law`: G_i(q) plus the joint's own law limited to HOLD_PUSH of its torque limit."""
-        j = law.locked_index
-        if j.size:
-            hold = self.model.gravity(q_meas)[j]
-            push = HOLD_PUSH * np.asarray(self.model.torque_limit, dtype=float)[j]
-            tau[j] = hold + np.clip(tau[j] - hold, -push, push)
+        if np.count_nonzero(law.locked):
+            hold = self.dynamics.gravity(q_meas)
+            held = hold + np.minimum(np.maximum(tau - hold, -self._push), self._push)
+            np.copyto(tau, held, where=law.locked)
+
+    def command(self, step: int, t: float, q_meas: np.ndarray, dq_meas: np.ndarray,
+                phi_hat_filtered: np.ndarray | None, available: np.ndarray | None = None,
+                fault_class: np.ndarray | None = None) -> BatchCommand:
+        """Torques for step k from y_k ((N, n) each), the newest estimate (N, n) (None: every
+        run uncompensated; `available` (N,) bool: the runs that have it, default all) and the
+        classification that came with it ((N, n) int indices into CLASSES; None: none)."""
+        if self.reconfiguration and fault_class is not None:
+            self._reconfigure(t, fault_class)
+        qd, dqd, qdd = self.trajectory.evaluate(t)
+        law = self._law
+        if phi_hat_filtered is None:
+            phi = np.zeros((self.N, self.n))
+            available = np.zeros(self.N, dtype=bool)
+        elif available is None:
+            phi = phi_hat_filtered
+        else:
+            phi = np.where(available[:, None], phi_hat_filtered, 0.0)
+        tau, state = law.compute(q_meas, dq_meas, qd, dqd, qdd, phi, self.dynamics)
+        self._hold(tau, law, q_meas)
+        used = law.use_estimate if available is None else law.use_estimate & available
+        if available is not None:
+            # no estimate: the law ran with phi = 0, so tau_ob is 0 and tau has none of it
+            tau_ob = np.where(used[:, None], state.tau_ob, 0.0)
+            state = state._replace(tau_ob=tau_ob, estimate_used=used)
+        if self._bumpless:
+            self._offset *= self._decay
+        runs = None
+        if self._pending is not None:
+            # With no estimate phi is 0, so the old law is evaluated uncompensated as well.
+            before, _ = self._pending.compute(q_meas, dq_meas, qd, dqd, qdd, phi, self.dynamics)
+            self._hold(before, self._pending, q_meas)
+            runs = self._pending_runs.copy()
+            self._offset[runs] += (before - tau)[runs]
+            self._pending, self._bumpless = None, True
+            self._pending_runs[:] = False
+        if self._last_used is not None:
+            # The compensation dropped out (or came back): keep the torque continuous.
+            switched = used != self._last_used
+            if runs is not None:
+                switched &= ~runs
+            if np.count_nonzero(switched):
+                delta = np.where(used[:, None], state.tau_ob, -self._last_tau_ob)
+                self._offset[switched] -= delta[switched]
+                self._bumpless = True
+        self._last_used, self._last_tau_ob = used, state.tau_ob
+        if self._bumpless:
+            self._offset[self._excluded] = 0.0  # an excluded joint gets its policy torque exactly
+            tau = tau + self._offset
+        # the reconfiguration arrays are replaced, never changed in place (_reconfigure)
+        return BatchCommand(step, t, tau, self.laws, used, state, qd, dqd, self._excluded,
+                            self._reconf_time, self._reconf_reason)
+
+
+class Controller:
+    """Sliding mode controller on the nominal model following one trajectory: BatchController
+    at N = 1 on (n,) arrays.
+
+    model: nominal RobotDynamics; trajectory: an object with evaluate(t) -> (qd, dqd, qdd);
+    preset: a gains.GainPreset; law: one of LAWS; dt: sample time [s]; reconfiguration: act on
+    a classified stuck or failed joint (module docstring).
+    """
+
+    def __init__(self, model: RobotDynamics, trajectory: Trajectory, preset: GainPreset, law: str,
+                 dt: float, switch_time_constant: float = DEFAULT_SWITCH_TIME_CONSTANT,
+                 reconfiguration: bool = True) -> None:
+        self.batch = BatchController(model, RowModel(model), trajectory, [preset], [law], dt,
+                                     switch_time_constant, reconfiguration)
+        self.model, self.trajectory = model, trajectory
+        self.dt, self.switch_time_constant = self.batch.dt, self.batch.switch_time_constant
+        self.reconfiguration = self.batch.reconfiguration
+        self._reasons: tuple = ('',) * model.n       # the Command's strings of ...
+        self._reasons_of: np.ndarray | None = None   # ... this reason array of the batch
+        self._classes: tuple | None = None           # the last classification, as strings
+        self._codes: np.ndarray | None = None        # ... and as class indices (1, n)
+
+    @property
+    def law(self) -> str:
+        return self.batch.laws[0]
+
+    @property
+    def preset(self) -> GainPreset:
+        return self.batch.presets[0]
+
+    def check(self, preset: GainPreset, law: str) -> None:
+        """BatchController.check."""
+        self.batch.check(preset, law)
+
+    def configure(self, preset: GainPreset, law: str) -> None:
+        """Switch to `law` of `preset` (validated first; bumpless from the next command)."""
+        self.batch.configure(preset, law)
+
+    def reset(self) -> None:
+        """Forget the integral, any bumpless offset, pending change and reconfiguration."""
+        self.batch.reset()
 
     def command(self, step: int, t: float, q_meas: Vector, dq_meas: Vector,
                 phi_hat_filtered: Vector | None,
                 fault_class: Sequence[str] | None = None) -> Command:
         """Torque for step k from y_k, the newest estimate (None: run uncompensated) and the
         classification that came with it (per joint, classification.CLASSES; None: none)."""
-        if self.reconfiguration and fault_class is not None:
-            self._reconfigure(t, fault_class)
-        qd, dqd, qdd = self.trajectory.evaluate(t)
-        phi = np.zeros(self.model.n) if phi_hat_filtered is None else phi_hat_filtered
-        tau, state = self._law.compute(q_meas, dq_meas, qd, dqd, qdd, phi, self.model)
-        out = self._law.excluded_index
-        self._hold(tau, self._law, q_meas)
-        used = state.estimate_used and phi_hat_filtered is not None
-        if not used and state.estimate_used:
-            tau = tau - state.tau_ob
-            state = state._replace(tau_ob=np.zeros(self.model.n), estimate_used=False)
-        if self._bumpless:
-            self._offset *= self._decay
-        if self._pending is not None:
-            # With no estimate phi is 0, so the old law is evaluated uncompensated as well.
-            before, _ = self._pending.compute(q_meas, dq_meas, qd, dqd, qdd, phi, self.model)
-            self._hold(before, self._pending, q_meas)
-            self._offset += before - tau
-            self._pending, self._bumpless = None, True
-        elif self._last_used is not None and used != self._last_used:
-            # The compensation dropped out (or came back): keep the torque continuous.
-            assert self._last_tau_ob is not None     # set with _last_used
-            self._offset -= state.tau_ob if used else -self._last_tau_ob
-            self._bumpless = True
-        self._last_used, self._last_tau_ob = used, state.tau_ob
-        if self._bumpless:
-            self._offset[out] = 0.0         # an excluded joint gets its policy torque exactly
-            tau = tau + self._offset
-        return Command(step, t, tau, self._law.law, used, state, qd, dqd, self._excluded.copy(),
-                       self._reconf_time.copy(), self._reconf_reason)
+        n = self.model.n
+        codes = None
+        if fault_class is not None:
+            classes = tuple(fault_class)
+            if classes != self._classes:
+                self._classes, self._codes = classes, np.array([[_CODE[c] for c in classes]])
+            codes = self._codes
+        cmd = self.batch.command(
+            step, t, q_meas.reshape(1, n), dq_meas.reshape(1, n),
+            None if phi_hat_filtered is None else phi_hat_filtered.reshape(1, n), None, codes)
+        st = cmd.state
+        if cmd.reconfiguration_reason is not self._reasons_of:
+            self._reasons_of = cmd.reconfiguration_reason
+            self._reasons = tuple('' if i == _CODE[NONE] else CLASSES[i]
+                                  for i in cmd.reconfiguration_reason[0].tolist())
+        return Command(step, t, cmd.tau[0], cmd.law[0], bool(cmd.estimate_used[0]),
+                       LawState(st.e[0], st.de[0], st.sync_error[0], st.xi[0],
+                                st.xi_integral[0], st.s[0], st.tau_ob[0],
+                                bool(cmd.estimate_used[0])),
+                       cmd.qd, cmd.dqd, cmd.excluded[0], cmd.reconfiguration_time[0],
+                       self._reasons)
