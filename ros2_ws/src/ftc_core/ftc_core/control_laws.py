@@ -107,17 +107,17 @@ def flat_index(neighbour: np.ndarray, planes: int = 1) -> np.ndarray:
     return index[0] if planes == 1 else index
 
 
-def sync_error(psi: ArrayLike, e: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+def sync_error(psi: np.ndarray, e: np.ndarray, nxt: np.ndarray) -> np.ndarray:
     """Eq. 18 around the ring: eps_i = psi_i e_i - psi_i' e_i' with i' = next joint of i (the
     flat indices `nxt` into e, flat_index)."""
-    psi_e = np.multiply(psi, e)
+    psi_e = psi * e
     return psi_e - psi_e.take(nxt)
 
 
-def cross_coupling(gamma: ArrayLike, eps: np.ndarray, prev: np.ndarray) -> np.ndarray:
+def cross_coupling(gamma: np.ndarray, eps: np.ndarray, prev: np.ndarray) -> np.ndarray:
     """Eq. 20 around the ring: xi_i = gamma_i eps_i - gamma_i'' eps_i'' with i'' = previous
     joint of i (the flat indices `prev` into eps, flat_index)."""
-    gamma_eps = np.multiply(gamma, eps)
+    gamma_eps = gamma * eps
     return gamma_eps - gamma_eps.take(prev)
 
 
@@ -234,7 +234,7 @@ class BatchSlidingModeLaw:
                              f'excluded {excluded.tolist()}')
         self.excluded[runs], self.locked[runs] = excluded, locked
         self.moving[runs] = np.where(locked, 0.0, 1.0)
-        self._any_locked = bool(np.count_nonzero(self.locked))
+        self.any_locked = bool(np.count_nonzero(self.locked))
         nxt, prev = ring_index(self.excluded)
         # e and de are stacked as (2, N, n): Eq. 18 and 20 run once for xi and dxi
         self._next, self._prev = flat_index(nxt, 2), flat_index(prev, 2)
@@ -265,7 +265,7 @@ class BatchSlidingModeLaw:
         integral = self.xi_integral
         s = de + c_e + self.kappa * integral                                        # Eq. 24
         acc = qdd + c_de
-        if self._any_locked:
+        if self.any_locked:
             acc *= self.moving
         phi = None
         if self._any_compensation:

@@ -259,7 +259,7 @@ class BatchController:
     def _hold(self, tau: np.ndarray, law: BatchSlidingModeLaw, q_meas: np.ndarray) -> None:
         """The `hold` policy in place on the law's torque `tau`, for the stuck (locked) joints
         of `law`: G_i(q) plus the joint's own law limited to HOLD_PUSH of its torque limit."""
-        if np.count_nonzero(law.locked):
+        if law.any_locked:
             hold = self.dynamics.gravity(q_meas)
             held = hold + np.minimum(np.maximum(tau - hold, -self._push), self._push)
             np.copyto(tau, held, where=law.locked)
@@ -299,7 +299,7 @@ class BatchController:
             self._offset[runs] += (before - tau)[runs]
             self._pending, self._bumpless = None, True
             self._pending_runs[:] = False
-        if self._last_used is not None:
+        if self._last_used is not None and used is not self._last_used:
             # The compensation dropped out (or came back): keep the torque continuous.
             switched = used != self._last_used
             if runs is not None:
