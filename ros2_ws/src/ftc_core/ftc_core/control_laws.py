@@ -170,9 +170,11 @@ def gain_rows(gains: Sequence[ControllerGains], n: int) -> dict[str, np.ndarray]
     for g in gains:
         if g.law not in LAWS:
             raise ValueError(f'unknown law {g.law!r}; expected one of {LAWS}')
-    return {k: np.array([np.broadcast_to(np.asarray(
-        0.0 if k in _SSMC_ONLY and g.law != 'aftc_ssmc' else getattr(g, k), dtype=float), (n,))
-        for g in gains]).reshape(len(gains), n) for k in _GAINS}
+    rows = {k: np.empty((len(gains), n)) for k in _GAINS}
+    for r, g in enumerate(gains):
+        for k, out in rows.items():
+            out[r] = 0.0 if k in _SSMC_ONLY and g.law != 'aftc_ssmc' else getattr(g, k)
+    return rows
 
 
 class BatchSlidingModeLaw:
@@ -217,8 +219,8 @@ class BatchSlidingModeLaw:
             self.compensation[r] = 1.0 if compensates(g.law) else 0.0
         self.use_estimate = self.compensation[:, 0] > 0.0
         # the gains of the planes (e, de) of compute, contiguous (broadcasting costs a ufunc)
-        self._stacked = tuple(np.array(np.broadcast_to(getattr(self, k), (2, self.N, self.n)))
-                              for k in ('psi', 'gamma', 'c', 'alpha'))
+        self._stacked = tuple(np.concatenate((g, g)).reshape(2, self.N, self.n)
+                              for g in (self.psi, self.gamma, self.c, self.alpha))
         self._any_compensation = bool(np.count_nonzero(self.compensation))
         self._all_compensation = bool(np.count_nonzero(self.compensation) == self.N)
 
@@ -243,7 +245,8 @@ class BatchSlidingModeLaw:
         """Set the integral of xi of `runs` (default all) to `xi_integral` (default 0)."""
         value = 0.0 if xi_integral is None else np.asarray(xi_integral, dtype=float)
         if runs is None:
-            self.xi_integral = np.array(np.broadcast_to(value, (self.N, self.n)), dtype=float)
+            self.xi_integral = np.empty((self.N, self.n))
+            self.xi_integral[...] = value
         else:
             self.xi_integral = self.xi_integral.copy()
             self.xi_integral[np.asarray(runs, dtype=int)] = value
