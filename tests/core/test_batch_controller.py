@@ -9,7 +9,7 @@ from ftc_core.controller import BatchController, Controller
 from ftc_core.dynamics import BatchDynamics
 from ftc_core.gains import load_preset
 from ftc_core.robot_model import load_robot
-from ftc_core.trajectories import trajectory
+from ftc_core.trajectories import SineTrajectory, trajectory
 
 DT = 0.002
 STEPS = 60
@@ -92,3 +92,23 @@ def test_bad_batch_input_is_refused(robot):
     with pytest.raises(ValueError, match='one preset per law'):
         BatchController(robot, BatchDynamics(robot), trajectory('paper_experiment'), [preset],
                         ['aftc_ssmc', 'aftc_smc'], DT)
+
+
+def test_per_run_trajectories_equal_each_run_alone(robot):
+    preset = load_preset('paper_experiment')
+    amplitude = np.array([[0.5, 0.3, 0.2], [0.2, -0.3, 0.4], [0.1, 0.1, -0.2]])
+    omega = np.array([[0.5, 1.0, 1.0], [1.5, 0.8, 1.2], [2.0, 2.0, 0.5]])
+    batch = BatchController(robot, BatchDynamics(robot), SineTrajectory(amplitude, omega),
+                            [preset] * 3, ['aftc_ssmc'] * 3, DT)
+    alone = [Controller(robot, SineTrajectory(a, w), preset, 'aftc_ssmc', DT)
+             for a, w in zip(amplitude, omega)]
+    rng = np.random.default_rng(6)
+    for k in range(20):
+        q, dq = rng.normal(0, 0.1, (3, 3)), rng.normal(0, 0.1, (3, 3))
+        phi = rng.normal(0, 1.0, (3, 3))
+        cmd = batch.command(k, k * DT, q, dq, phi)
+        assert cmd.qd.shape == (3, 3)
+        for r in range(3):
+            one = alone[r].command(k, k * DT, q[r], dq[r], phi[r])
+            np.testing.assert_allclose(cmd.qd[r], one.qd, rtol=1e-15, atol=1e-15)
+            np.testing.assert_allclose(cmd.tau[r], one.tau, rtol=1e-12, atol=1e-12)

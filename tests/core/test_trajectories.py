@@ -57,3 +57,19 @@ def test_validation_and_presets():
     with pytest.raises(KeyError, match='paper_simulation'):
         trajectory('circle')
     assert set(TRAJECTORY_PRESETS) == {'paper_simulation', 'paper_experiment'}
+
+
+def test_per_run_parameters_give_each_run_its_own_sines():
+    amplitude = np.array([[0.5, 0.3, 0.2], [0.1, -0.4, 0.25]])
+    omega = np.array([[0.5, 1.0, 1.0], [2.0, 0.7, 1.5]])
+    batch = SineTrajectory(amplitude, omega, phase=[[0.0], [0.3]], offset=0.1)
+    assert batch.n == 3
+    q, dq, ddq = batch.evaluate(0.8)
+    assert q.shape == (2, 3)
+    for r in range(2):
+        alone = SineTrajectory(amplitude[r], omega[r], phase=[0.0, 0.3][r], offset=0.1)
+        np.testing.assert_allclose(np.stack([q[r], dq[r], ddq[r]]), np.stack(alone.evaluate(0.8)),
+                                   rtol=1e-15, atol=1e-15)
+    assert batch.evaluate(np.array([0.0, 0.8]))[0].shape == (2, 2, 3)
+    with pytest.raises(ValueError, match=r'\(N, n\)'):
+        SineTrajectory(np.ones((2, 2, 3)), 1.0)

@@ -28,29 +28,33 @@ class Trajectory(Protocol):
 
 class SineTrajectory:
     """One sine per joint; amplitude [rad], omega [rad/s], phase [rad], offset [rad] are scalars
-    or (n,) arrays, broadcast to a common (n,)."""
+    or (n,) arrays, broadcast to a common (n,), or, for a batch of N runs each with its own
+    sines, (N, n) arrays (broadcast to a common (N, n))."""
 
     def __init__(self, amplitude: ArrayLike, omega: ArrayLike, phase: ArrayLike = 0.0,
                  offset: ArrayLike = 0.0) -> None:
         arrays = np.broadcast_arrays(*(np.atleast_1d(np.asarray(x, dtype=float))
                                        for x in (amplitude, omega, phase, offset)))
-        if arrays[0].ndim != 1 or not all(np.all(np.isfinite(a)) for a in arrays):
-            raise ValueError('trajectory parameters must be finite scalars or (n,) arrays')
+        if arrays[0].ndim > 2 or not all(np.all(np.isfinite(a)) for a in arrays):
+            raise ValueError('trajectory parameters must be finite scalars, (n,) or (N, n) '
+                             'arrays')
         self.amplitude, self.omega, self.phase, self.offset = (a.copy() for a in arrays)
-        self.n = self.amplitude.size
+        self.n = self.amplitude.shape[-1]
         self._a_w = self.amplitude * self.omega
         self._minus_a_w2 = -self._a_w * self.omega
-        self._rows = tuple(zip(*(x.tolist() for x in (self.amplitude, self.omega, self.phase,
-                                                      self.offset, self._a_w,
-                                                      self._minus_a_w2))))
+        # per joint, for the scalar-t path of (n,) parameters
+        self._rows = () if self.amplitude.ndim == 2 else tuple(zip(*(
+            x.tolist() for x in (self.amplitude, self.omega, self.phase, self.offset, self._a_w,
+                                 self._minus_a_w2))))
 
     def evaluate(self, t: float) -> tuple[Vector, Vector, Vector]:
-        """(q_d, dq_d, ddq_d) at time t [s]: (n,) each for a scalar t, (N, n) for an array t (N,).
+        """(q_d, dq_d, ddq_d) at time t [s]: (n,) each for a scalar t, (N, n) for an array t (N,);
+        with (N, n) parameters (N, n) for a scalar t, (T, N, n) for an array t (T,).
 
-        A scalar t (the control loop's case) is evaluated on Python floats, which for n = 3 is
-        about twice as fast as numpy calls on 3-element arrays.
+        A scalar t with (n,) parameters (the control loop's case) is evaluated on Python floats,
+        which for n = 3 is about twice as fast as numpy calls on 3-element arrays.
         """
-        if isinstance(t, np.ndarray):
+        if isinstance(t, np.ndarray) or self.amplitude.ndim == 2:
             angle = np.multiply.outer(t, self.omega)
             angle += self.phase
             s = np.sin(angle)
