@@ -320,11 +320,7 @@ class SlidingModeLaw:
         row = lambda x: None if x is None else np.asarray(x, dtype=bool).reshape(1, n)  # noqa: E731
         self.batch = BatchSlidingModeLaw([gains], dt, n, row(excluded), row(locked))
         self.law, self.dt, self.n = gains.law, float(dt), n
-        self.k1, self.lam = self.batch.k1[0], self.batch.lam[0]
         self.use_estimate = compensates(gains.law)
-        self.excluded, self.locked = self.batch.excluded[0], self.batch.locked[0]
-        self.excluded_index = np.flatnonzero(self.excluded)
-        self.locked_index = np.flatnonzero(self.locked)
         self._rows: RowModel | None = None
 
     @property
