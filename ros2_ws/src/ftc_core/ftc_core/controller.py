@@ -366,7 +366,7 @@ class Controller:
         classification that came with it (per joint, classification.CLASSES; None: none)."""
         n = self.model.n
         codes = None
-        if fault_class is not None:
+        if fault_class is not None and self.reconfiguration:   # else the batch ignores it
             classes = tuple(fault_class)
             if classes != self._classes:
                 self._classes, self._codes = classes, np.array([[_CODE[c] for c in classes]])
