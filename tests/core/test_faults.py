@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from ftc_core.faults import (BIAS_LIMIT_FACTOR, MAX_FAULT_TIME, PAPER_FAULT_PRESETS, FaultSet,
-                             FaultSpec, FaultSpecError, check_fault_bounds, paper_faults)
+                             FaultSpec, FaultSpecError, FaultTable, check_fault_bounds,
+                             paper_faults)
 from ftc_core.robot_model import load_robot
 
 NAMES = ('joint_1', 'joint_2', 'joint_3')
@@ -307,3 +308,61 @@ def test_ids_start_at_one_and_empty_profile_means_none():
     fs = FaultSet(NAMES)
     assert fs.add(FaultSpec('lock_in_place', 0, profile='')) == 1
     assert fs.specs[1].profile is None
+
+
+MIXED_RUNS = [
+    [FaultSpec('bias', 1, 0.5, profile='sine', amplitude=60.0, frequency=0.25),
+     FaultSpec('loss_of_effectiveness', 1, 0.3, 0.9, profile='ramp', amplitude=0.6,
+               offset=0.1, rise_time=0.4)],
+    [],
+    [FaultSpec('total_failure', 0, 0.2, 0.5), FaultSpec('loss_of_effectiveness', 0, 0.0,
+                                                        profile='constant', amplitude=0.5),
+     FaultSpec('bias', 2, 0.1, profile='step', amplitude=-8.0, offset=2.0, rise_time=0.3),
+     FaultSpec('bias', 2, 0.6, profile='constant', amplitude=5.0)],
+    [FaultSpec('lock_in_place', 1, 0.4, 0.3),
+     FaultSpec('loss_of_effectiveness', 2, 0.0, profile='sine', amplitude=-0.7,
+               frequency=0.5, phase=0.3)],
+]
+
+
+def test_a_fault_table_of_mixed_runs_equals_each_run_alone():
+    """Each run of a batch is evaluated as its own one-run table and its FaultSet, bit for bit."""
+    times = np.linspace(0.0, 1.5, 751)
+    table = FaultTable(MIXED_RUNS, 3)
+    gain, bias, acting = table.tabulate(times)
+    assert gain.shape == bias.shape == (751, 4, 3) and table.F == 4
+    for i, specs in enumerate(MIXED_RUNS):
+        alone = FaultTable([specs], 3)
+        g1, b1, a1 = alone.tabulate(times)
+        np.testing.assert_array_equal(gain[:, i:i + 1], g1)
+        np.testing.assert_array_equal(bias[:, i:i + 1], b1)
+        assert not (a1 & ~acting).any()        # a run acting makes the batch act
+        fs = FaultSet(('j1', 'j2', 'j3'))
+        for spec in specs:
+            fs.add(spec)
+        for k in (0, 150, 260, 400, 700):
+            rho, f, locked = fs.evaluate(times[k])
+            np.testing.assert_array_equal(1.0 - rho, gain[k, i])
+            np.testing.assert_array_equal(f, bias[k, i])
+            np.testing.assert_array_equal(locked, table.locked(times[k])[i])
+    np.testing.assert_array_equal(table.locked(0.5), [[False] * 3, [False] * 3, [False] * 3,
+                                                      [False, True, False]])
+
+
+def test_a_fault_table_keeps_the_slot_rules():
+    """Biases add, losses multiply, a total failure zeroes the gain, at every time of a run."""
+    table = FaultTable(MIXED_RUNS, 3)
+    gain, bias, _ = table.tabulate([0.25, 0.8])
+    assert gain[0, 2, 0] == 0.0 and gain[1, 2, 0] == 0.5      # failed in [0.2, 0.7), then a loss
+    assert bias[0, 2, 2] == 2.0 and bias[1, 2, 2] == 2.0 - 8.0 + 5.0
+    assert gain[0, 0, 1] == 1.0                               # the ramp starts at 0.3 s
+    assert gain[1, 0, 1] == 1.0 - (0.1 + 0.6)                 # and has risen by 0.7 s
+    assert gain[0, 0, 1] == 1.0 and bias[0, 0, 1] == 0.0      # the sine bias starts at 0.5 s
+    assert bias[1, 0, 1] == 60.0 * np.sin(2.0 * np.pi * 0.25 * 0.8)
+
+
+def test_a_fault_table_refuses_what_it_cannot_hold():
+    with pytest.raises(FaultSpecError, match='at least one run'):
+        FaultTable([], 3)
+    with pytest.raises(FaultSpecError, match='run 0, fault 0: joint index 3'):
+        FaultTable([[FaultSpec('bias', 3, profile='constant', amplitude=1.0)]], 3)

@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
-from ftc_core.faults import FaultSet, FaultSpec
-from ftc_core.plant import Plant
+from ftc_core.dynamics import BatchDynamics
+from ftc_core.faults import FaultSet, FaultSpec, FaultTable
+from ftc_core.plant import BatchPlant, Plant
 from ftc_core.robot_model import load_robot
 
 DT = 0.002
@@ -131,3 +132,75 @@ def test_brakes_hold_every_joint_and_release(robot):
     plant.brakes = False
     plant.step(np.zeros(robot.n))
     assert not np.array_equal(plant.q, q_held)  # unpowered, the arm sags once released
+
+
+def _mixed_runs():
+    """Four runs that differ in faults (a lock, a total failure, sines, ramps), torque limits
+    (one ideal), start pose and brakes."""
+    sine = dict(profile='sine', amplitude=60.0, frequency=0.25)
+    return [
+        [FaultSpec('bias', 1, 0.1, **sine),
+         FaultSpec('loss_of_effectiveness', 1, 0.05, profile='ramp', amplitude=0.5,
+                   rise_time=0.2)],
+        [],
+        [FaultSpec('total_failure', 0, 0.1, 0.2),
+         FaultSpec('bias', 2, 0.0, profile='step', amplitude=-8.0, rise_time=0.15)],
+        [FaultSpec('lock_in_place', 1, 0.12, 0.2),
+         FaultSpec('bias', 0, 0.0, profile='constant', amplitude=5.0)],
+    ]
+
+
+def _run_batch(robot, runs, limits, q0, braked, substeps, steps):
+    """Step a BatchPlant of the runs under a PD law (per-run constant feed-forward)."""
+    plant = BatchPlant(BatchDynamics(robot), FaultTable(runs, robot.n), DT, substeps, limits)
+    plant.reset(q0)
+    feed = np.array([robot.gravity(q) for q in q0])
+    qs, applied = [], []
+    for k in range(steps):
+        t = plant.t
+        qd = 0.3 * np.sin(2.0 * t) * np.ones_like(plant.q)
+        plant.brakes[:] = braked[:, 0] & (40 <= k < 70)
+        applied.append(plant.step(feed + 400.0 * (qd - plant.q) + 40.0 * (-plant.dq)))
+        qs.append(np.stack([plant.q, plant.dq, plant.locked.astype(float),
+                            plant.saturation_count.astype(float)]))
+    return np.array(qs), np.array(applied)
+
+
+@pytest.mark.parametrize('substeps', [1, 3])
+def test_a_batch_of_mixed_runs_equals_each_run_alone(robot, substeps):
+    """Each member of a batch (N = 4) follows the trajectory it follows alone (N = 1), bit for
+    bit: the masks of locks, brakes and saturation keep the runs apart."""
+    runs = _mixed_runs()
+    limits = np.array([robot.torque_limit, robot.torque_limit, 0.5 * robot.torque_limit,
+                       np.full(robot.n, np.inf)])
+    q0 = np.array([[0.0, 0.0, 0.0], [0.1, 0.2, -0.1], [0.0, 0.3, 0.0], [-0.2, 0.1, 0.2]])
+    braked = np.array([[False], [True], [False], [False]])
+    batch, applied = _run_batch(robot, runs, limits, q0, braked, substeps, 200)
+    # rows: step; q, dq, locked, saturation_count; run; joint
+    assert batch[100, 2, 3, 1] and not batch[100, 2, 3, [0, 2]].any()   # run 3: joint 2 locked
+    assert batch[50, 2, 1].all() and not batch[50, 2, [0, 2]].any()   # run 1 braked, alone
+    assert batch[-1, 3, 2].any() and not batch[-1, 3, 3].any()    # run 2 saturated, 3 is ideal
+    for i in range(len(runs)):
+        alone, applied_alone = _run_batch(robot, runs[i:i + 1], limits[i:i + 1], q0[i:i + 1],
+                                          braked[i:i + 1], substeps, 200)
+        np.testing.assert_array_equal(batch[:, :, i:i + 1], alone)
+        np.testing.assert_array_equal(applied[:, i:i + 1], applied_alone)
+
+
+def test_the_one_run_plant_is_the_batch_of_one(robot):
+    """Plant (arrays (n,), an editable FaultSet) gives what a one-run BatchPlant gives."""
+    runs = _mixed_runs()[3:]
+    faults = FaultSet(robot.joint_names)
+    for spec in runs[0]:
+        faults.add(spec)
+    q0 = np.array([[-0.2, 0.1, 0.2]])
+    batch, applied = _run_batch(robot, runs, robot.torque_limit, q0, np.array([[False]]), 1, 150)
+    plant = Plant(robot, faults, DT)
+    plant.reset(q0[0])
+    feed = robot.gravity(q0[0])
+    for k in range(150):
+        qd = 0.3 * np.sin(2.0 * plant.t) * np.ones(robot.n)
+        tau = plant.step(feed + 400.0 * (qd - plant.q) + 40.0 * (-plant.dq))
+        np.testing.assert_array_equal(tau, applied[k, 0])
+        np.testing.assert_array_equal(plant.q, batch[k, 0, 0])
+        np.testing.assert_array_equal(plant.locked, batch[k, 2, 0].astype(bool))

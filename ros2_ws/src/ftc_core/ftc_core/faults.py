@@ -24,7 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import pathlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -289,30 +289,123 @@ def check_fault_bounds(spec: FaultSpec, torque_limit: Sequence[float] | Vector, 
     return spec
 
 
-def _profile_function(spec: FaultSpec) -> Callable[[float], float]:
-    """The value of `spec`'s profile as a function of absolute time t inside the window."""
-    a, b, start = spec.amplitude, spec.offset, spec.start
-    if spec.profile == 'constant':
-        value = a + b
-        return lambda t: value
-    if spec.profile == 'step':
-        switch = start + spec.rise_time
-        return lambda t: b if t < switch else b + a
-    if spec.profile == 'ramp':
-        rate = a / spec.rise_time
-        full = start + spec.rise_time
-        return lambda t: b + rate * (t - start) if t < full else b + a
-    w, p, sin = 2.0 * math.pi * spec.frequency, spec.phase, math.sin
-    return lambda t: b + a * sin(w * t + p)
+_CONSTANT, _STEP, _RAMP, _SINE = range(4)
+_PROFILE_CODE = {'constant': _CONSTANT, 'step': _STEP, 'ramp': _RAMP, 'sine': _SINE}
+
+
+class FaultTable:
+    """The faults of N runs compiled into slot tables and evaluated for all runs at once.
+
+    Batch axis: `runs` is a sequence of N fault lists (one per run, in a FaultSet's order); slot
+    f of run i holds the f-th fault of run i, and every parameter is an array of shape (N, F)
+    (F = the longest list; the empty slots of shorter lists never act). Evaluated at the times t
+    (T,), `tabulate` gives the gain 1 - rho and the bias f of Eq. 4-6 as arrays (T, N, n), so
+    that Eq. 6 for every run, joint and stage time is one multiply-add,
+
+        tau_t = gain * tau + f,     gain = prod_j (1 - rho_j), 0 under a total failure,
+
+    with the slots applied in order per joint as FaultSet defines it: the biases add, the
+    losses of effectiveness multiply and a total failure zeroes the gain. `locked` gives the
+    joints held by a lock_in_place fault (N, n). A FaultSet holds the one-run table (N = 1) of
+    its faults; the batched plant tabulates the stage times of a chunk of steps at once.
+    """
+
+    def __init__(self, runs: Sequence[Sequence[FaultSpec]], n: int) -> None:
+        runs = [tuple(specs) for specs in runs]
+        if not runs:
+            raise FaultSpecError('a fault table needs at least one run (N >= 1)')
+        self.N, self.n = len(runs), int(n)
+        self.F = F = max(len(specs) for specs in runs)
+        shape = (self.N, F)
+        self.start, self.end = np.zeros(shape), np.zeros(shape)   # empty slots: [0, 0)
+        self.amplitude, self.offset = np.zeros(shape), np.zeros(shape)
+        self.omega, self.phase, self.rise_time = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self.mode = np.full(shape, -1)
+        self.profile = np.full(shape, -1)
+        self.joint_mask = np.zeros((self.N, F, self.n), dtype=bool)
+        for i, specs in enumerate(runs):
+            for f, spec in enumerate(specs):
+                if not isinstance(spec, FaultSpec):
+                    raise FaultSpecError(f'run {i}, fault {f}: expected a FaultSpec, got '
+                                         f'{type(spec).__name__}')
+                if spec.joint >= self.n:
+                    raise FaultSpecError(f'run {i}, fault {f}: joint index {spec.joint} is not '
+                                         f'below the {self.n} joints')
+                self.start[i, f], self.end[i, f] = spec.start, spec.end
+                self.amplitude[i, f], self.offset[i, f] = spec.amplitude, spec.offset
+                self.omega[i, f] = 2.0 * math.pi * spec.frequency
+                self.phase[i, f], self.rise_time[i, f] = spec.phase, spec.rise_time
+                self.mode[i, f] = _MODE[spec.kind]
+                self.profile[i, f] = _PROFILE_CODE.get(spec.profile or '', -1)
+                self.joint_mask[i, f, spec.joint] = True
+        # the switch of a step and the end of a ramp's rise, and the ramp's rate (as FaultSpec
+        # computes them: start + T, A / T)
+        self._switch = self.start + self.rise_time
+        ramp = self.profile == _RAMP
+        self._rate = np.divide(self.amplitude, self.rise_time, out=np.zeros(shape), where=ramp)
+        self._lock = self.mode == _LOCK
+        self.has_lock_faults = bool(np.count_nonzero(self._lock))
+        # per slot: the runs' modes and profiles present (only those are computed)
+        self._slot_modes = [sorted(set(self.mode[:, f].tolist()) - {-1, _LOCK}) for f in range(F)]
+        self._slot_profiles = [sorted(set(self.profile[:, f].tolist()) - {-1}) for f in range(F)]
+
+    def _values(self, f: int, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The profile value of slot f at the times t (T, 1): (T, N)."""
+        a, b = self.amplitude[:, f], self.offset[:, f]
+        value = np.zeros((t.shape[0], self.N))
+        for code in self._slot_profiles[f]:
+            if code == _CONSTANT:
+                v = np.broadcast_to(a + b, value.shape)
+            elif code == _STEP:
+                v = np.where(t < self._switch[:, f], b, b + a)
+            elif code == _RAMP:
+                v = np.where(t < self._switch[:, f],
+                             b + self._rate[:, f] * (t - self.start[:, f]), b + a)
+            else:
+                v = b + a * np.sin(self.omega[:, f] * t + self.phase[:, f])
+            value = np.where(self.profile[:, f] == code, v, value)
+        return value
+
+    def tabulate(self, times: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                  NDArray[np.bool_]]:
+        """(gain, f, acting) of Eq. 6 at the times `times` (T,) [s]: the gain 1 - rho_total and
+        the bias f [N m], (T, N, n) each, and acting (T,) bool, True where a bias, loss or total
+        failure of some run acts (elsewhere gain = 1 and f = 0)."""
+        t = np.asarray(times, dtype=float).reshape(-1, 1)            # (T, 1)
+        gain = np.ones((t.shape[0], self.N, self.n))
+        bias = np.zeros((t.shape[0], self.N, self.n))
+        acting = np.zeros(t.shape[0], dtype=bool)
+        for f in range(self.F):
+            inside = (self.start[:, f] <= t) & (t < self.end[:, f]) & ~self._lock[:, f]  # (T, N)
+            if not np.count_nonzero(inside):
+                continue
+            acting |= inside.any(axis=1)
+            on = inside[:, :, None] & self.joint_mask[None, :, f, :]                   # (T, N, n)
+            value = self._values(f, t)[:, :, None]
+            mode = self.mode[None, :, f, None]
+            for code in self._slot_modes[f]:
+                where = on & (mode == code)
+                if code == _ADD:
+                    bias = np.where(where, bias + value, bias)
+                elif code == _SCALE:
+                    gain = np.where(where, gain * (1.0 - value), gain)
+                else:
+                    gain = np.where(where, 0.0, gain)
+        return gain, bias, acting
+
+    def locked(self, t: float) -> NDArray[np.bool_]:
+        """Joints held by an active lock_in_place fault at time t [s], (N, n) bool."""
+        if not self.has_lock_faults:
+            return np.zeros((self.N, self.n), dtype=bool)
+        on = (self.start <= t) & (t < self.end) & self._lock                       # (N, F)
+        return (on[:, :, None] & self.joint_mask).any(axis=1)
 
 
 class FaultSet:
-    """The faults acting on the n actuators, several at once and several per joint.
+    """The faults acting on the n actuators of one run, several at once and several per joint.
 
-    Every change builds a new immutable compiled table, so `evaluate`/`apply` (called by the
-    plant at every integration sub-step) see either the old or the new set, never half of one;
-    their result for the latest time t is cached. For n = 3 the per-joint arithmetic runs on
-    Python floats, which is faster than numpy calls on 3-element arrays.
+    Every change compiles a new immutable one-run FaultTable (`table`), so the plant, which
+    reads the table at every period, sees either the old or the new set, never half of one.
     """
 
     def __init__(self, joint_names: Sequence[str]) -> None:
@@ -320,23 +413,15 @@ class FaultSet:
         self.n = len(self.joint_names)
         self._specs: dict[int, FaultSpec] = {}
         self._next_id = 1  # ids start at 1: 0 means "no id" in ftc_interfaces/InjectFault
-        self._nominal = ([1.0] * self.n, [0.0] * self.n, [False] * self.n)
         self._compile()
 
     def _compile(self) -> None:
-        # (start, end, joint, mode, profile function: Any, as it is None for the kinds that
-        # have no profile and called only for those that do)
-        self._table: tuple[tuple[float, float, int, int, Any], ...] = tuple((s.start, s.end, s.joint, _MODE[s.kind],
-                             _profile_function(s) if s.profile else None)
-                            for s in self._specs.values())
-        self._cache = (math.nan, self._table, self._nominal)
-        self._has_locks = any(s.kind == 'lock_in_place' for s in self._specs.values())
+        self.table = FaultTable([tuple(self._specs.values())], self.n)
 
     @property
     def has_lock_faults(self) -> bool:
-        """True if some fault of the set (active or not) is a lock_in_place (the plant's fast
-        path for unlocked periods relies on this)."""
-        return self._has_locks
+        """True if some fault of the set (active or not) is a lock_in_place."""
+        return self.table.has_lock_faults
 
     def add(self, spec: FaultSpec) -> int:
         """Add a validated `FaultSpec`; returns its integer id (1, 2, ...; never reused).
@@ -381,45 +466,15 @@ class FaultSet:
         """Start of the earliest fault [s], or None without faults."""
         return min((s.start for s in self._specs.values()), default=None)
 
-    def _gain_bias_locked(self, t: float) -> tuple[list[float], list[float], list[bool]]:
-        """(1 - rho_total, f, locked) at t as lists; cached, never handed out."""
-        cached_t, table, result = self._cache
-        if cached_t == t and table is self._table:
-            return result
-        table = self._table
-        gain, bias, locked = [1.0] * self.n, [0.0] * self.n, [False] * self.n
-        active = False
-        for start, end, joint, mode, value in table:
-            if start <= t < end:
-                active = True
-                if mode == _ADD:
-                    bias[joint] += value(t)
-                elif mode == _SCALE:
-                    gain[joint] *= 1.0 - value(t)
-                elif mode == _FAIL:
-                    gain[joint] = 0.0
-                else:
-                    locked[joint] = True
-        result = (gain, bias, locked) if active else self._nominal
-        self._cache = (t, table, result)
-        return result
-
     def evaluate(self, t: float) -> tuple[Vector, Vector, NDArray[np.bool_]]:
         """(rho, f, locked) at time t: rho_total (n,), bias f (n,) [N m], locked (n,) bool."""
-        gain, bias, locked = self._gain_bias_locked(t)
-        return np.array([1.0 - g for g in gain]), np.array(bias), np.array(locked)
+        gain, bias, _ = self.table.tabulate((t,))
+        return 1.0 - gain[0, 0], bias[0, 0], self.table.locked(t)[0]
 
     def apply(self, tau: ArrayLike, t: float) -> Vector:
         """Eq. 6: the torque (I - rho(t)) tau + f(t) the actuators give for the command tau (n,)."""
-        return np.array(self.apply_list(np.asarray(tau, dtype=float).tolist(), t))
-
-    def apply_list(self, tau: list[float], t: float) -> list[float]:
-        """`apply` on a list of Python floats, returning a list (the plant's RK4 stages are list
-        arithmetic); without an active fault that is `tau` itself, so do not modify the result."""
-        gain, bias, _ = self._gain_bias_locked(t)
-        if gain is self._nominal[0]:
-            return tau
-        return [g * x + b for g, x, b in zip(gain, tau, bias)]
+        gain, bias, _ = self.table.tabulate((t,))
+        return gain[0, 0] * np.asarray(tau, dtype=float) + bias[0, 0]
 
 
 # The paper's fault schedules. Simulation faults (Sec. 5) act for t > 5 s; experiment faults
