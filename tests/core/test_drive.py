@@ -2,9 +2,11 @@
 import numpy as np
 import pytest
 
-from ftc_core.drive import CommandWatchdog, SimulatedDrive, check_command
-from ftc_core.encoder import Encoder
-from ftc_core.faults import FaultSet, FaultSpec
+from ftc_core.drive import BatchDrive, CommandWatchdog, SimulatedDrive, check_command
+from ftc_core.dynamics import BatchDynamics
+from ftc_core.encoder import BatchEncoder, Encoder
+from ftc_core.faults import FaultSet, FaultSpec, FaultTable
+from ftc_core.plant import BatchPlant
 from ftc_core.robot_model import load_robot
 
 DT = 0.002
@@ -109,3 +111,68 @@ def test_watchdog_counts_engages_and_releases():
 def test_watchdog_limit_must_be_a_positive_integer(limit):
     with pytest.raises(ValueError, match='watchdog limit'):
         CommandWatchdog(limit)
+
+
+def test_a_batch_of_mixed_drives_equals_each_drive_alone(robot):
+    """Four runs (faults, actuator limits or ideal actuators, encoder filters, brakes, a run
+    pushed into its end stop, a run given a NaN command) in one BatchDrive: each run reports
+    what its own SimulatedDrive reports, bit for bit; the NaN run does not stop the others."""
+    runs = [[FaultSpec('bias', 1, 0.1, profile='sine', amplitude=40.0, frequency=0.5)],
+            [FaultSpec('lock_in_place', 2, 0.05, 0.1)],
+            [],
+            [FaultSpec('loss_of_effectiveness', 0, 0.0, profile='constant', amplitude=0.3)]]
+    limited = np.array([True, True, False, True])
+    cutoff = np.array([[0.0], [50.0], [0.0], [20.0]])
+    N, n = len(runs), robot.n
+    train = robot.drive_train
+    inf = np.full(n, np.inf)
+    limits = np.where(limited[:, None], robot.torque_limit, inf)
+    lower = np.where(limited[:, None], robot.position_lower, -inf)
+    upper = np.where(limited[:, None], robot.position_upper, inf)
+    plant = BatchPlant(BatchDynamics(robot), FaultTable(runs, n), DT, 1, limits)
+    encoder = BatchEncoder(train.encoder_lines, train.gear_ratio, DT, cutoff, N=N)
+    batch = BatchDrive(plant, encoder, lower, upper)
+    q0 = np.array([[0.0, 0.0, robot.position_lower[2] + 0.01], [0.1, 0.2, 0.0],
+                   [0.0, 0.3, 0.0], [-0.2, 0.1, 0.2]])
+    batch.reset(q0)
+    alone = []
+    for i in range(N):
+        faults = FaultSet(robot.joint_names)
+        for spec in runs[i]:
+            faults.add(spec)
+        drive = SimulatedDrive(robot, faults, Encoder(train.encoder_lines, train.gear_ratio, DT,
+                                                      cutoff_hz=float(cutoff[i, 0])),
+                               DT, actuator_limits=bool(limited[i]))
+        drive.reset(q0[i])
+        alone.append(drive)
+    push = np.array([0.0, 0.0, -robot.torque_limit[2]])
+    for k in range(120):
+        s = batch.sample()
+        tau = np.array([robot.gravity(q) for q in s.q]) + 300.0 * (q0 - s.q_meas)
+        tau[0] += push                                     # run 0 into joint 3's lower stop
+        tau[3] = np.nan if k == 80 else tau[3]             # run 3 diverges at step 80
+        batch.brakes = [False, False, 30 <= k < 50, False]
+        batch.apply(tau)
+        if k == 40:     # a braked period reports no effort, in the braked run only
+            assert np.isnan(batch.effort[2]).all() and np.isfinite(batch.effort[[0, 1, 3]]).all()
+        for i, drive in enumerate(alone):
+            if i == 3 and k > 80:
+                continue
+            one = drive.sample()
+            for field in ('q_meas', 'dq_meas', 'effort', 'q', 'dq', 'tau_applied'):
+                np.testing.assert_array_equal(getattr(s, field)[i], getattr(one, field))
+            assert one.step == s.step and one.t == s.t
+            drive.brakes = bool(batch.brakes[i])
+            if i == 3 and k == 80:
+                with pytest.raises(ValueError, match='not finite'):
+                    drive.apply(tau[i])
+                continue
+            drive.apply(tau[i])
+            np.testing.assert_array_equal(drive.saturated, batch.saturated[i])
+            np.testing.assert_array_equal(drive.at_limit, batch.at_limit[i])
+    np.testing.assert_array_equal(batch.finite, [True, True, True, False])
+    np.testing.assert_array_equal(batch.position_limit_hit[:3],
+                                  [d.position_limit_hit for d in alone[:3]])
+    assert batch.position_limit_hit[0, 2] and not batch.position_limit_hit[1:].any()
+    np.testing.assert_array_equal(batch.saturation_count[:3],
+                                  [d.saturation_count for d in alone[:3]])

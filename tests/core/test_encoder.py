@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from ftc_core.encoder import Encoder
+from ftc_core.encoder import BatchEncoder, Encoder
 
 LINES = [2048, 2048, 2048]
 RATIOS = [120, 120, 100]
@@ -87,3 +87,42 @@ def test_invalid_parameters(kwargs):
     args = dict(lines=LINES, gear_ratios=RATIOS, dt=DT) | kwargs
     with pytest.raises(ValueError):
         Encoder(**args)
+
+
+def test_a_batch_of_mixed_encoders_equals_each_alone():
+    """Runs with their own cut-offs, homes and ideal flags, one with a non-finite position:
+    each run reads what it reads alone, bit for bit, and the non-finite one spoils only its own
+    row (the one-run Encoder refuses it)."""
+    cutoff = np.array([[0.0], [80.0], [20.0]])
+    ideal = np.array([False, False, True])
+    batch = BatchEncoder(LINES, RATIOS, DT, cutoff, ideal=ideal, N=3)
+    homes = np.array([[0.3, -1.2, 2.0], [0.0, 0.1, 0.2], [1.0, 1.0, 1.0]])
+    batch.reset(homes)
+    alone = [Encoder(LINES, RATIOS, DT, cutoff_hz=float(c[0]), ideal=bool(i))
+             for c, i in zip(cutoff, ideal)]
+    for enc, home in zip(alone, homes):
+        enc.reset(home)
+    rng = np.random.default_rng(1)
+    for k in range(300):
+        q = homes + 0.01 * k * rng.uniform(-1.0, 1.0, size=(3, 3))
+        dq = rng.uniform(-1.0, 1.0, size=(3, 3))
+        if k >= 200:
+            q[0, 1] = math.nan
+        q_meas, dq_meas = batch.measure(q, dq)
+        for i, enc in enumerate(alone):
+            if k >= 200 and i == 0:
+                assert np.isnan(q_meas[0, 1]) and np.isfinite(q_meas[1:]).all()
+                with pytest.raises(ValueError, match='not finite'):
+                    enc.measure(q[i], dq[i])
+                continue
+            qm, dqm = enc.measure(q[i], dq[i])
+            np.testing.assert_array_equal(q_meas[i], qm)
+            np.testing.assert_array_equal(dq_meas[i], dqm)
+    np.testing.assert_array_equal(q_meas[2], q[2])   # the ideal run passes the truth
+
+
+def test_a_batch_encoder_refuses_shapes_it_cannot_broadcast():
+    with pytest.raises(ValueError, match='cutoff_hz'):
+        BatchEncoder(LINES, RATIOS, DT, np.zeros((2, 3)), N=3)
+    with pytest.raises(ValueError, match='N must be'):
+        BatchEncoder(LINES, RATIOS, DT, N=0)

@@ -18,6 +18,14 @@ Safety, as a real drive has it:
   rejected by `check_command` and counted by the caller; the previous command stays applied;
   `command_order` maps a command's joint names onto the drive's joint order.
 
+Batch axis: `BatchDrive` steps N runs of one plant model (one BatchDynamics, the same dt and
+substeps) at once: `sample()` reports arrays (N, n), `apply(tau)` takes (N, n), and the counts,
+flags and brakes are per run ((N, n), brakes (N,)); per-run position limits mix runs with and
+without actuator limits. A run whose state is no longer finite does not raise: `finite` (N,)
+says which runs still are, and the others' arithmetic goes on unchanged. `SimulatedDrive` is
+the N = 1 case, arrays (n,), for the driver node and the simulator; it raises ValueError (the
+encoder cannot count a non-finite position) as it always has.
+
 `LoopTiming` keeps the wall-clock statistics of a driver's run (tick periods, command latencies)
 for its summary; it never feeds back into the arithmetic.
 """
@@ -30,15 +38,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ftc_core.dynamics import RobotDynamics
-from ftc_core.encoder import Encoder
+from ftc_core.encoder import BatchEncoder, Encoder
 from ftc_core.faults import FaultSet
 from ftc_core.model_protocol import Vector
-from ftc_core.plant import Plant
+from ftc_core.plant import BatchPlant, Plant
 
 
 @dataclass(frozen=True)
 class JointSample:
-    """What the drive reports at t_k: the encoder reading and, for the record, the truth."""
+    """What the drive reports at t_k: the encoder reading and, for the record, the truth;
+    arrays (n,) from a SimulatedDrive, (N, n) from a BatchDrive."""
 
     step: int
     t: float
@@ -51,8 +60,101 @@ class JointSample:
     tau_applied: np.ndarray  # torque truly applied over the last period, at its start [N m]
 
 
+class BatchDrive:
+    """Plant + encoders + end stops of N runs of the arm, stepped once per control period.
+
+    plant: the BatchPlant of the N runs (its faults, torque limits and brakes); encoder: their
+    BatchEncoder; lower, upper: position limits [rad], broadcastable to (N, n) (-inf, +inf: no
+    end stops, ideal actuators).
+    """
+
+    def __init__(self, plant: BatchPlant, encoder: BatchEncoder, lower: ArrayLike,
+                 upper: ArrayLike) -> None:
+        if (encoder.N, encoder.n) != (plant.N, plant.n):
+            raise ValueError(f'encoder for {encoder.N} runs of {encoder.n} joints, the plant has '
+                             f'{plant.N} of {plant.n}')
+        self.plant, self.encoder = plant, encoder
+        self.N, self.n, self.dt = plant.N, plant.n, plant.dt
+        shape = (self.N, self.n)
+        self.lower = np.array(np.broadcast_to(np.asarray(lower, dtype=float), shape))
+        self.upper = np.array(np.broadcast_to(np.asarray(upper, dtype=float), shape))
+        if not np.all(self.lower <= self.upper):
+            raise ValueError('position limits: need lower <= upper on every joint')
+        self.reset(np.zeros(shape))
+
+    def reset(self, q0: ArrayLike, dq0: ArrayLike | None = None) -> None:
+        """Start every run at rest (or dq0) at q0 (N, n), t = 0, encoders homed at q0."""
+        self.plant.reset(q0, dq0)
+        self.encoder.reset(self.plant.q)
+        self.step_index = 0
+        shape = (self.N, self.n)
+        self.effort = np.zeros(shape)
+        self.tau_applied = np.zeros(shape)
+        self.position_limit_hit = np.zeros(shape, dtype=bool)   # latched since reset
+        self.saturated = np.zeros(shape, dtype=bool)            # last period: command clipped
+        self.at_limit = np.zeros(shape, dtype=bool)             # last period: end stop acted
+        self._measured = self.encoder.measure(self.plant.q, self.plant.dq)
+
+    @property
+    def t(self) -> float:
+        return self.plant.t
+
+    @property
+    def saturation_count(self) -> NDArray[np.int64]:
+        """Per run and joint, periods since reset with the command clipped (N, n), a copy."""
+        return self.plant.saturation_count.copy()
+
+    @property
+    def brakes(self) -> NDArray[np.bool_]:
+        """(N,) bool: the runs whose holding brakes are engaged (set its items, or assign)."""
+        return self.plant.brakes
+
+    @brakes.setter
+    def brakes(self, engaged: ArrayLike) -> None:
+        self.plant.brakes[:] = engaged
+
+    @property
+    def finite(self) -> NDArray[np.bool_]:
+        """(N,) bool: the runs whose state (q, dq) is finite (computed when asked)."""
+        return np.isfinite(self.plant.q).all(axis=1) & np.isfinite(self.plant.dq).all(axis=1)
+
+    def sample(self) -> JointSample:
+        """The drive's report for the current step k (the encoders are read once per step)."""
+        q_meas, dq_meas = self._measured
+        return JointSample(self.step_index, self.plant.t, q_meas, dq_meas, self.effort.copy(),
+                           self.plant.q.copy(), self.plant.dq.copy(), self.tau_applied.copy())
+
+    def apply(self, tau_cmd: NDArray[np.float64]) -> None:
+        """Integrate the current period with tau_cmd (N, n) held; then sample the encoders at
+        t_{k+1}. Never raises for a non-finite run: `finite` reports it."""
+        plant = self.plant
+        self.tau_applied = plant.step(tau_cmd)
+        # effort = clip(tau_cmd, -limit, limit); NaN for a braked period: the holding brakes,
+        # not the commanded torque, held the joints (the observer excludes the period)
+        self.effort = plant.tau_saturated
+        if np.count_nonzero(plant.brakes):
+            self.effort = np.where(plant.brakes[:, None], np.nan, self.effort)
+        self.saturated = plant.saturated            # = effort != tau_cmd
+        self._end_stops()
+        self.step_index += 1
+        self._measured = self.encoder.measure(plant.q, plant.dq)
+
+    def _end_stops(self) -> None:
+        """An inelastic end stop: the position clamped to its limit, the velocity towards it
+        zeroed (NaN compares false and passes through)."""
+        q, dq = self.plant.q, self.plant.dq
+        below, above = q < self.lower, q > self.upper
+        self.at_limit = below | above
+        if np.count_nonzero(self.at_limit):     # ndarray.any() costs more on (1, n)
+            self.plant.q = np.where(below, self.lower, np.where(above, self.upper, q))
+            self.plant.dq = np.where(below, np.maximum(dq, 0.0),
+                                     np.where(above, np.minimum(dq, 0.0), dq))
+            self.position_limit_hit |= self.at_limit
+
+
 class SimulatedDrive:
-    """Plant + encoders + end stops of the arm, stepped once per control period.
+    """Plant + encoders + end stops of the arm, stepped once per control period: the N = 1
+    case of BatchDrive, arrays (n,).
 
     dynamics: the plant's RobotDynamics (with its model error); faults: the FaultSet the drive
     applies; encoder: an Encoder sampled every period; dt: period [s]; actuator_limits: False
@@ -70,27 +172,47 @@ class SimulatedDrive:
                       else -unlimited)
         self.upper = (np.asarray(dynamics.position_upper, dtype=float) if actuator_limits
                       else unlimited)
-        self._lower, self._upper = self.lower.tolist(), self.upper.tolist()
-        self._no_joint = np.zeros(dynamics.n, dtype=bool)
-        self._no_joint.setflags(write=False)
+        self.batch = BatchDrive(self.plant.batch, encoder.batch, self.lower, self.upper)
         self.reset(np.zeros(dynamics.n))
 
     def reset(self, q0: ArrayLike, dq0: ArrayLike | None = None) -> None:
         """Start at rest (or dq0) at q0, t = 0, encoders homed at q0."""
-        self.plant.reset(q0, dq0)
-        self.encoder.reset(self.plant.q)
-        self.step_index = 0
-        n = self.plant.q.size
-        self.effort: Vector = np.zeros(n)
-        self.tau_applied: Vector = np.zeros(n)
-        self.position_limit_hit = np.zeros(n, dtype=bool)   # latched since reset
-        self.saturated = np.zeros(n, dtype=bool)            # last period: command clipped
-        self.at_limit = np.zeros(n, dtype=bool)             # last period: end stop acted
-        self._measured = self.encoder.measure(self.plant.q, self.plant.dq)
+        n = self.plant.dynamics.n
+        self.batch.reset(np.asarray(q0, dtype=float).reshape(1, n),
+                         None if dq0 is None else np.asarray(dq0, dtype=float).reshape(1, n))
 
     @property
     def t(self) -> float:
         return self.plant.t
+
+    @property
+    def step_index(self) -> int:
+        return self.batch.step_index
+
+    @property
+    def effort(self) -> Vector:
+        """Command applied over the last period after saturation (n,) [N m]; NaN if braked."""
+        return self.batch.effort[0]
+
+    @property
+    def tau_applied(self) -> Vector:
+        """Torque truly applied over the last period, at its start (n,) [N m]."""
+        return self.batch.tau_applied[0]
+
+    @property
+    def position_limit_hit(self) -> NDArray[np.bool_]:
+        """Joints that reached a position limit since reset (n,) bool."""
+        return self.batch.position_limit_hit[0]
+
+    @property
+    def saturated(self) -> NDArray[np.bool_]:
+        """Joints whose command was clipped in the last period (n,) bool."""
+        return self.batch.saturated[0]
+
+    @property
+    def at_limit(self) -> NDArray[np.bool_]:
+        """Joints an end stop acted on in the last period (n,) bool."""
+        return self.batch.at_limit[0]
 
     @property
     def faults(self) -> FaultSet:
@@ -119,34 +241,18 @@ class SimulatedDrive:
 
     def sample(self) -> JointSample:
         """The drive's report for the current step k (the encoder is read once per step)."""
-        q_meas, dq_meas = self._measured
-        return JointSample(self.step_index, self.plant.t, q_meas, dq_meas, self.effort.copy(),
-                           self.plant.q.copy(), self.plant.dq.copy(), self.tau_applied.copy())
+        s = self.batch.sample()
+        return JointSample(s.step, s.t, s.q_meas[0], s.dq_meas[0], s.effort[0], s.q[0], s.dq[0],
+                           s.tau_applied[0])
 
     def apply(self, tau_cmd: ArrayLike) -> None:
-        """Integrate the current period with tau_cmd held; then sample the encoders at t_{k+1}."""
-        self.tau_applied = self.plant.step(tau_cmd)
-        # effort = clip(tau_cmd, -limit, limit), fresh; NaN for a braked period: the holding
-        # brakes, not the commanded torque, held the joints (the observer excludes the period)
-        self.effort = self.plant.tau_saturated if not self.plant.brakes else np.full(
-            self.plant.q.size, np.nan)
-        self.saturated = self.plant.saturated       # = effort != tau_cmd
-        self._end_stops()
-        self.step_index += 1
-        self._measured = self.encoder.measure(self.plant.q, self.plant.dq)
-
-    def _end_stops(self) -> None:
-        q, dq = self.plant.q, self.plant.dq
-        if all([lo <= x <= hi for x, lo, hi in zip(q.tolist(), self._lower, self._upper)]):
-            self.at_limit = self._no_joint   # the common case, on Python floats (NaN falls through)
-            return
-        below, above = q < self.lower, q > self.upper
-        self.at_limit = below | above
-        if below.any() or above.any():
-            q[below], q[above] = self.lower[below], self.upper[above]
-            dq[below] = np.maximum(dq[below], 0.0)
-            dq[above] = np.minimum(dq[above], 0.0)
-            self.position_limit_hit |= below | above
+        """Integrate the current period with tau_cmd held; then sample the encoders at t_{k+1}.
+        A non-finite position raises ValueError (the encoder cannot count it)."""
+        self.plant.batch.faults = self.plant.faults.table
+        self.batch.apply(np.asarray(tau_cmd, dtype=float).reshape(1, -1))
+        if not self.encoder.ideal and not all(map(math.isfinite, self.plant.q.tolist())):
+            raise ValueError(f'encoder: joint position not finite at step {self.step_index}, q = '
+                             f'{self.plant.q.tolist()}, dq = {self.plant.dq.tolist()}')
 
 
 def check_command(tau: np.ndarray, n: int, step: int | None = None,
