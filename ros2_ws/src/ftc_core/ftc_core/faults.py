@@ -18,6 +18,12 @@ with A = amplitude, B = offset, F = frequency [Hz], P = phase [rad], T = rise_ti
 effectiveness multiplies, (1 - rho_total) = prod_j (1 - rho_j); `total_failure` is rho = 1 and
 `lock_in_place` is only reported (the plant holds the joint). Full definitions:
 docs/core_models.md, "faults".
+
+Batch axis: `FaultTable` compiles the fault lists of N runs into slot tables, parameters as
+arrays (N, F), and evaluates them for all runs at once: the gain 1 - rho and the bias f of Eq. 6
+as arrays (T, N, n) for T times, the locked joints as (N, n). `FaultSet`, the editable set of
+one run (the driver node adds and removes faults by service), holds the one-run table (N = 1)
+of its faults and evaluates through it, so both share one implementation.
 """
 from __future__ import annotations
 

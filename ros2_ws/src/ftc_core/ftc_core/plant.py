@@ -42,8 +42,9 @@ from ftc_core.dynamics import BatchDynamics, RobotDynamics
 from ftc_core.faults import FaultSet, FaultTable
 from ftc_core.model_protocol import Vector
 
-# Steps of fault stage values tabulated at once: a chunk of (1 + 2 substeps) x N x n gains and
-# biases is at most about 2 MB (a FaultTable evaluation costs the same for 1 or 500 times).
+# Periods of fault stage values tabulated at once: the chunk's (1 + 2 substeps) x N x n gains
+# and as many biases are at most 2 MB each (a FaultTable evaluation costs about the same for 1
+# or 500 times, about 150 us at N = 1).
 _CHUNK_VALUES = 262144
 _MAX_CHUNK = 500
 
