@@ -11,12 +11,10 @@ URDF ``<dynamics>`` tags), so there is exactly one copy of them.
 
 Build instances with :func:`ftc_core.robot_model.load_robot`; this module does not read files.
 
-Speed: one control step of the offline simulator makes eight calls into this class (four
-forward dynamics for the plant's RK4 step, one for the ESO, two mass matrices and one bias), so
-every method is a direct Pinocchio call plus, for friction, per-joint arithmetic on Python floats
-(for n = 3 cheaper than numpy ufuncs on 3-element arrays). Inputs must be float64 numpy arrays of
-shape (n,), except for `forward_dynamics_list` (lists of floats). Every returned array is freshly
-allocated (the Pinocchio bindings return copies of ``data``'s buffers), so the caller may keep it.
+Inputs are float64 numpy arrays of shape (n,) for RobotDynamics and (N, n) for BatchDynamics,
+the same terms over a batch of N runs of one model (the offline simulator's and the campaigns'
+batch axis; the nodes' components are its N = 1 case). Every returned array is freshly
+allocated, so the caller may keep it.
 """
 from __future__ import annotations
 
@@ -28,7 +26,12 @@ import pinocchio as pin
 if TYPE_CHECKING:  # pragma: no cover - typing only, avoids an import cycle
     from ftc_core.robot_model import DriveTrain, ModelError
 
-__all__ = ['RobotDynamics', 'BatchDynamics']
+__all__ = ['RobotDynamics', 'BatchDynamics', 'friction']
+
+
+def friction(dq: np.ndarray, coulomb: np.ndarray, viscous: np.ndarray) -> np.ndarray:
+    """F_f(dq) = F_c sgn(dq) + F_v dq of Eq. 44 (sgn(0) = 0), for (n,) or (N, n) velocities."""
+    return np.sign(dq) * coulomb + viscous * dq
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -80,8 +83,6 @@ class RobotDynamics:
         self.coulomb = _frozen(model.friction)
         self.viscous = _frozen(model.damping)
         self.armature = _frozen(model.armature)
-        self._coulomb = self.coulomb.tolist()   # Python floats for the per-step friction
-        self._viscous = self.viscous.tolist()
         # The Pinocchio 4 Python binding of crba already returns the symmetrised M (the C++
         # algorithm fills only the upper triangle); check once so a binding that does not is
         # still handled correctly, at ~1 us per call.
@@ -109,15 +110,7 @@ class RobotDynamics:
 
     def friction(self, dq: np.ndarray) -> np.ndarray:
         """Joint friction F_f(dq) = F_c sgn(dq) + F_v dq of Eq. 44, with sgn(0) = 0."""
-        return np.array(self._friction_list(dq.tolist()))
-
-    def _friction_list(self, dq: list[float]) -> list[float]:
-        """Eq. 44 on Python floats (for n = 3 about 3x faster than four numpy ufuncs on 3-element
-        arrays, with the same IEEE operations in the same order: sgn(dq) F_c + F_v dq). sgn is
-        written out (as np.sign: -1, 0 or 1, NaN for NaN); a function call per joint would cost
-        a third of the whole."""
-        return [(1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == x else x) * c + v * x
-                for x, c, v in zip(dq, self._coulomb, self._viscous)]
+        return friction(dq, self.coulomb, self.viscous)
 
     def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """H(q, dq) = C(q, dq) dq + G(q) + F_f(dq) of Eq. 8."""
@@ -131,21 +124,8 @@ class RobotDynamics:
 
         Articulated-body algorithm with friction folded into the joint torque (ABA itself has no
         friction; it does include the armature)."""
-        return pin.aba(self.model, self.data, q, dq,
-                       np.array(self._friction_free_torque(tau.tolist(), dq.tolist())),
+        return pin.aba(self.model, self.data, q, dq, tau - self.friction(dq),
                        self.aba_convention)
-
-    def forward_dynamics_list(self, q: list[float], dq: list[float],
-                              tau: list[float]) -> list[float]:
-        """`forward_dynamics` on lists of Python floats, returning a list: the plant's RK4
-        stages are list arithmetic, and this saves the conversions in between."""
-        return pin.aba(self.model, self.data, np.array(q), np.array(dq),
-                       np.array(self._friction_free_torque(tau, dq)),
-                       self.aba_convention).tolist()
-
-    def _friction_free_torque(self, tau: list[float], dq: list[float]) -> list[float]:
-        """tau - F_f(dq) on Python floats, the torque ABA sees."""
-        return [t - f for t, f in zip(tau, self._friction_list(dq))]
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """tau = M(q) ddq + H(q, dq) from Eq. 1 (RNEA, which includes the armature, + Eq. 44)."""
@@ -193,23 +173,29 @@ class BatchDynamics:
         # (1, n): broadcast against (N, n)
         self.coulomb = dynamics.coulomb.reshape(1, -1)
         self.viscous = dynamics.viscous.reshape(1, -1)
+        self._zero = np.zeros(self.n)      # read only by Pinocchio
 
     def friction(self, dq: np.ndarray) -> np.ndarray:
-        """F_f(dq) = F_c sgn(dq) + F_v dq of Eq. 44 (the operations of RobotDynamics.friction)."""
-        return np.sign(dq) * self.coulomb + self.viscous * dq
+        """F_f(dq) of Eq. 44, per run."""
+        return friction(dq, self.coulomb, self.viscous)
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ddq = M(q)^-1 (tau - H(q, dq)) of Eq. 1, per run."""
         u = tau - self.friction(dq)
         if q.shape[0] == 1:
             return pin.aba(self.model, self.data, q[0], dq[0], u[0],
-                           RobotDynamics.aba_convention).reshape(1, -1)
+                           RobotDynamics.aba_convention)[None]
         return pin.abaInParallel(self.threads, self.pool, q.T, dq.T, u.T).T
 
-    def _rnea(self, q: np.ndarray, dq: np.ndarray, a: np.ndarray) -> np.ndarray:
+    def _rnea(self, q: np.ndarray, dq: np.ndarray | None, a: np.ndarray | None) -> np.ndarray:
+        """RNEA per run; None for dq or a: zero."""
         if q.shape[0] == 1:
-            return pin.rnea(self.model, self.data, q[0], dq[0], a[0]).reshape(1, -1)
-        return pin.rneaInParallel(self.threads, self.pool, q.T, dq.T, a.T).T
+            zero = self._zero
+            return pin.rnea(self.model, self.data, q[0], zero if dq is None else dq[0],
+                            zero if a is None else a[0])[None]
+        zeros = np.zeros_like(q.T)
+        return pin.rneaInParallel(self.threads, self.pool, q.T, zeros if dq is None else dq.T,
+                                  zeros if a is None else a.T).T
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """tau = M(q) ddq + H(q, dq) of Eq. 1, per run."""
@@ -217,13 +203,11 @@ class BatchDynamics:
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """G(q) of Eq. 1, per run."""
-        zero = np.zeros_like(q)
-        return self._rnea(q, zero, zero)
+        return self._rnea(q, None, None)
 
     def mass_times(self, q: np.ndarray, a: np.ndarray) -> np.ndarray:
         """M(q) a, per run (the armature included)."""
-        zero = np.zeros_like(q)
-        return self._rnea(q, zero, a) - self._rnea(q, zero, zero)
+        return self._rnea(q, None, a) - self._rnea(q, None, None)
 
     def __repr__(self) -> str:
         return f'BatchDynamics({self.dynamics!r}, threads={self.threads})'
