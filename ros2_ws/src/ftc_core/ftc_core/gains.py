@@ -131,8 +131,25 @@ class GainPreset:
     controllers: MappingProxyType[str, ControllerGains]  # law -> ControllerGains
 
 
+# Presets loaded, by (name, n, file, its modification time and size): a campaign's cases read
+# the same preset thousands of times, and parsing the file costs about 0.1 s. GainPresets are
+# immutable, so one object serves every caller; an edited file is read again.
+_LOADED: dict[tuple, GainPreset] = {}
+
+
 def load_preset(name: str, n: int = 3, path: str | os.PathLike[str] = PRESETS_FILE) -> GainPreset:
     """Load and statically validate preset `name` from the YAML file (schema at its top)."""
+    try:
+        info = os.stat(path)
+    except OSError as err:
+        raise GainError(f'cannot read the presets file {path}: {err.strerror}') from None
+    key = (name, n, os.path.realpath(path), info.st_mtime_ns, info.st_size)
+    if key not in _LOADED:
+        _LOADED[key] = _load_preset(name, n, path)
+    return _LOADED[key]
+
+
+def _load_preset(name: str, n: int, path: str | os.PathLike[str]) -> GainPreset:
     try:
         with open(path, encoding='utf-8') as fh:
             presets = yaml.safe_load(fh)
