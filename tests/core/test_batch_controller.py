@@ -77,6 +77,7 @@ def test_a_mixed_batch_equals_each_run_alone(robot):
 
 def test_the_batch_checks_each_distinct_gain_set_once(robot, monkeypatch):
     from ftc_core import controller as controller_module
+    monkeypatch.setattr(controller_module, '_PASSED', set())   # as in a new process
     calls = []
     real = controller_module.validate_closed_loop
     monkeypatch.setattr(controller_module, 'validate_closed_loop',
@@ -84,6 +85,10 @@ def test_the_batch_checks_each_distinct_gain_set_once(robot, monkeypatch):
     preset = load_preset('paper_experiment')
     BatchController(robot, BatchDynamics(robot), trajectory('paper_experiment'), [preset] * 4,
                     ['aftc_ssmc', 'aftc_smc', 'aftc_ssmc', 'aftc_smc'], DT)
+    assert calls == ['aftc_ssmc', 'aftc_smc']
+    # another controller of the process, on the same model, does not check them again
+    BatchController(robot, BatchDynamics(robot), trajectory('paper_experiment'), [preset] * 2,
+                    ['aftc_smc', 'aftc_ssmc'], DT)
     assert calls == ['aftc_ssmc', 'aftc_smc']
 
 

@@ -1,4 +1,5 @@
-"""Controller.check remembers gain sets that passed the sampled-loop check (switching is cheap)."""
+"""The sampled-loop check (controller.check_gains) remembers, per process, the gain sets that
+passed (switching is cheap, and a campaign's cases check each set once)."""
 import dataclasses
 
 import pytest
@@ -18,6 +19,7 @@ def model():
 
 
 def test_passed_set_is_checked_once(model, monkeypatch):
+    monkeypatch.setattr(controller_module, '_PASSED', set())   # as in a new process
     preset = load_preset('paper_experiment')
     ctrl = Controller(model, paper_experiment(), preset, 'aftc_ssmc', DT)
     calls = []
@@ -28,7 +30,9 @@ def test_passed_set_is_checked_once(model, monkeypatch):
     assert calls == []
     ctrl.configure(preset, 'aftc_smc')
     ctrl.configure(preset, 'aftc_ssmc')
-    ctrl.configure(load_preset('paper_experiment'), 'aftc_smc')  # equal gains, new object
+    ctrl.configure(dataclasses.replace(preset), 'aftc_smc')    # equal gains, another object
+    assert calls == ['aftc_smc']
+    Controller(model, paper_experiment(), preset, 'aftc_smc', DT)   # another controller
     assert calls == ['aftc_smc']
 
 

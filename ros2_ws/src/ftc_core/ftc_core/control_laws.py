@@ -61,6 +61,7 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ftc_core.dynamics import BatchDynamics, RobotDynamics
 from ftc_core.model_protocol import Matrix, RobotModel, Vector
 
 if TYPE_CHECKING:  # pragma: no cover - typing only, ftc_core.gains imports this module
@@ -285,10 +286,20 @@ class BatchSlidingModeLaw:
         return tau, LawState(e, de, eps[0], xi, integral, s, tau_ob, self.use_estimate)
 
 
+def batch_model(model: RobotModel) -> BatchDynamics | RowModel:
+    """`model` seen as a batch of one run: a RobotDynamics as its BatchDynamics (the very
+    operations of a batch, so that a run alone and the same run in a batch are equal bit for
+    bit), any other RobotModel (a test's known plant) through RowModel."""
+    if isinstance(model, RobotDynamics):
+        return BatchDynamics(model)
+    return RowModel(model)
+
+
 class RowModel:
-    """A RobotModel ((n,) arrays) seen as a batch of one run: what SlidingModeLaw hands the
-    batched law. M a + H is the model's inverse_dynamics where it has one (RobotDynamics: RNEA,
-    the bits of BatchDynamics at N = 1), else M(q) a + H(q, dq) from the protocol's terms."""
+    """A RobotModel ((n,) arrays) that is not a RobotDynamics (a test's known plant, the
+    linearised model of gains.py) seen as a batch of one run (`batch_model`): M a + H is the
+    model's inverse_dynamics where it has one, else M(q) a + H(q, dq) from the protocol's
+    terms."""
 
     def __init__(self, model: RobotModel) -> None:
         self.model = model
@@ -321,7 +332,8 @@ class SlidingModeLaw:
         self.batch = BatchSlidingModeLaw([gains], dt, n, row(excluded), row(locked))
         self.law, self.dt, self.n = gains.law, float(dt), n
         self.use_estimate = compensates(gains.law)
-        self._rows: RowModel | None = None
+        self._rows: BatchModel | None = None
+        self._model: RobotModel | None = None
 
     @property
     def xi_integral(self) -> np.ndarray:
@@ -339,8 +351,8 @@ class SlidingModeLaw:
     def compute(self, q: Vector, dq: Vector, qd: Vector, dqd: Vector, qdd: Vector,
                 phi_hat: Vector, model: RobotModel) -> tuple[Vector, LawState]:
         """Torque tau_k [N m] and its LawState from the measured and desired state at t_k."""
-        if self._rows is None or self._rows.model is not model:
-            self._rows = RowModel(model)
+        if self._rows is None or self._model is not model:
+            self._rows, self._model = batch_model(model), model
         n = self.n
         tau, st = self.batch.compute(q.reshape(1, n), dq.reshape(1, n), qd.reshape(1, n),
                                      dqd.reshape(1, n), qdd.reshape(1, n),

@@ -60,9 +60,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ftc_core.classification import CLASSES, FAILED_CLASSES, NONE, STUCK, TOTAL_FAILURE
-from ftc_core.control_laws import LAWS, BatchModel, BatchSlidingModeLaw, LawState, RowModel
+from ftc_core.control_laws import LAWS, BatchModel, BatchSlidingModeLaw, LawState, batch_model
 from ftc_core.dynamics import RobotDynamics
-from ftc_core.gains import (ControllerGains, EsoGains, GainError, GainPreset, configuration_grid,
+from ftc_core.gains import (GainError, GainPreset, configuration_grid,
                             mass_matrices_at, validate_closed_loop)
 from ftc_core.model_protocol import Vector
 from ftc_core.trajectories import Trajectory
@@ -120,6 +120,34 @@ class BatchCommand(NamedTuple):
     # out for (that of NONE for a joint in the law)
 
 
+# (mass matrices, dt, EsoGains, ControllerGains) that passed check_gains
+_PASSED: set[tuple] = set()
+
+
+def check_gains(model: RobotDynamics, trajectory: Trajectory, preset: GainPreset, law: str,
+                dt: float) -> None:
+    """Raise GainError unless `law` of `preset` is a valid set for the loop of `model` following
+    `trajectory` at sample time dt.
+
+    The sampled-loop check takes about 0.1 s (a stall of 50 periods at 500 Hz), so a gain set
+    that passed is remembered for the process: checking it again (switching back to it, or
+    another run with it) costs nothing.
+    """
+    if law not in LAWS:
+        raise GainError(f'unknown controller {law!r}; expected one of {", ".join(LAWS)}')
+    if law not in preset.controllers:
+        raise GainError(f'preset {preset.name!r} has no gains for {law}')
+    configurations = configuration_grid(model.position_lower, model.position_upper)
+    configurations.extend(np.unique(np.atleast_2d(trajectory.evaluate(0.0)[0]), axis=0))
+    masses = mass_matrices_at(model, configurations)    # what the check depends on, 30 us
+    key = (np.asarray(masses).tobytes(), float(dt), preset.eso, preset.controllers[law])
+    if key in _PASSED:
+        return
+    validate_closed_loop(preset.eso, preset.controllers[law], masses, dt,
+                         where=f'{preset.name}.controllers.{law}')
+    _PASSED.add(key)
+
+
 class BatchController:
     """Sliding mode controllers on the nominal model, one per run, following a trajectory.
 
@@ -147,8 +175,6 @@ class BatchController:
         self.reconfiguration = bool(reconfiguration)
         self._decay = np.exp(-self.dt / self.switch_time_constant)
         self._push = HOLD_PUSH * np.asarray(model.torque_limit, dtype=float)
-        # (EsoGains, ControllerGains) that passed check() here
-        self._passed: set[tuple[EsoGains, ControllerGains]] = set()
         for preset, law in zip(presets, laws):
             self.check(preset, law)
         self.presets = list(presets)
@@ -169,28 +195,9 @@ class BatchController:
         return tuple(self._law.laws)
 
     def check(self, preset: GainPreset, law: str) -> None:
-        """Raise GainError unless `law` of `preset` is a valid set for this loop at dt.
-
-        The sampled-loop check takes about 0.1 s (a stall of 50 periods at 500 Hz), so a gain set
-        that passed is remembered: checking it again (switching back to it, or another run with
-        it) costs nothing. The result depends only on the gains, since the model, trajectory and
-        dt are fixed.
-        """
-        if law not in LAWS:
-            raise GainError(f'unknown controller {law!r}; expected one of {", ".join(LAWS)}')
-        if law not in preset.controllers:
-            raise GainError(f'preset {preset.name!r} has no gains for {law}')
-        key = (preset.eso, preset.controllers[law])
-        if key in self._passed:
-            return
-        configurations = configuration_grid(self.model.position_lower,
-                                            self.model.position_upper)
-        starts = np.unique(np.atleast_2d(self.trajectory.evaluate(0.0)[0]), axis=0)
-        configurations.extend(starts)
-        validate_closed_loop(preset.eso, preset.controllers[law],
-                             mass_matrices_at(self.model, configurations), self.dt,
-                             where=f'{preset.name}.controllers.{law}')
-        self._passed.add(key)
+        """Raise GainError unless `law` of `preset` is a valid set for this loop at dt
+        (`check_gains`)."""
+        check_gains(self.model, self.trajectory, preset, law, self.dt)
 
     def configure(self, preset: GainPreset, law: str, runs: ArrayLike | None = None) -> None:
         """Switch runs `runs` (indices, default all) to `law` of `preset` (validated first;
@@ -329,7 +336,7 @@ class Controller:
     def __init__(self, model: RobotDynamics, trajectory: Trajectory, preset: GainPreset, law: str,
                  dt: float, switch_time_constant: float = DEFAULT_SWITCH_TIME_CONSTANT,
                  reconfiguration: bool = True) -> None:
-        self.batch = BatchController(model, RowModel(model), trajectory, [preset], [law], dt,
+        self.batch = BatchController(model, batch_model(model), trajectory, [preset], [law], dt,
                                      switch_time_constant, reconfiguration)
         self.model, self.trajectory = model, trajectory
         self.dt, self.switch_time_constant = self.batch.dt, self.batch.switch_time_constant
