@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from ftc_core.drive import SimulatedDrive
+from ftc_core.dynamics import RobotDynamics
 from ftc_core.drive_loop import CLOCK_MODES, DriveLoop
 from ftc_core.encoder import Encoder
 from ftc_core.faults import FaultSet
@@ -123,10 +124,9 @@ class RunConfig:
                               eso=self.eso_overrides, detection=self.detection_overrides)
 
 
-def build_drive(config: RunConfig, faults: FaultSet | None = None) -> SimulatedDrive:
-    """The drive of `config` (plant with its model error, encoders, end stops, torque limits),
-    reset at the start state; `faults` default: none."""
-    plant = load_robot(config.model_error)
+def start_state(config: RunConfig, plant: RobotDynamics) -> tuple[np.ndarray, np.ndarray | None]:
+    """(q0, dq0) of `config` for the arm `plant`: q0 checked finite and inside the position
+    limits; dq0 None for a start at rest."""
     names, n = plant.joint_names, plant.n
     q0 = np.array(config.initial_positions)
     if q0.shape != (n,) or not np.all(np.isfinite(q0)):
@@ -138,12 +138,20 @@ def build_drive(config: RunConfig, faults: FaultSet | None = None) -> SimulatedD
         low, high = plant.position_lower[j], plant.position_upper[j]
         raise RunConfigError(f'initial_positions: {names[j]} = {q0[j]:g} rad is outside its '
                              f'limits [{low:g}, {high:g}] rad')
+    dq0 = None if config.initial_velocities is None else np.array(config.initial_velocities)
+    return q0, dq0
+
+
+def build_drive(config: RunConfig, faults: FaultSet | None = None) -> SimulatedDrive:
+    """The drive of `config` (plant with its model error, encoders, end stops, torque limits),
+    reset at the start state (`start_state`); `faults` default: none."""
+    plant = load_robot(config.model_error)
+    q0, dq0 = start_state(config, plant)
     train = plant.drive_train
     encoder = Encoder(train.encoder_lines, train.gear_ratio, config.dt,
                       cutoff_hz=config.encoder.velocity_cutoff_hz, ideal=config.encoder.ideal)
-    drive = SimulatedDrive(plant, FaultSet(names) if faults is None else faults, encoder,
-                           config.dt, config.plant_substeps, config.actuator_limits)
-    dq0 = None if config.initial_velocities is None else np.array(config.initial_velocities)
+    drive = SimulatedDrive(plant, FaultSet(plant.joint_names) if faults is None else faults,
+                           encoder, config.dt, config.plant_substeps, config.actuator_limits)
     drive.reset(q0, dq0)
     return drive
 

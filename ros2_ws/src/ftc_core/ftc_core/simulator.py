@@ -49,16 +49,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ftc_core.classification import CLASSES
-from ftc_core.controller import Controller
-from ftc_core.drive import SimulatedDrive
-from ftc_core.fault_observer import FaultObserver
-from ftc_core.faults import FaultSet
-from ftc_core.robot_model import load_robot
-from ftc_core.run_record import JOINT_FIELDS, RunRecord
-from ftc_core.run_config import build_drive
+from ftc_core.controller import BatchController, Controller, check_gains
+from ftc_core.drive import BatchDrive, SimulatedDrive
+from ftc_core.dynamics import BatchDynamics, RobotDynamics
+from ftc_core.encoder import BatchEncoder
+from ftc_core.fault_observer import BatchFaultObserver, FaultObserver
+from ftc_core.faults import FaultSet, FaultTable
+from ftc_core.gains import GainPreset
+from ftc_core.plant import BatchPlant
+from ftc_core.robot_model import ModelError, load_robot
+from ftc_core.run_config import RunConfig, build_drive, start_state
+from ftc_core.run_record import RunRecord
 from ftc_core.scenario import Scenario, ScenarioError, ScenarioSource, load_scenario
-from ftc_core.trajectories import trajectory as make_trajectory
+from ftc_core.trajectories import SineTrajectory, trajectory as make_trajectory
 
 __all__ = ['simulate', 'simulate_many', 'batch_key', 'build_components', 'Components',
            'SimulationRecord']
@@ -125,94 +128,248 @@ def build_components(scenario: ScenarioSource, law: str | None = None,
 def simulate(scenario: ScenarioSource, law: str | None = None,
              variant: str | int | None = None) -> SimulationRecord:
     """Run `scenario` with `law` (default: its first) and `variant` (label or index;
-    None = the base scenario). Returns a SimulationRecord; a diverged run is reported in it."""
-    comp = build_components(scenario, law, variant)
-    sc, drive, ctrl, obs = comp.scenario, comp.drive, comp.controller, comp.observer
-    n, dt, steps, bound = drive.plant.q.size, sc.dt, sc.steps, sc.divergence_bound
-    # Rows are collected in lists (an append is far cheaper than a row assignment into an array)
-    # and stacked once at the end; every appended array is a fresh one from the components.
-    # true_fault_torque = sat(tau_cmd) - tau_applied is taken at the end from the rows of
-    # sat(tau_cmd) (the drive's effort), in one array operation.
-    fields = tuple(name for name in JOINT_FIELDS if name != 'true_fault_torque') + (
-        'detected', 'effort', 'fault_class', 'excluded')
-    rows: dict[str, list[Any]] = {name: [] for name in fields}
-    q_r, dq_r, qm_r, qd_r, dqd_r, tc_r, ta_r, ph_r, pf_r, te_r, det_r, ef_r, fc_r, ex_r = (
-        rows[name].append for name in fields)
-    estimate_prev, class_prev = np.zeros(n), None
-    code = {kind: i for i, kind in enumerate(CLASSES)}
-    diverged_at, reason = None, ''
-    sample_fn, command_fn, update_fn, apply_fn = drive.sample, ctrl.command, obs.update, drive.apply
-    isfinite = np.isfinite
+    None = the base scenario). Returns a SimulationRecord; a diverged run is reported in it.
+    The N = 1 case of `simulate_many`."""
+    (rec,) = _run_batch([_prepare(scenario, law, variant)])
+    return rec
+
+
+class _Case(NamedTuple):
+    """One run, resolved and checked, ready to join a batch."""
+
+    scenario: Scenario
+    law: str
+    config: RunConfig
+    preset: GainPreset
+    q0: np.ndarray
+    dq0: np.ndarray | None
+    faults: FaultSet
+
+
+def _prepare(scenario: ScenarioSource, law: str | None, variant: str | int | None) -> _Case:
+    """Resolve and check one run as build_components does (the same errors)."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    sc = scenario.resolve(variant)
+    if law is None:
+        law = sc.laws[0]
+    if law not in sc.laws:
+        raise ScenarioError(f'{sc.source}: controllers: {law!r} is not one of the laws this '
+                            f'scenario compares ({", ".join(sc.laws)})')
+    config = sc.run_config()
+    preset = config.gain_preset()
+    plant = _robot(config.model_error)
+    q0, dq0 = start_state(config, plant)
+    faults = FaultSet(plant.joint_names)
+    for spec in sc.faults:
+        faults.add(spec)
+    check_gains(_robot(None), make_trajectory(sc.trajectory), preset, law, sc.dt)  # refuses
+    #                                                                  an unstable loop
+    return _Case(sc, law, config, preset, q0, dq0, faults)
+
+
+# One robot model and one BatchDynamics (its ModelPool) per model error in a process.
+_MODELS: dict[ModelError | None, tuple[RobotDynamics, BatchDynamics]] = {}
+
+
+def _model(model_error: ModelError | None) -> tuple[RobotDynamics, BatchDynamics]:
+    """The RobotDynamics of `model_error` (None: the nominal model) and its BatchDynamics,
+    built once per process."""
+    if model_error not in _MODELS:
+        robot = load_robot(model_error)
+        _MODELS[model_error] = robot, BatchDynamics(robot)
+    return _MODELS[model_error]
+
+
+def _robot(model_error: ModelError | None) -> RobotDynamics:
+    return _model(model_error)[0]
+
+
+def _batch_drive(cases: Sequence[_Case]) -> BatchDrive:
+    """The drives of `cases` (one _key) as one BatchDrive, as run_config.build_drive builds
+    each: the plant with its model error and faults, the encoders, the end stops and the torque
+    limits (none with ideal actuators), reset at each run's start state."""
+    c0 = cases[0]
+    robot, dynamics = _model(c0.config.model_error)
+    train, n, N = robot.drive_train, robot.n, len(cases)
+    limits = c0.scenario.actuator_limits
+    plant = BatchPlant(dynamics, FaultTable([tuple(c.faults.specs.values()) for c in cases], n),
+                       c0.scenario.dt, c0.scenario.substeps,
+                       robot.torque_limit if limits else np.inf)
+    encoder = BatchEncoder(train.encoder_lines, train.gear_ratio, c0.scenario.dt,
+                           np.array([[c.config.encoder.velocity_cutoff_hz] for c in cases]),
+                           ideal=np.array([c.config.encoder.ideal for c in cases]), N=N)
+    unlimited = np.full(n, np.inf)
+    drive = BatchDrive(plant, encoder, robot.position_lower if limits else -unlimited,
+                       robot.position_upper if limits else unlimited)
+    dq0 = [np.zeros(n) if c.dq0 is None else c.dq0 for c in cases]
+    drive.reset(np.array([c.q0 for c in cases]), np.array(dq0))
+    return drive
+
+
+def _batch_trajectory(cases: Sequence[_Case]) -> SineTrajectory:
+    """The runs' desired trajectory: the preset itself when they share one, else one sine per
+    run and joint ((N, n) parameters)."""
+    names = {c.scenario.trajectory for c in cases}
+    if len(names) == 1:
+        return make_trajectory(names.pop())
+    runs = [make_trajectory(c.scenario.trajectory) for c in cases]
+    return SineTrajectory(*(np.array([np.broadcast_to(getattr(r, k), (r.n,)) for r in runs])
+                            for k in ('amplitude', 'omega', 'phase', 'offset')))
+
+
+def _batch_controller(cases: Sequence[_Case]) -> BatchController:
+    robot, dynamics = _model(None)
+    c0 = cases[0]
+    return BatchController(robot, dynamics, _batch_trajectory(cases),
+                           [c.preset for c in cases], [c.law for c in cases], c0.scenario.dt,
+                           reconfiguration=c0.scenario.reconfiguration)
+
+
+def _batch_observer(cases: Sequence[_Case]) -> BatchFaultObserver:
+    robot, dynamics = _model(None)
+    c0 = cases[0]
+    obs = BatchFaultObserver(dynamics, [c.preset.eso for c in cases],
+                             [c.preset.detection for c in cases], c0.scenario.dt, len(cases),
+                             actuator_limits=c0.scenario.actuator_limits)
+    errors = [c.scenario.eso_initial_error for c in cases]
+    if any(e is not None for e in errors):
+        zero = np.zeros((2, robot.n))
+        obs.reset(np.stack([zero if e is None else np.asarray(e, dtype=float) for e in errors],
+                           axis=1))
+    else:
+        obs.reset()
+    return obs
+
+
+def _key(case: _Case) -> tuple:
+    """What the runs of one batch must share (the rest is per run)."""
+    sc = case.scenario
+    return (sc.dt, sc.steps, sc.substeps, case.config.model_error, sc.actuator_limits,
+            sc.reconfiguration)
+
+
+def simulate_many(scenarios: Sequence[ScenarioSource],
+                  batch_size: int = 1024) -> list[SimulationRecord | Exception]:
+    """Run each scenario (as `simulate` with its first law and no variant) and return its
+    record; in place of the record of a scenario that cannot run (a bad scenario, an unstable
+    loop) its exception, so that one case never stops the others. The runs that share a dt,
+    a duration, a plant model and its integration, the actuator limits and the
+    reconfiguration setting are computed together, at most `batch_size` at a time."""
+    out: list[SimulationRecord | Exception | None] = [None] * len(scenarios)
+    groups: dict[tuple, list[tuple[int, _Case]]] = {}
+    for i, source in enumerate(scenarios):
+        try:
+            case = _prepare(source, None, None)
+        except Exception as err:  # noqa: BLE001 - the case's failure is its result
+            out[i] = err
+            continue
+        groups.setdefault(_key(case), []).append((i, case))
+    for members in groups.values():
+        for start in range(0, len(members), batch_size):
+            chunk = members[start:start + batch_size]
+            for (i, _), rec in zip(chunk, _run_batch([c for _, c in chunk])):
+                out[i] = rec
+    return [r for r in out if r is not None]
+
+
+def _run_batch(cases: Sequence[_Case]) -> list[SimulationRecord]:
+    """The closed loop of N runs of one _key, in the step order of the module docstring, as
+    (N, n) arrays; a run that diverges is recorded up to that step and then held at its start
+    pose with no torque, so that it stops contributing."""
+    c0 = cases[0]
+    sc0, N = c0.scenario, len(cases)
+    drive = _batch_drive(cases)
+    ctrl = _batch_controller(cases)
+    obs = _batch_observer(cases)
+    n, dt, steps = drive.n, sc0.dt, sc0.steps
+    bound = np.array([[c.scenario.divergence_bound] for c in cases])
+    ideal = drive.encoder.ideal
+    q_start = np.array([c.q0 for c in cases])
+    names = ('q', 'dq', 'q_meas', 'qd', 'dqd', 'tau_cmd', 'phi_hat', 'phi_hat_filtered',
+             'torque_estimate', 'detected', 'fault_class', 'excluded', 'tau_applied', 'effort')
+    rows: dict[str, list[np.ndarray]] = {name: [] for name in names}
+    append = [rows[name].append for name in names]
+    estimate_prev, class_prev = np.zeros((N, n)), None
+    alive = np.ones(N, dtype=bool)
+    diverged_at = np.full(N, -1)
+    reasons = [''] * N
+    shape = (N, n)
     start = time.perf_counter()
     with np.errstate(over='ignore', invalid='ignore'):
         for k in range(steps):
             t = k * dt
-            sample = sample_fn()
-            q, q_meas = sample.q, sample.q_meas
-            cmd = command_fn(k, t, q_meas, sample.dq_meas, estimate_prev, class_prev)
-            est = update_fn(k, t, q_meas, sample.effort)
-            q_r(q), dq_r(sample.dq), qm_r(q_meas), qd_r(cmd.qd), dqd_r(cmd.dqd), tc_r(cmd.tau)
-            ph_r(est.phi_hat), pf_r(est.phi_hat_filtered), te_r(est.torque_estimate)
-            det_r(est.detected), fc_r([code[kind] for kind in est.fault_class])
-            ex_r(cmd.excluded)
-            estimate_prev, class_prev = est.phi_hat_filtered, est.fault_class
-            # |e_i| <= bound on Python floats; NaN fails the comparison
-            if not all([abs(a - b) <= bound for a, b in zip(cmd.qd.tolist(), q.tolist())]):
-                diverged_at = k
-                error = np.max(np.abs(cmd.qd - q))
-                reason = (f'non-finite state at t = {t:.4f} s'
-                          if not (isfinite(q).all() and isfinite(sample.dq).all()) else
-                          f'|e| = {error:.3g} rad > {bound:g} rad at t = {t:.4f} s')
-                break
-            try:
-                apply_fn(cmd.tau)
-            except (ValueError, OverflowError):
-                # The encoder cannot count a non-finite position; anything else is a real error.
-                if isfinite(drive.plant.q).all() and isfinite(drive.plant.dq).all():
-                    raise
-                diverged_at = k
-                reason = f'non-finite state at t = {t + dt:.4f} s'
-                break
-            ta_r(drive.tau_applied)
-            ef_r(drive.effort)
-    wall = time.perf_counter() - start
-    done = steps if diverged_at is None else diverged_at + 1
-    if diverged_at is not None:
-        # The last row's step was not integrated: no torque was applied (NaN).
-        while len(rows['tau_applied']) < done:
-            ta_r(np.full(n, np.nan))
-            ef_r(np.full(n, np.nan))
+            s = drive.sample()
+            cmd = ctrl.command(k, t, s.q_meas, s.dq_meas, estimate_prev, None, class_prev)
+            est = obs.update(k, t, s.q_meas, s.effort, s.dq_meas)
+            estimate_prev = est.phi_hat_filtered.copy()
+            class_prev = est.fault_class.copy()
+            qd = np.broadcast_to(cmd.qd, shape)
+            for put, value in zip(append, (
+                    s.q, s.dq, s.q_meas, qd, np.broadcast_to(cmd.dqd, shape), cmd.tau,
+                    est.phi_hat.copy(), estimate_prev, est.torque_estimate.copy(),
+                    est.detected.copy(), class_prev, cmd.excluded)):
+                put(value)
+            # |e_i| <= bound per run; NaN fails the comparison
+            outside = ~(np.abs(qd - s.q) <= bound)
+            tau = cmd.tau
+            if np.count_nonzero(outside):
+                for i in np.flatnonzero(outside.any(axis=1) & alive).tolist():
+                    alive[i], diverged_at[i] = False, k
+                    if not (np.isfinite(s.q[i]).all() and np.isfinite(s.dq[i]).all()):
+                        reasons[i] = f'non-finite state at t = {t:.4f} s'
+                    else:
+                        error = np.max(np.abs(qd[i] - s.q[i]))
+                        reasons[i] = f'|e| = {error:.3g} rad > {bound[i, 0]:g} rad at t = {t:.4f} s'
+            if not alive.all():
+                # a diverged run is held at its start pose with no torque
+                dead = ~alive
+                tau = np.where(dead[:, None], 0.0, tau)
+                drive.plant.q[dead], drive.plant.dq[dead] = q_start[dead], 0.0
+            drive.apply(tau)
+            rows['tau_applied'].append(drive.tau_applied)
+            rows['effort'].append(drive.effort)
+            # A quantised encoder cannot count a non-finite position: the run ends at this step
+            # (an ideal one passes it through; the next step's check finds it).
+            gone = alive & ~ideal & ~drive.finite
+            if np.count_nonzero(gone):
+                for i in np.flatnonzero(gone).tolist():
+                    alive[i], diverged_at[i] = False, k
+                    reasons[i] = f'non-finite state at t = {t + dt:.4f} s'
+    wall = (time.perf_counter() - start) / N
     types = {'detected': bool, 'excluded': bool, 'fault_class': int}
-    arrays: dict[str, np.ndarray] = {
-        name: np.array(rows[name], dtype=types.get(name, float)).reshape(done, n)
-        for name in rows}
+    stacked: dict[str, np.ndarray] = {name: np.array(rows.pop(name), dtype=types.get(name, float))
+                                      for name in names}
+    saturation = drive.saturation_count
+    return [_record(case, i, stacked, int(diverged_at[i]), reasons[i], wall,
+                    saturation[i], drive.position_limit_hit[i], drive.plant.torque_limit[i])
+            for i, case in enumerate(cases)]
+
+
+def _record(case: _Case, i: int, stacked: Mapping[str, np.ndarray], diverged_at: int,
+            reason: str, wall: float, saturation: np.ndarray, limit_hit: np.ndarray,
+            torque_limit: np.ndarray) -> SimulationRecord:
+    """Run i's SimulationRecord from the batch's (steps, N, n) rows."""
+    sc = case.scenario
+    done = sc.steps if diverged_at < 0 else diverged_at + 1
+    arrays = {name: rows[:done, i].copy() for name, rows in stacked.items()}
+    if diverged_at >= 0:
+        # The last row's step was not integrated: no torque was applied (NaN).
+        arrays['tau_applied'][-1] = np.nan
+        arrays['effort'][-1] = np.nan
     arrays['true_fault_torque'] = arrays.pop('effort') - arrays['tau_applied']
     return SimulationRecord(
-        t=dt * np.arange(done),
-        joint_names=drive.plant.dynamics.joint_names, dt=dt, law=comp.law,
-        fault_onset=sc.fault_onset, faults=sc.faults, scenario=sc.name, variant=sc.variant,
-        diverged=diverged_at is not None,
-        divergence_time=None if diverged_at is None else diverged_at * dt,
-        divergence_reason=reason, steps_planned=steps, wall_time=wall,
-        saturation_count=tuple(int(c) for c in drive.saturation_count),
-        position_limit_hit=tuple(bool(h) for h in drive.position_limit_hit),
-        torque_limit=tuple(float(x) for x in drive.plant.torque_limit), **arrays)
+        t=sc.dt * np.arange(done), joint_names=case.faults.joint_names, dt=sc.dt,
+        law=case.law, fault_onset=sc.fault_onset, faults=sc.faults, scenario=sc.name,
+        variant=sc.variant, diverged=diverged_at >= 0,
+        divergence_time=None if diverged_at < 0 else diverged_at * sc.dt,
+        divergence_reason=reason, steps_planned=sc.steps, wall_time=wall,
+        saturation_count=tuple(int(c) for c in saturation),
+        position_limit_hit=tuple(bool(h) for h in limit_hit),
+        torque_limit=tuple(float(x) for x in torque_limit), **arrays)
 
 
 def batch_key(scenario: Mapping[str, Any]) -> str:
     """The key of a scenario mapping under which `simulate_many` runs it with others: the
     scenarios with the same key can share a batch (their _SHARED keys, as written)."""
     return json.dumps({k: scenario.get(k) for k in _SHARED}, sort_keys=True, default=str)
-
-
-def simulate_many(scenarios: Sequence[ScenarioSource]) -> list[SimulationRecord | Exception]:
-    """Run each scenario (as `simulate` with its first law and no variant); in place of the
-    record of a scenario that fails (a bad scenario, an unstable loop) its exception, so that
-    one case never stops the others."""
-    out: list[SimulationRecord | Exception] = []
-    for sc in scenarios:
-        try:
-            out.append(simulate(sc))
-        except Exception as err:  # noqa: BLE001 - the case's failure is its result
-            out.append(err)
-    return out
