@@ -7,8 +7,8 @@ import pytest
 from ftc_core import metrics
 from ftc_core.gains import GainError
 from ftc_core.run_record import JOINT_FIELDS, RunRecord
-from ftc_core.scenario import load_scenario
-from ftc_core.simulator import SimulationRecord, build_components, simulate
+from ftc_core.scenario import ScenarioError, load_scenario
+from ftc_core.simulator import SimulationRecord, build_components, simulate, simulate_many
 
 F = 500.0 / 4800.0  # Hz, the frequency of Eq. 55
 
@@ -153,3 +153,64 @@ def test_unknown_controller_for_the_scenario_is_refused():
     from ftc_core.scenario import ScenarioError
     with pytest.raises(ScenarioError, match="'pftc_smc' is not one of the laws"):
         simulate('exp_single_fault', 'pftc_smc')
+
+
+# -- the batch of runs (simulate_many) -----------------------------------------------------------
+MIXED_FAULTS = [
+    [{'kind': 'bias', 'joint': 'joint_2', 'start': 0.5, 'profile': 'constant', 'amplitude': 60.0}],
+    [{'kind': 'loss_of_effectiveness', 'joint': 'joint_1', 'start': 0.4, 'profile': 'ramp',
+      'amplitude': 0.8, 'rise_time': 0.3}],
+    [{'kind': 'lock_in_place', 'joint': 'joint_3', 'start': 0.5, 'duration': 0.3}],
+    [{'kind': 'total_failure', 'joint': 'joint_2', 'start': 0.5}],
+    [{'kind': 'bias', 'joint': 'joint_3', 'start': 0.3, 'profile': 'constant',
+      'amplitude': 250.0}],
+    'none',
+]
+COMPARED = ('q', 'dq', 'q_meas', 'qd', 'tau_cmd', 'tau_applied', 'phi_hat_filtered',
+            'torque_estimate', 'detected', 'fault_class', 'excluded', 'true_fault_torque')
+
+
+def mixed_runs():
+    """Runs of every law under every fault kind (one diverging, one beyond capacity), one with
+    ideal encoders and one with another initial observer error: one batch."""
+    base = {k: v for k, v in load_scenario('exp_single_fault').raw.items() if k != 'variants'}
+    base['duration'] = 1.4
+    runs = []
+    for i, faults in enumerate(MIXED_FAULTS):
+        for law in ('pftc_smc', 'aftc_smc', 'aftc_ssmc'):
+            run = dict(base, controllers=[law], faults=faults)
+            if i == len(MIXED_FAULTS) - 1:
+                run['encoder'] = 'ideal' if law == 'aftc_smc' else base['encoder']
+                run['eso_initial_error'] = {'x1': [0.01, 0.0, -0.01], 'x2': [0.0, 0.1, 0.0]}
+            runs.append(run)
+    return runs
+
+
+def test_every_run_of_a_mixed_batch_is_the_same_run_alone_bit_for_bit():
+    runs = mixed_runs()
+    together = simulate_many(runs)
+    statuses = set()
+    for run, rec in zip(runs, together):
+        alone = simulate(run)
+        assert isinstance(rec, SimulationRecord)
+        assert (rec.diverged, rec.divergence_time, rec.divergence_reason, rec.t.size) == (
+            alone.diverged, alone.divergence_time, alone.divergence_reason, alone.t.size)
+        assert (rec.saturation_count, rec.position_limit_hit) == (alone.saturation_count,
+                                                                   alone.position_limit_hit)
+        for name in COMPARED:
+            np.testing.assert_array_equal(getattr(rec, name), getattr(alone, name),
+                                          err_msg=f'{run["faults"]} {run["controllers"]}: {name}')
+        statuses.add(rec.diverged)
+    assert statuses == {True, False}          # the batch held diverging and bounded runs
+
+
+def test_a_run_that_cannot_start_is_its_exception_and_the_others_run():
+    good = experiment(duration=0.2).raw
+    bad = dict(good, gains='paper_simulation')           # unstable at 500 Hz
+    out = simulate_many([good, bad, {'name': 'x'}, good], laws=['aftc_ssmc', 'aftc_smc', None,
+                                                                 'aftc_smc'])
+    assert isinstance(out[0], SimulationRecord) and isinstance(out[3], SimulationRecord)
+    assert isinstance(out[1], GainError) and isinstance(out[2], ScenarioError)
+    assert (out[0].law, out[3].law) == ('aftc_ssmc', 'aftc_smc')
+    with pytest.raises(ValueError, match='one of each per run'):
+        simulate_many([good, good], laws=['aftc_smc'])

@@ -66,9 +66,10 @@ from ftc_core.trajectories import SineTrajectory, trajectory as make_trajectory
 __all__ = ['simulate', 'simulate_many', 'batch_key', 'build_components', 'Components',
            'SimulationRecord']
 
-# What the runs of one batch share (the scenario keys, as written): the sample time and the
-# number of steps, the plant (its model error, integration, encoder and actuators).
-_SHARED = ('dt', 'duration', 'substeps', 'model_error', 'encoder', 'actuator_limits')
+# What the runs of one batch share (the scenario keys, as written; _key of the resolved
+# scenario): the sample time and the number of steps, the plant model and its integration, the
+# actuator limits and the reconfiguration setting.
+_SHARED = ('dt', 'duration', 'substeps', 'model_error', 'actuator_limits', 'reconfiguration')
 
 
 @dataclass(eq=False)
@@ -250,18 +251,28 @@ def _key(case: _Case) -> tuple:
 
 
 def simulate_many(scenarios: Sequence[ScenarioSource],
+                  laws: Sequence[str | None] | None = None,
+                  variants: Sequence[str | int | None] | None = None,
                   batch_size: int = 1024) -> list[SimulationRecord | Exception]:
-    """Run each scenario (as `simulate` with its first law and no variant) and return its
-    record; in place of the record of a scenario that cannot run (a bad scenario, an unstable
-    loop) its exception, so that one case never stops the others. The runs that share a dt,
-    a duration, a plant model and its integration, the actuator limits and the
-    reconfiguration setting are computed together, at most `batch_size` at a time."""
-    out: list[SimulationRecord | Exception | None] = [None] * len(scenarios)
+    """Run each scenario as `simulate` does, with the law and the variant of the same place in
+    `laws` and `variants` (default: its first law, no variant), and return its record; in place
+    of the record of a run that cannot start (a bad scenario, an unstable loop) its exception,
+    so that one run never stops the others. The runs that share a dt, a duration, a plant
+    model and its integration, the actuator limits and the reconfiguration setting are
+    computed together, at most `batch_size` at a time; each record is the one `simulate` gives
+    for its run alone, bit for bit."""
+    count = len(scenarios)
+    laws = [None] * count if laws is None else list(laws)
+    variants = [None] * count if variants is None else list(variants)
+    if not len(laws) == len(variants) == count:
+        raise ValueError(f'simulate_many: {count} scenarios, {len(laws)} laws and '
+                         f'{len(variants)} variants: need one of each per run')
+    out: list[SimulationRecord | Exception | None] = [None] * count
     groups: dict[tuple, list[tuple[int, _Case]]] = {}
-    for i, source in enumerate(scenarios):
+    for i, (source, law, variant) in enumerate(zip(scenarios, laws, variants)):
         try:
-            case = _prepare(source, None, None)
-        except Exception as err:  # noqa: BLE001 - the case's failure is its result
+            case = _prepare(source, law, variant)
+        except Exception as err:  # noqa: BLE001 - the run's failure is its result
             out[i] = err
             continue
         groups.setdefault(_key(case), []).append((i, case))
