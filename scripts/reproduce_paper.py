@@ -30,7 +30,7 @@ from ftc_core import calibration, metrics
 from ftc_core.plots import LAW_NAMES, LAW_STYLE, VARIANT_COLORS
 from ftc_core.robot_model import load_robot
 from ftc_core.scenario import load_scenario
-from ftc_core.simulator import simulate
+from ftc_core.simulator import batch_key, simulate_many
 from ftc_ros_common.exit_codes import EXIT_OK, EXIT_USAGE
 
 SCENARIOS = ('sim1_eps_sweep', 'sim2_single_fault', 'sim3_loe_sweep', 'sim4_multiple_faults',
@@ -193,9 +193,9 @@ def _limits_reached(rec):
                     or np.any(rec.q < robot.position_lower) or np.any(rec.q > robot.position_upper))
 
 
-def run_one(job):
-    key, source, law, variant = job
-    rec = simulate(source, law, variant)
+def summarize(job, rec):
+    """What the report keeps of run `job`'s record: its numbers and its plotted curves."""
+    key, _source, law, variant = job
     info = {'key': key, 'scenario': rec.scenario, 'law': law, 'variant': variant, 'dt': rec.dt,
             'steps': int(rec.t.size), 'wall_time': rec.wall_time, 'diverged': rec.diverged,
             'divergence_time': rec.divergence_time, 'divergence_reason': rec.divergence_reason,
@@ -215,14 +215,42 @@ def run_one(job):
     return job, info, plot
 
 
+def run_share(jobs):
+    """One worker's share of the runs, computed together by the batched simulator (the runs
+    of one sample time, duration and plant in one batch)."""
+    records = simulate_many([j[1] for j in jobs], [j[2] for j in jobs], [j[3] for j in jobs])
+    for rec in records:
+        if isinstance(rec, Exception):
+            raise rec
+    return [summarize(job, rec) for job, rec in zip(jobs, records)]
+
+
+def shares(work, jobs):
+    """`work` split over `jobs` workers: whole batches (runs of one batch_key), the costliest
+    first, each to the worker with the fewest steps so far."""
+    groups = {}
+    for job in work:
+        sc = load_scenario(job[1]).resolve(job[3])
+        groups.setdefault((batch_key(sc.raw), sc.steps), []).append(job)
+    parts = [[] for _ in range(jobs)]
+    load = [0] * jobs
+    for (_key, steps), members in sorted(groups.items(), key=lambda g: -g[0][1] * len(g[1])):
+        i = load.index(min(load))
+        parts[i] += members
+        load[i] += steps * len(members)
+    return [p for p in parts if p]
+
+
 def run_all(jobs):
     work = work_list()
-    if jobs > 1:
-        with multiprocessing.get_context('fork').Pool(jobs) as pool:
-            results = pool.map(run_one, work, chunksize=1)
+    parts = shares(work, jobs)
+    if len(parts) > 1:
+        with multiprocessing.get_context('fork').Pool(len(parts)) as pool:
+            results = [r for part in pool.map(run_share, parts, chunksize=1) for r in part]
     else:
-        results = [run_one(job) for job in work]
-    return {(key, law, variant): (info, plot) for (key, _s, law, variant), info, plot in results}
+        results = [r for part in parts for r in run_share(part)]
+    done = {(key, law, variant): (info, plot) for (key, _s, law, variant), info, plot in results}
+    return {(key, law, variant): done[(key, law, variant)] for key, _s, law, variant in work}
 
 
 # -- figures (drawn by ftc_core.plots, shared with scripts/analyze_bag.py) ---------------------
