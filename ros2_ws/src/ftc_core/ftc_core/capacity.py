@@ -78,14 +78,14 @@ def capacity_ratio(faults: Sequence[FaultSpec], needed: NeededTorque) -> list[fl
     ratios: list[float | None] = [None] * n
     for j in sorted({s.joint for s in faults if s.kind in TORQUE_KINDS}):
         onset = min(s.start for s in faults if s.joint == j and s.kind in TORQUE_KINDS)
-        worst = None
-        for k in np.flatnonzero(t >= onset):
-            rho, f, _ = fault_set.evaluate(float(t[k]))
-            gain = 1.0 - float(rho[j])
-            share = (math.inf if gain <= 0.0 else
-                     abs(float(tau[k, j]) - float(f[j])) / (gain * float(limit[j])))
-            worst = share if worst is None else max(worst, share)
-        ratios[j] = worst
+        after = t >= onset
+        if not after.any():
+            continue
+        gain, f, _ = fault_set.table.tabulate(t[after])       # Eq. 6 at every sample, (T, 1, n)
+        g = gain[:, 0, j]
+        with np.errstate(divide='ignore'):
+            share = np.where(g <= 0.0, math.inf, np.abs(tau[after, j] - f[:, 0, j]) / (g * limit[j]))
+        ratios[j] = float(share.max())
     return ratios
 
 
