@@ -82,10 +82,19 @@ def run_all(quick):
                      '>= 50x real time', f"{r['x_real_time']:.1f}x real time "
                      f"({r['steps_per_s']:.0f} steps/s, median of 3)",
                      command('bench_simulator.py', '--repeat', 3)))
-    camp = bench('bench_campaign.py', '--jobs', 2, '--limit', 24)[0]
-    rows.append(('campaign throughput, 24 cases of `default` (14 s each), 2 jobs', '-',
+    sizes = ['1', '16', '128', '1024']
+    for r in bench('bench_batch.py', '--sizes', *sizes, '--duration', 2):
+        rows.append((f"batched core, {r['N']} runs of `default` (500 Hz): per case and step",
+                     '<= 3x its Pinocchio calls at N = 1024' if r['N'] == 1024 else '-',
+                     f"{r['us_per_case_step']:.2f} us, {r['ratio']:.2f}x its Pinocchio calls "
+                     f"({r['pinocchio_us_per_case_step']:.2f} us)",
+                     command('bench_batch.py', '--sizes', *sizes, '--duration', 2)))
+    limit = 256 if quick else 1024
+    camp = bench('bench_campaign.py', '--jobs', 2, '--limit', limit)[0]
+    rows.append((f'campaign throughput, {limit} cases of `default` (14 s each), 2 jobs',
+                 '>= 1000 cases/min (10,000 in 10 min)',
                  f"{camp['cases_per_min']:.0f} cases/min ({camp['x_real_time']:.0f} simulated "
-                 's per wall s)', command('bench_campaign.py', '--jobs', 2, '--limit', 24)))
+                 's per wall s)', command('bench_campaign.py', '--jobs', 2, '--limit', limit)))
     for composed in (False, True):
         args = ['--clock', 'lockstep', '--duration', lock_s, '--repeat', repeat] + (
             ['--composed'] if composed else [])

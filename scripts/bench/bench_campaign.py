@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Campaign throughput on this machine: cases per minute and simulated seconds per wall second.
 
-    .venv/bin/python scripts/bench/bench_campaign.py [--jobs 2] [--limit 24] [--json]
+    .venv/bin/python scripts/bench/bench_campaign.py [--jobs 2] [--limit 1024] [--json]
 
 Runs the first `--limit` cases of the `default` campaign preset (14 s cases at 500 Hz: encoders,
 model error, every fault kind) with `--jobs` worker processes into a temporary directory, as
@@ -21,7 +21,7 @@ from ftc_core.campaign import load_campaign, run_campaign
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--jobs', type=int, default=os.cpu_count())
-    parser.add_argument('--limit', type=int, default=24, help='cases to run (default 24)')
+    parser.add_argument('--limit', type=int, default=1024, help='cases to run (default 1024)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     args = parser.parse_args(argv)
     campaign = load_campaign('default')
