@@ -1,18 +1,24 @@
-"""The offline simulator: one scenario run with the graph's per-node components, without ROS.
+"""The offline simulator: scenario runs with the graph's components, without ROS, in batches.
 
-`simulate(scenario, law=None, variant=None) -> SimulationRecord` (a RunRecord) wires the
-very components the nodes wrap, in the step order of docs/architecture.md, so that the ROS graph
-reproduces its trajectory (to 1e-9 rad):
+`simulate_many(scenarios, laws=None, variants=None) -> [SimulationRecord | Exception]` runs many
+scenarios together, over the core's batch axis (docs/architecture.md, "The batch axis"): the
+runs that share a sample time, a duration, a plant model and its integration, the actuator
+limits and the reconfiguration setting form one batch, (N, n) arrays of
 
-    drive      ftc_core.drive.SimulatedDrive   ftc_core.run_config.build_drive of the scenario's
-                                               run_config() (as the driver node builds it): plant
-                                               = load_robot(model_error), encoder, end stops and
-                                               torque limits (none with actuator_limits false)
-    controller ftc_core.controller.Controller  nominal load_robot(), the scenario's law and gains
-    observer   ftc_core.fault_observer.FaultObserver  nominal load_robot(), ESO + filter + detection
-                                               (reset with the scenario's eso_initial_error)
+    drive      ftc_core.drive.BatchDrive             plant = the scenario's model error, its
+                                                      faults (FaultTable), encoders, end stops and
+                                                      torque limits (none with actuator_limits
+                                                      false), at each run's start state
+    controller ftc_core.controller.BatchController   nominal model, each run's law, gains and
+                                                      trajectory
+    observer   ftc_core.fault_observer.BatchFaultObserver  nominal model, ESO + filter +
+                                                      detection + classification (each run's
+                                                      gains and eso_initial_error)
 
-and per step k, with t_k = k dt:
+`simulate(scenario, law=None, variant=None) -> SimulationRecord` is its N = 1 case. The nodes
+wrap the same classes at N = 1 (SimulatedDrive, Controller, FaultObserver; `build_components`
+builds them as the nodes do), so the ROS graph reproduces a run's trajectory (to 1e-9 rad), and a
+run inside a batch is the same run alone, bit for bit. Per step k, with t_k = k dt:
 
     sample = drive.sample()                                            # y_k, effort = sat(tau_{k-1})
     cmd    = controller.command(k, t_k, q_meas_k, dq_meas_k, phi_f_{k-1}, class_{k-1})
@@ -20,24 +26,18 @@ and per step k, with t_k = k dt:
     est    = observer.update(k, t_k, q_meas_k, sample.effort)          # estimate of step k
     drive.apply(cmd.tau)                                               # [t_k, t_{k+1}), ZOH
 
-Row k of the record holds the true (q, dq) and q_meas at t_k, (qd, dqd) of cmd, tau_cmd = cmd.tau,
+Row k of a record holds the true (q, dq) and q_meas at t_k, (qd, dqd) of cmd, tau_cmd = cmd.tau,
 tau_applied = the torque the actuators deliver at t_k for tau_cmd (Eq. 6), true_fault_torque =
 sat(tau_cmd) - tau_applied, and the estimate of step k (phi_hat, phi_hat_filtered,
 torque_estimate, detected, fault_class as an index into classification.CLASSES), and excluded
 = cmd.excluded (the controller's reconfiguration, with the scenario's `reconfiguration`).
 
-A run diverges when the true state is not finite or some |e_i| = |q_d,i - q_i| exceeds the
-scenario's `divergence_bound`; it then stops, and the record holds the rows up to and including
-the step that diverged, with `diverged = True`, `divergence_time` and `divergence_reason`. It is
-not an exception.
-
-Speed: per step the work is one RK4 step of the plant (4 forward dynamics), the law's M and H,
-the ESO's forward dynamics and the M of the torque estimate. The loop keeps the Python overhead
-around those calls small (rows collected in lists and stacked once, no per-step copies beyond
-what the components return). On the 2-core development machine a 500 Hz step takes about 95 us
-(about 20x real time), a third of it in those eight Pinocchio calls and their arguments; the
-rest is the components' per-joint Python arithmetic and the arrays and records their interfaces
-return. See scripts/bench/bench_simulator.py for the figures.
+A run diverges when its true state is not finite or some |e_i| = |q_d,i - q_i| exceeds the
+scenario's `divergence_bound`; its record then holds the rows up to and including the step that
+diverged, with `diverged = True`, `divergence_time` and `divergence_reason` (not an exception),
+and the run is held at its start pose with no torque for the rest of the batch, so that it
+stops contributing. What a step costs per case at N = 1 ... 1024: docs/performance.md, "The
+batched core" (scripts/bench/bench_batch.py).
 """
 from __future__ import annotations
 
