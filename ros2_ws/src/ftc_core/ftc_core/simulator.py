@@ -102,28 +102,17 @@ class Components(NamedTuple):
 def build_components(scenario: ScenarioSource, law: str | None = None,
                      variant: str | int | None = None) -> Components:
     """Build the drive, controller and observer of `scenario` (a Scenario, a preset name, a path
-    or a mapping) for `law` (default: the scenario's first) and `variant`."""
-    if not isinstance(scenario, Scenario):
-        scenario = load_scenario(scenario)
-    sc = scenario.resolve(variant)
-    if law is None:
-        law = sc.laws[0]
-    if law not in sc.laws:
-        raise ScenarioError(f'{sc.source}: controllers: {law!r} is not one of the laws this '
-                            f'scenario compares ({", ".join(sc.laws)})')
-    config = sc.run_config()               # the drive as the driver node builds it
-    preset = config.gain_preset()
-    drive = build_drive(config)
-    faults = drive.faults
-    for spec in sc.faults:
-        faults.add(spec)
-    traj = make_trajectory(sc.trajectory)
-    ctrl = Controller(load_robot(), traj, preset, law, sc.dt,   # refuses an unstable loop
+    or a mapping) for `law` (default: the scenario's first) and `variant`, the N = 1 classes as
+    the nodes build them (the drive by run_config.build_drive, as the driver node)."""
+    case = _prepare(scenario, law, variant)
+    sc, preset = case.scenario, case.preset
+    drive = build_drive(case.config, case.faults)
+    ctrl = Controller(load_robot(), make_trajectory(sc.trajectory), preset, case.law, sc.dt,
                       reconfiguration=sc.reconfiguration)
     observer = FaultObserver(load_robot(), preset.eso, preset.detection, sc.dt,
                              actuator_limits=sc.actuator_limits)
     observer.reset(sc.eso_initial_error)
-    return Components(drive, ctrl, observer, faults, sc, law)
+    return Components(drive, ctrl, observer, case.faults, sc, case.law)
 
 
 def simulate(scenario: ScenarioSource, law: str | None = None,
