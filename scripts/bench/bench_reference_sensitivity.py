@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
-"""How much a last-bit change of the dynamics moves a campaign: the default preset's reference
-cases (docs/campaigns.md, "default: the reference table") run again with Pinocchio's ABA in the
-WORLD convention (what pin.abaInParallel computes) instead of LOCAL.
+"""How much a last-bit change of the dynamics moves a campaign: sampled cases of the default
+preset's reference table (docs/campaigns.md, "default: the reference tables") run twice with
+today's core, one by one, with Pinocchio's ABA in the WORLD convention (the default: what
+pin.abaInParallel computes) and in LOCAL (pin.aba's default, about 3e-13 away).
 
     .venv/bin/python scripts/bench/bench_reference_sensitivity.py [--cases 24] [--growth]
 
-Prints how many sampled cases still meet the reference rule (ftc_core.campaign.reference), how
-many keep their verdict and divergence step, and the largest relative difference of the bounded
-cases' REAL columns; with --growth, the max |q difference| per second of one 14 s
+Prints how many sampled cases' LOCAL rows meet the encoder rule against their WORLD rows
+(ftc_core.campaign.reference), how many keep their verdict and divergence step, and the largest
+relative difference of the bounded cases' REAL columns; with --growth, the max |q difference| per second of one 14 s
 exp_single_fault run (AFTC-SSMC), with the 2048-line encoders and with ideal ones. Not part of
 the tests.
 """
@@ -20,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ftc_core.campaign import run_case
-from ftc_core.campaign.columns import COLUMNS
+from ftc_core.campaign.columns import COLUMNS, OUTCOME_TIMING
 from ftc_core.campaign.reference import differences, payload, read_reference
 from ftc_core.dynamics import RobotDynamics
 from ftc_core.scenario import load_scenario
@@ -28,7 +29,8 @@ from ftc_core.simulator import simulate
 
 REFERENCE = (pathlib.Path(__file__).resolve().parents[2] / 'tests' / 'core' / 'data'
              / 'campaign_default_reference.csv.gz')
-REAL = [name for name, kind in COLUMNS if kind == 'REAL' and name != 'divergence_time']
+REAL = [name for name, kind in COLUMNS
+        if kind == 'REAL' and name != 'divergence_time' and name not in OUTCOME_TIMING]
 
 
 def _largest_relative(want, got):
@@ -47,7 +49,7 @@ def _growth(ideal):
     for convention in (pin.Convention.LOCAL, pin.Convention.WORLD):
         RobotDynamics.aba_convention = convention
         runs.append(simulate(raw))
-    RobotDynamics.aba_convention = pin.Convention.LOCAL
+    RobotDynamics.aba_convention = pin.Convention.WORLD
     d = np.abs(runs[0].q - runs[1].q).max(axis=1)
     steps = round(1.0 / runs[0].dt)
     return ' '.join(f'{d[i:i + steps].max():.0e}' for i in range(0, d.size, steps))
@@ -61,20 +63,22 @@ def main(argv=None):
     reference = read_reference(REFERENCE)
     rows = sorted(reference.values(), key=lambda r: r['case_index'])
     sample = rows[::max(1, len(rows) // args.cases)][:args.cases]
-    RobotDynamics.aba_convention = pin.Convention.WORLD
+    runs = {}
     try:
-        got = [run_case(payload(r)) for r in sample]
+        for convention in (pin.Convention.WORLD, pin.Convention.LOCAL):
+            RobotDynamics.aba_convention = convention
+            runs[convention] = [run_case(payload(r)) for r in sample]
     finally:
-        RobotDynamics.aba_convention = pin.Convention.LOCAL
-    agree = sum(not differences(w, g) for w, g in zip(sample, got))
+        RobotDynamics.aba_convention = pin.Convention.WORLD
+    pairs = list(zip(runs[pin.Convention.WORLD], runs[pin.Convention.LOCAL]))
+    agree = sum(not differences(w, g) for w, g in pairs)
     same = sum(w['status'] == g['status'] and (w['status'] != 'diverged'
                                               or w['divergence_time'] == g['divergence_time'])
-               for w, g in zip(sample, got))
-    rel = [_largest_relative(w, g) for w, g in zip(sample, got)
-           if w['status'] == g['status'] == 'ok']
-    print(f'ABA in WORLD against the reference (LOCAL), {len(sample)} sampled cases: '
-          f'{agree} meet the rule, {same} keep their verdict and divergence step; bounded '
-          f'cases\' largest relative column difference: median {statistics.median(rel):.1e}, '
+               for w, g in pairs)
+    rel = [_largest_relative(w, g) for w, g in pairs if w['status'] == g['status'] == 'ok']
+    print(f'ABA in LOCAL against WORLD, {len(sample)} sampled cases: {agree} meet the encoder '
+          f'rule, {same} keep their verdict and divergence step; bounded cases\' largest '
+          f'relative column difference: median {statistics.median(rel):.1e}, '
           f'max {max(rel):.1e}' if rel else '')
     if args.growth:
         for ideal in (False, True):
