@@ -115,7 +115,7 @@ def test_a_bad_campaign_is_refused_naming_the_key(changes, message):
 
 def test_presets_load_and_paper_sim3_is_simulation_3():
     default = load_campaign('default')
-    assert 200 <= len(default.cases) <= 400
+    assert 2000 <= len(default.cases) <= 3000      # a map of thousands of cases
     sim3 = load_campaign('paper_sim3')
     assert len(sim3.cases) == 15
     case = next(c for c in sim3.cases if c.inputs['fault_magnitude'] == 0.9
@@ -207,18 +207,19 @@ def test_an_interrupted_campaign_resumes_where_it_stopped(local_run, tmp_path, m
     monkeypatch.setattr(runner, '_simulate', interrupted_in_the_second_batch)
     first = run_campaign(tiny(), tmp_path, jobs=1, progress=False, batch_size=3)
     first.table.close()
-    assert first.interrupted and first.ran == 3 and len(batches[0]) == 3
+    kept = len(batches[0])
+    assert first.interrupted and first.ran == kept and 1 <= kept <= 3
     before = {r['case_id']: r for r in sqlite_rows(tmp_path)}
-    assert len(before) == 3
-    assert len(read_csv(tmp_path / 'results.csv')) == 3
+    assert len(before) == kept            # the interrupted batch left none of its rows
+    assert len(read_csv(tmp_path / 'results.csv')) == kept
 
     calls = []
     monkeypatch.setattr(runner, '_simulate',
                         lambda scs: calls.extend(sc['name'] for sc in scs) or real(scs))
     second = run_campaign(tiny(), tmp_path, jobs=1, progress=False)
     second.table.close()
-    assert (second.ran, second.skipped, second.interrupted) == (5, 3, False)
-    assert len(calls) == 5 and not {n.split('-')[-1] for n in calls} & set(before)
+    assert (second.ran, second.skipped, second.interrupted) == (8 - kept, kept, False)
+    assert len(calls) == 8 - kept and not {n.split('-')[-1] for n in calls} & set(before)
     after = sqlite_rows(tmp_path)
     for r in after:                        # the finished cases were not rerun
         if r['case_id'] in before:
@@ -297,3 +298,15 @@ def test_result_table_refuses_a_table_of_other_columns(tmp_path):
     db.close()
     with pytest.raises(CampaignError, match='other columns'):
         ResultTable(tmp_path)
+
+
+def test_batches_hold_cases_of_one_batch_key_in_near_equal_parts():
+    from ftc_core.simulator import batch_key
+    camp = tiny(axes={'kind': ['bias'], 'joint': [2], 'magnitude': [20.0, 30.0, 40.0],
+                      'payload_mass': [0.0, 1.0], 'controller': ['aftc_smc', 'aftc_ssmc']})
+    payloads = [c.payload() for c in camp.cases]
+    batches = runner._batches(payloads, 4)
+    assert sorted(len(b) for b in batches) == [3, 3, 3, 3]    # two keys of 6 cases, parts of 3
+    for batch in batches:
+        assert len({batch_key(p['scenario']) for p in batch}) == 1
+    assert sorted(p['id'] for b in batches for p in b) == sorted(p['id'] for p in payloads)

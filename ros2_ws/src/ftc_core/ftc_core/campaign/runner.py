@@ -169,12 +169,19 @@ def _ignore_sigint() -> None:
 
 
 def _batches(payloads: Sequence[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
-    """`payloads` in batches of at most `size`, the cases the simulator can run together
-    (`simulator.batch_key`) next to each other, in case order within a group."""
+    """`payloads` in batches of at most `size`, each of cases the simulator can run together
+    (one `simulator.batch_key`; a group larger than `size` in near-equal parts), in case order
+    within a batch."""
     from ftc_core.simulator import batch_key
-    order = sorted(range(len(payloads)), key=lambda i: (batch_key(payloads[i]['scenario']), i))
-    ordered = [payloads[i] for i in order]
-    return [ordered[i:i + size] for i in range(0, len(ordered), size)]
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for p in payloads:
+        groups.setdefault(batch_key(p['scenario']), []).append(p)
+    batches = []
+    for members in groups.values():
+        parts = math.ceil(len(members) / size)
+        step = math.ceil(len(members) / parts)
+        batches += [members[i:i + step] for i in range(0, len(members), step)]
+    return batches
 
 
 def _run_local(batches: Sequence[list[dict[str, Any]]], jobs: int,
