@@ -302,8 +302,9 @@ def test_result_table_refuses_a_table_of_other_columns(tmp_path):
 
 def test_batches_hold_cases_of_one_batch_key_in_near_equal_parts():
     from ftc_core.simulator import batch_key
-    camp = tiny(axes={'kind': ['bias'], 'joint': [2], 'magnitude': [20.0, 30.0, 40.0],
-                      'payload_mass': [0.0, 1.0], 'controller': ['aftc_smc', 'aftc_ssmc']})
+    camp = load_campaign(tiny(axes={
+        'kind': ['bias'], 'joint': [2], 'magnitude': [20.0, 30.0, 40.0], 'payload_mass': [0.0, 1.0],
+        'controller': ['aftc_smc', 'aftc_ssmc']}))
     payloads = [c.payload() for c in camp.cases]
     batches = runner._batches(payloads, 4)
     assert sorted(len(b) for b in batches) == [3, 3, 3, 3]    # two keys of 6 cases, parts of 3
