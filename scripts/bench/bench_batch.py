@@ -50,7 +50,7 @@ def _pinocchio_per_step(n_runs, repeats=200):
 
 
 def measure(n_runs, duration):
-    records = simulate_many(_cases(n_runs, duration))
+    records = simulate_many(_cases(n_runs, duration), batch_size=n_runs)
     failed = [r for r in records if isinstance(r, Exception)]
     if failed:
         raise SystemExit(f'bench_batch: a case failed: {failed[0]}')

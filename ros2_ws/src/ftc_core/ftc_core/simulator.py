@@ -242,14 +242,17 @@ def _key(case: _Case) -> tuple:
 def simulate_many(scenarios: Sequence[ScenarioSource],
                   laws: Sequence[str | None] | None = None,
                   variants: Sequence[str | int | None] | None = None,
-                  batch_size: int = 1024) -> list[SimulationRecord | Exception]:
+                  batch_size: int = 256) -> list[SimulationRecord | Exception]:
     """Run each scenario as `simulate` does, with the law and the variant of the same place in
     `laws` and `variants` (default: its first law, no variant), and return its record; in place
     of the record of a run that cannot start (a bad scenario, an unstable loop) its exception,
     so that one run never stops the others. The runs that share a dt, a duration, a plant
     model and its integration, the actuator limits and the reconfiguration setting are
-    computed together, at most `batch_size` at a time; each record is the one `simulate` gives
-    for its run alone, bit for bit."""
+    computed together, at most `batch_size` at a time (a batch's rows take about 0.3 MB per run
+    and simulated second at 500 Hz until they are split into records: 256 runs of 14 s, 1.2 GB);
+    each record is the one `simulate` gives for its run alone, bit for bit."""
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise ValueError(f'simulate_many: batch_size must be an integer >= 1, got {batch_size!r}')
     count = len(scenarios)
     laws = [None] * count if laws is None else list(laws)
     variants = [None] * count if variants is None else list(variants)
