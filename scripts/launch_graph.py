@@ -29,6 +29,7 @@ brakes engaged, or more than 1 % of the periods were late), said in one line; 2 
 an unknown scenario; 3 the graph did not come up within --ready-timeout; 130 interrupted (Ctrl-C
 or SIGTERM) before the planned duration.
 """
+import faulthandler
 import signal
 import sys
 import tempfile
@@ -87,6 +88,9 @@ def fail(code, message):
 
 
 def main(argv=None):
+    # A crash of the launcher itself (seen once, SIGSEGV at a Ctrl-C right after the graph came
+    # up, not reproduced) prints every thread's Python stack to stderr.
+    faulthandler.enable()
     args = parse_args(argv)
     try:
         scenario = load_scenario(args.scenario or 'exp_single_fault')
