@@ -27,8 +27,9 @@ with ideal encoders it stays at 1e-16 (scripts/bench/bench_reference_sensitivity
   relative (the torque peaks; the errors' RMS by up to 2e-3) and one classification delay by
   0.21 s (docs/campaigns.md).
 
-The timing columns (``OUTCOME_TIMING``) and the ``scenario`` text (the inputs, which the case id
-already stands for) are not compared, nor columns the reference does not have (added after it
+The timing columns (``OUTCOME_TIMING``), the ``scenario`` text (the inputs, which the case id
+already stands for) and ``case_index`` (the case's place in its campaign, which grows) are not
+compared, nor columns the reference does not have (added after it
 was made). A reference row holds its case's resolved scenario, so `payload` runs it again even
 after the campaign preset has changed.
 """
@@ -54,7 +55,7 @@ ENCODER_REL_TOL = 0.1    # quantised encoders: 2.5x the largest difference measu
 ENCODER_ABS_TOL = 1e-5   # rad, N m: about 1.5 counts of the 2048-line encoders (6.4e-6 rad)
 DELAY_TOL = 0.5          # s: 2.3x the largest measured shift of a decision (0.21 s)
 _TYPES = dict(COLUMNS)
-_SKIP = {*OUTCOME_TIMING, 'scenario'}
+_SKIP = {*OUTCOME_TIMING, 'scenario', 'case_index'}
 
 
 def _parse(name: str, text: str) -> Any:
