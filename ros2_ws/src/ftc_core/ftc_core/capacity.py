@@ -83,7 +83,7 @@ def capacity_ratio(faults: Sequence[FaultSpec], needed: NeededTorque) -> list[fl
             continue
         gain, f, _ = fault_set.table.tabulate(t[after])       # Eq. 6 at every sample, (T, 1, n)
         g = gain[:, 0, j]
-        with np.errstate(divide='ignore'):
+        with np.errstate(divide='ignore', invalid='ignore'):   # g <= 0: inf, not the quotient
             share = np.where(g <= 0.0, math.inf, np.abs(tau[after, j] - f[:, 0, j]) / (g * limit[j]))
         ratios[j] = float(share.max())
     return ratios
