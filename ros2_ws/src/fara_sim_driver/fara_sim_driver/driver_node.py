@@ -36,6 +36,12 @@ node owns more ROS and wall-clock plumbing than the others: two clock modes with
 (the realtime deadline loop under SCHED_FIFO, the lockstep watchdog), the resend timer, four
 publishers through fixed layouts, the start service, the active-faults subscription renewed
 when its publisher changes, the count of commanders, diagnostics and the run summary.
+
+Why this file is long (about 600 lines): every rule of a step (admission, late answers, hold,
+watchdog, brakes, release, counters, the realtime deadline grid) is in ftc_core.drive_loop and
+the /diagnostics window rule in ftc_core.publication; what stays is ROS and wall-clock plumbing
+(the two clock threads, the resend timer, four publishers, the start service, the renewal of the
+faults subscription) and the wording of the log lines.
 """
 import math
 import threading

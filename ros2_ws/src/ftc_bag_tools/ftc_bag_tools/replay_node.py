@@ -68,6 +68,10 @@ bag reading are ftc_bag.replay_plan's and ftc_bag.reading's; what stays is ROS p
 its own parameters (about 15 of them, the command-line form), a publisher per recorded topic
 with its recorded QoS, the wait for subscribers, the paced publish loop with /clock, progress
 and the end's acknowledgement wait.
+
+Why this file is long (about 450 lines): the replay plan (topics, remaps, counts, the time
+window) and the bag reading are in ftc_bag (replay_plan, reading); what stays is the publishers,
+the paced publish loop on the wall clock and the wait for the subscribers' acknowledgement.
 """
 import argparse
 import json

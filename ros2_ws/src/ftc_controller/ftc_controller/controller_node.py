@@ -50,6 +50,12 @@ Why about 460 lines for a shell: the rules are the core's (Controller, StepGate,
 LawSwitch, controller_status); what stays is a dozen declared and checked parameters, two raw
 subscriptions with their layouts, three publishers (the command, the state with its rate rule,
 diagnostics), the switch service and parameter callback, and the logging of each transition.
+
+Why this file is long (about 450 lines): the law, the fallback, the bumpless switch and the
+reconfiguration are ftc_core.controller, the step gating ftc_core.step_gate, the estimate wait
+ftc_core.estimate_wait, the switch policy ftc_core.law_switch and the diagnostics'
+decisions ftc_core.controller_status; what stays is the parameters and services, and mapping
+the estimate's joint order and classes onto the node's joints (message-to-array work).
 """
 import time
 

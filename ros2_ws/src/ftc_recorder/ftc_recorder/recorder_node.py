@@ -55,6 +55,12 @@ Why about 380 lines for a shell: the format is ftc_bag's (writing, metadata, top
 registry); what stays is ROS plumbing: a dozen checked parameters, the discovery of topics with
 QoS matching, the batched take with its log times, the flush service, diagnostics and the
 finalisation at the end.
+
+Why this file is long (about 370 lines): the MCAP writing, the order and log-time rule
+(ftc_bag.arrival), the topic filter (ftc_bag.topics) and the QoS matching are in ftc_bag; what
+stays is discovery, the taker node and its timer, the flush service and the parameters. One
+selection rule stays in `_poll`: a topic outside the recorder's namespace is recorded only when
+listed (ftc_ros_common.names.in_namespace; ftc_bag does not depend on ftc_ros_common).
 """
 import re
 import sys
