@@ -69,8 +69,8 @@ its own parameters (about 15 of them, the command-line form), a publisher per re
 with its recorded QoS, the wait for subscribers, the paced publish loop with /clock, progress
 and the end's acknowledgement wait.
 
-Why this file is long (about 450 lines): the replay plan (topics, remaps, counts, the time
-window) and the bag reading are in ftc_bag (replay_plan, reading); what stays is the publishers,
+Why this file is long (about 450 lines): the replay plan (selection, remapping, timing, looping,
+start offset) and the bag reading are in ftc_bag (replay_plan, reading); what stays is the publishers,
 the paced publish loop on the wall clock and the wait for the subscribers' acknowledgement.
 """
 import argparse
