@@ -3,15 +3,15 @@
 A campaign file (its format: ``spec``; presets ``ftc_core/campaigns/*.yaml``; docs/campaigns.md)
 spans a grid, or a seeded random sample, over the fault, the plant's model error, the controller
 and the gain preset, on top of a base scenario (docs/scenarios.md). Every case is one resolved
-scenario (one fault set, one law), run with ``ftc_core.simulator.simulate`` and scored with
-``ftc_core.metrics.compute``; the results go into one table, one row per case.
+scenario (one fault set, one law), run by the offline simulator in batches of cases
+(``ftc_core.simulator.simulate_many``) and scored with ``ftc_core.metrics.compute``; the results go into one table, one row per case.
 
 The package, one module per concern:
 
 * ``spec``: the campaign file, its validation and its cases (``load_campaign``, ``Case``, ids);
 * ``sampling``: the grid and the seeded random draws of the axes;
 * ``columns``: the table's columns (per joint: the robot model's joint names);
-* ``runner``: one case in a worker, local processes or Dask, resume, progress;
+* ``runner``: a batch of cases in a worker, local processes or Dask, resume, progress;
 * ``table``: the SQLite table and its CSV copy;
 * ``report``: the Markdown summary;
 * ``figures``: the PNG figures.
@@ -28,8 +28,9 @@ run as ``status = diverged`` with its ``divergence_time``, and an exception as `
 with its ``error``; it never stops for one case. See docs/campaigns.md for the columns.
 
 Execution: local worker processes (multiprocessing, ``jobs``) or a Dask distributed cluster
-(``scheduler``: its address, or a ``distributed.Client``); the workers run ``run_case`` on a
-plain dict and return a plain dict, the calling process alone writes the table.
+(``scheduler``: its address, or a ``distributed.Client``); the workers run ``run_cases`` on a
+list of plain dicts (a batch) and return a plain dict per case, the calling process alone writes
+the table.
 """
 from ftc_core.campaign.columns import COLUMN_NAMES, COLUMNS, OUTCOME_TIMING
 from ftc_core.campaign.figures import make_figures, reconfiguration_figure
