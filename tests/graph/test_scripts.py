@@ -60,6 +60,9 @@ def test_a_domain_out_of_range_is_one_usage_line(script, args):
     ('run_scenario.py', ('exp_single_fault', '--namespace', 'a//b'), "'' is not a ROS name"),
     ('inject_fault.py', ('--namespace', 'arm-1', 'list'), "'arm-1' is not a ROS name token"),
     ('check_campaign_reference.py', ('/no/such/run',), '/no/such/run holds no results.sqlite'),
+    ('check_campaign_reference.py', (), 'give either RUN_DIR or --rerun'),
+    ('check_campaign_reference.py', ('--rerun', '--write'), '--write takes a RUN_DIR'),
+    ('check_campaign_reference.py', ('--rerun', '--jobs', '0'), '--jobs needs --rerun'),
 ])
 def test_bad_input_exits_2_with_one_line(script, args, said):
     proc = run(script, *args)
